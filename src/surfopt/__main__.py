@@ -1,0 +1,5 @@
+"""``python -m surfopt`` is the ``surfopt`` command."""
+
+from .cli import main
+
+main()

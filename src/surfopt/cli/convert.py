@@ -1,0 +1,66 @@
+"""``surfopt convert``: one input file to an optimized mesh, report and picture."""
+
+from __future__ import annotations
+
+import click
+
+from ..pipeline import ConvertOptions
+from ..pipeline import convert as run_convert
+from .options import budget_options, importer_kwargs, importer_options, output_options
+from .progress import progress_bar
+
+
+@click.command()
+@click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=True, path_type=str))
+@click.option("-o", "--output", required=True, help="Output mesh: .ply (binary) or .obj.")
+@budget_options
+@click.option("--report", "report_path", default=None, help="Write the JSON error report here.")
+@click.option(
+    "--picture", "picture_path", default=None, help="Write a PNG of mesh and error map here."
+)
+@click.option("--ascii", is_flag=True, help="ASCII PLY instead of binary.")
+@importer_options
+@output_options
+def convert(input_path, output, report_path, picture_path, ascii, quiet, debug, **params):
+    """Convert a height image, range image or scan to an optimized mesh.
+
+    \b
+    Examples:
+      surfopt convert dem.png -o dem.ply -n 1000 --report dem.json
+      surfopt convert depth.png -o depth.obj --fraction 0.01 --kind range --depth-scale 0.001
+    """
+    importer = importer_kwargs(params)
+    options = ConvertOptions(
+        n=params.pop("n"),
+        fraction=params.pop("fraction"),
+        method=params.pop("method"),
+        seed=params.pop("seed"),
+        time_limit=params.pop("time_limit"),
+        max_evaluations=params.pop("max_evaluations"),
+        kind=params.pop("kind"),
+        ascii=ascii,
+        importer=importer,
+    )
+    with progress_bar("optimizing", quiet) as progress:
+        report = run_convert(
+            input_path,
+            output,
+            options,
+            report_path=report_path,
+            picture_path=picture_path,
+            progress=progress,
+        )
+    if not quiet:
+        click.echo(summary_line(report), err=True)
+    return 0
+
+
+def summary_line(report: dict) -> str:
+    """One human line: what was written and how good it is."""
+    out = report["output"]
+    out = out if isinstance(out, str) else " + ".join(out)
+    return (
+        f"{out}: {report['n_vertices']} vertices, {report['faces_exported']} faces, "
+        f"SSE {report['sse']:.6g}, RMSE {report['rmse']:.4g}, max error {report['max_error']:.4g} "
+        f"({report['method']}, {report['seconds_total']:.1f} s)"
+    )

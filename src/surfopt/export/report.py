@@ -1,0 +1,73 @@
+"""The JSON error report (``--report``): enough to recompute the error from the input grid."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+
+from .. import __version__
+
+
+def build_report(surface, result, evaluation, *, input_path=None, extra=None) -> dict:
+    """The report of ``../shared/INTERFACE.md`` as a JSON-ready dict.
+
+    Parameters
+    ----------
+    surface : GridSurface
+    result : Result
+    evaluation : Evaluation
+        Of ``result`` on ``surface`` (from :func:`surfopt.error.evaluate`).
+    input_path : str, optional
+    extra : dict, optional
+        Merged in last (for example ``baselines``).
+    """
+    rep = {
+        "surfopt_version": __version__,
+        "input": None if input_path is None else str(input_path),
+        "kind": surface.kind,
+        "grid_shape": [int(surface.shape[0]), int(surface.shape[1])],
+        "valid_points": int(evaluation.valid_points),
+        "method": result.method,
+        "seed": result.seed,
+        "n_vertices": int(result.n_vertices),
+        "sse": float(evaluation.sse),
+        "rmse": float(evaluation.rmse),
+        "max_error": float(evaluation.max_error),
+        "uncovered_points": int(evaluation.uncovered),
+        "seconds": float(result.seconds),
+        "evaluations": int(result.evaluations),
+        "spacing": [float(s) for s in surface.spacing],
+        "origin": [float(o) for o in surface.origin],
+        "vertices_rc": np.asarray(result.vertices_rc, dtype=int).tolist(),
+        "triangles": np.asarray(result.triangles, dtype=int).tolist(),
+        "history": [[int(e), float(s), float(b)] for e, s, b in result.history],
+    }
+    if result.vertices_z is not None:
+        rep["vertices_z"] = np.asarray(result.vertices_z, dtype=float).tolist()
+    if result.info:
+        rep["info"] = _jsonable(result.info)
+    if extra:
+        rep.update(_jsonable(extra))
+    return rep
+
+
+def _jsonable(obj):
+    if isinstance(obj, dict):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    if isinstance(obj, np.generic):
+        return obj.item()
+    return obj
+
+
+def report_bytes(report: dict) -> bytes:
+    """UTF-8 JSON, one top-level key a line (long lists stay on their line, compact)."""
+    lines = [
+        f"  {json.dumps(k)}: {json.dumps(v, separators=(',', ':'), allow_nan=False)}"
+        for k, v in report.items()
+    ]
+    return ("{\n" + ",\n".join(lines) + "\n}\n").encode("utf-8")

@@ -1,0 +1,208 @@
+"""The grid surface that flows from importer to exporter.
+
+A :class:`GridSurface` is a regular (H, W) raster of heights with a validity mask and the
+information needed to put a grid point back in the world: spacing and origin for height fields,
+camera intrinsics for range images, and a cylinder frame for unwrapped scans.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from .errors import ParameterError
+
+KINDS = ("height", "range", "cylinder")
+
+
+@dataclass(frozen=True)
+class Intrinsics:
+    """Pinhole camera intrinsics, OpenCV convention (x right, y down, z forward), in pixels."""
+
+    fx: float
+    fy: float
+    cx: float
+    cy: float
+
+    def __post_init__(self):
+        for name in ("fx", "fy", "cx", "cy"):
+            v = getattr(self, name)
+            if not np.isfinite(v):
+                raise ParameterError(f"intrinsics: {name} must be a finite number, got {v!r}")
+        if self.fx <= 0 or self.fy <= 0:
+            raise ParameterError("intrinsics: fx and fy must be positive")
+
+
+@dataclass(frozen=True)
+class CylinderFrame:
+    """How an unwrapped (θ, ζ) grid of radii ρ maps back into the scan's frame.
+
+    Column c has angle ``theta0 + c * dtheta`` (radians), row r has height ``zeta0 + r * dzeta``
+    along the axis. A grid point (ρ, θ, ζ) is, in the axis frame, ``(ρ sin θ, ζ, ρ cos θ)``; the
+    scan frame point is ``center + rotation @ that``.
+    """
+
+    center: tuple[float, float, float]
+    rotation: tuple[tuple[float, ...], ...]  # (3, 3), columns are the axis frame's x, y, z
+    theta0: float
+    dtheta: float
+    zeta0: float
+    dzeta: float
+    full_turn: bool = False  # True when the columns cover 360° (θ is periodic)
+
+
+@dataclass(frozen=True, eq=False)
+class GridSurface:
+    """A regular grid of heights.
+
+    Parameters
+    ----------
+    z : ndarray of shape (H, W), float64
+        Heights. Invalid cells hold NaN.
+    valid : ndarray of shape (H, W), bool
+        True where ``z`` is data.
+    spacing : (float, float)
+        World distance between rows and between columns, ``(sy, sx)``.
+    origin : (float, float)
+        World ``(y, x)`` of grid point (0, 0). Height fields map grid point (r, c) to
+        ``(x0 + c*sx, y0 - r*sy, z)``: rows run down the image, as they do in a raster.
+    kind : {"height", "range", "cylinder"}
+    intrinsics : Intrinsics, optional
+        For range images: back-project to metric camera coordinates on export.
+    cylinder : CylinderFrame, optional
+        For cylindrical scans: map (ρ, θ, ζ) back to the scan frame on export.
+    metadata : dict
+        Free-form provenance (source path, units, ...), copied into reports.
+
+    Use :meth:`from_array` to build one from raw data; the constructor only validates.
+    """
+
+    z: np.ndarray
+    valid: np.ndarray
+    spacing: tuple[float, float] = (1.0, 1.0)
+    origin: tuple[float, float] = (0.0, 0.0)
+    kind: str = "height"
+    intrinsics: Intrinsics | None = None
+    cylinder: CylinderFrame | None = None
+    metadata: dict[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self):
+        z, valid = self.z, self.valid
+        if not isinstance(z, np.ndarray) or z.dtype != np.float64 or z.ndim != 2:
+            raise ParameterError("z must be a 2-D float64 array; use GridSurface.from_array")
+        if not isinstance(valid, np.ndarray) or valid.dtype != bool or valid.shape != z.shape:
+            raise ParameterError(f"valid must be a bool array of shape {z.shape}")
+        if z.shape[0] < 2 or z.shape[1] < 2:
+            raise ParameterError(
+                f"z must be at least 2x2 grid points, got {z.shape[0]}x{z.shape[1]}"
+            )
+        if self.kind not in KINDS:
+            raise ParameterError(f"kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
+        sy, sx = (float(v) for v in self.spacing)
+        if not (np.isfinite(sy) and np.isfinite(sx) and sy > 0 and sx > 0):
+            raise ParameterError(f"spacing must be two positive numbers, got {self.spacing!r}")
+        if not all(np.isfinite(float(v)) for v in self.origin) or len(self.origin) != 2:
+            raise ParameterError(f"origin must be two finite numbers, got {self.origin!r}")
+        n_valid = int(valid.sum())
+        if n_valid < 3:
+            raise ParameterError(f"the grid has {n_valid} valid points; at least 3 are needed")
+        if not np.isfinite(z[valid]).all():
+            raise ParameterError("z must be finite wherever valid is True")
+        z.setflags(write=False)
+        valid.setflags(write=False)
+
+    @classmethod
+    def from_array(
+        cls,
+        z,
+        valid=None,
+        *,
+        spacing=(1.0, 1.0),
+        origin=(0.0, 0.0),
+        kind="height",
+        invalid_value=None,
+        z_scale=1.0,
+        **kwargs,
+    ) -> GridSurface:
+        """Build a surface from any 2-D array-like.
+
+        Parameters
+        ----------
+        z : array_like of shape (H, W)
+            Heights; NaN and ±inf are no data.
+        valid : array_like of shape (H, W), bool, optional
+            Extra mask: False marks no data as well.
+        invalid_value : float, optional
+            A sentinel value that also means no data (for example 0 in depth images).
+        z_scale : float
+            Multiplies the heights.
+
+        Examples
+        --------
+        >>> s = GridSurface.from_array([[0, 1], [1, 2]])
+        >>> s.shape, s.n_valid
+        ((2, 2), 4)
+        """
+        arr = np.asarray(z)
+        if arr.ndim != 2:
+            raise ParameterError(f"z must be a 2-D array, got {arr.ndim}-D of shape {arr.shape}")
+        if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool):
+            raise ParameterError(f"z must be numeric, got dtype {arr.dtype}")
+        if np.iscomplexobj(arr):
+            raise ParameterError("z must be real, got a complex array")
+        zf = arr.astype(np.float64, copy=True)
+        mask = np.isfinite(zf)
+        if invalid_value is not None:
+            mask &= zf != float(invalid_value)
+        if valid is not None:
+            v = np.asarray(valid)
+            if v.shape != zf.shape:
+                raise ParameterError(f"valid must have the shape of z {zf.shape}, got {v.shape}")
+            mask &= v.astype(bool)
+        z_scale = float(z_scale)
+        if not np.isfinite(z_scale) or z_scale == 0:
+            raise ParameterError(f"z_scale must be a finite non-zero number, got {z_scale}")
+        zf *= z_scale
+        zf[~mask] = np.nan
+        return cls(
+            zf,
+            mask,
+            spacing=tuple(float(s) for s in spacing),
+            origin=tuple(float(o) for o in origin),
+            kind=kind,
+            **kwargs,
+        )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.z.shape  # type: ignore[return-value]
+
+    @property
+    def n_points(self) -> int:
+        return self.z.size
+
+    @property
+    def n_valid(self) -> int:
+        return int(np.count_nonzero(self.valid))
+
+    @property
+    def periodic(self) -> bool:
+        """True when the columns wrap around (a full-turn cylindrical scan)."""
+        return self.cylinder is not None and self.cylinder.full_turn
+
+    def with_z(self, z: np.ndarray) -> GridSurface:
+        """A copy with other heights on the same grid (NaN where invalid)."""
+        z = np.array(z, dtype=np.float64)
+        z[~self.valid] = np.nan
+        return GridSurface(
+            z,
+            self.valid.copy(),
+            spacing=self.spacing,
+            origin=self.origin,
+            kind=self.kind,
+            intrinsics=self.intrinsics,
+            cylinder=self.cylinder,
+            metadata=dict(self.metadata),
+        )

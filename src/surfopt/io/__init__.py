@@ -1,0 +1,105 @@
+"""Importers: each turns one kind of source into a :class:`~surfopt.grid.GridSurface`.
+
+``read_surface(path, kind="auto", **options)`` checks the path, picks the importer for the kind
+(guessed from the file when ``kind="auto"``) and wraps whatever goes wrong into one
+:class:`~surfopt.errors.InputError` line that names the file.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from ..errors import InputError, ParameterError, SurfoptError
+from ..grid import GridSurface
+
+#: kind -> reader(path, **options) -> GridSurface. Importer modules add themselves here.
+READERS: dict = {}
+#: Extensions each kind can read (lower case, with the dot), for ``kind="auto"`` and messages.
+EXTENSIONS: dict = {}
+#: Functions ``guess(path) -> kind or None`` tried in order for ``kind="auto"``.
+GUESSERS: list = []
+
+
+def register_reader(kind: str, extensions):
+    """Decorator: ``fn(path, **options) -> GridSurface`` reads ``kind`` files."""
+
+    def deco(fn):
+        READERS[kind] = fn
+        EXTENSIONS[kind] = tuple(extensions)
+        return fn
+
+    return deco
+
+
+def _load_builtin():
+    from . import height  # noqa: F401
+
+    for name in ("range", "cylinder"):
+        try:
+            __import__(f"{__name__}.{name}")
+        except ModuleNotFoundError as exc:  # importer not present in this build
+            if exc.name != f"{__name__}.{name}":
+                raise
+
+
+def guess_kind(path: Path) -> str:
+    """The kind of a file for ``kind="auto"``: asked of each guesser, then by extension."""
+    for guess in GUESSERS:
+        kind = guess(path)
+        if kind:
+            return kind
+    ext = path.suffix.lower()
+    for kind in ("height", "range", "cylinder"):
+        if ext in EXTENSIONS.get(kind, ()):
+            return kind
+    known = sorted({e for exts in EXTENSIONS.values() for e in exts})
+    raise InputError(
+        path, f"unknown file type {ext or '(none)'!r}; surfopt reads {' '.join(known)}"
+    )
+
+
+def read_surface(path, kind: str = "auto", **options) -> GridSurface:
+    """Read a height image, range image or scan into a grid surface.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+    kind : {"auto", "height", "range", "cylinder"}
+    **options
+        Importer options, for example ``z_scale``, ``spacing``, ``invalid_value`` (height);
+        ``depth_scale``, ``intrinsics`` (range); ``grid``, ``axis`` (cylinder).
+
+    Returns
+    -------
+    GridSurface
+
+    Raises
+    ------
+    InputError
+        One line naming the file and the problem.
+    """
+    _load_builtin()
+    p = Path(os.fspath(path))
+    if not p.exists():
+        raise InputError(p, "no such file")
+    if p.is_dir():
+        raise InputError(p, "is a folder, not a file")
+    if not os.access(p, os.R_OK):
+        raise InputError(p, "cannot be read (permission denied)")
+    if p.stat().st_size == 0:
+        raise InputError(p, "is empty")
+    if kind == "auto":
+        kind = guess_kind(p)
+    if kind not in READERS:
+        raise ParameterError(
+            f"kind must be auto or one of {', '.join(sorted(READERS))}, got {kind!r}"
+        )
+    try:
+        surface = READERS[kind](p, **options)
+    except InputError:
+        raise
+    except SurfoptError as exc:
+        raise InputError(p, str(exc)) from exc
+    surface.metadata.setdefault("source", str(p))
+    return surface

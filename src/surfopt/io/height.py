@@ -1,0 +1,180 @@
+"""Height images: 8/16-bit PNG, integer and float TIFF, NumPy .npy/.npz (NaN = no data)."""
+
+from __future__ import annotations
+
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+from ..errors import InputError, ParameterError
+from ..grid import GridSurface
+from . import register_reader
+
+IMAGE_EXTENSIONS = (".png", ".tif", ".tiff")
+ARRAY_EXTENSIONS = (".npy", ".npz")
+#: npz keys tried, in order, when the archive holds more than one array and no key is given.
+NPZ_KEYS = ("elevation", "z", "height", "heights", "depth", "disparity", "data")
+
+
+def load_array(path: Path, key: str | None = None) -> np.ndarray:
+    """The raw 2-D array stored in an image or NumPy file (no scaling, no masking).
+
+    Parameters
+    ----------
+    path : Path
+    key : str, optional
+        Which array of an ``.npz`` archive.
+
+    Returns
+    -------
+    ndarray of shape (H, W)
+    """
+    ext = path.suffix.lower()
+    try:
+        if ext == ".npy":
+            arr = np.load(path, allow_pickle=False)
+        elif ext == ".npz":
+            with np.load(path, allow_pickle=False) as npz:
+                arr = _pick_npz(path, npz, key)
+        elif ext in (".tif", ".tiff"):
+            import tifffile
+
+            arr = tifffile.imread(path)
+        elif ext == ".png":
+            import imageio.v3 as iio
+
+            arr = iio.imread(path, plugin="pillow")
+        else:
+            raise InputError(path, f"not a height image ({ext}); use .png .tif .tiff .npy .npz")
+    except InputError:
+        raise
+    except (ValueError, OSError, EOFError, zipfile.BadZipFile, SyntaxError) as exc:
+        raise InputError(
+            path, f"cannot be read as a {ext[1:].upper()} file ({_short(exc)})"
+        ) from exc
+    except Exception as exc:  # decoders raise their own types for truncated data
+        raise InputError(
+            path, f"cannot be read as a {ext[1:].upper()} file ({_short(exc)})"
+        ) from exc
+    arr = np.asarray(arr)
+    if arr.size == 0:
+        raise InputError(path, f"cannot be read as a {ext[1:].upper()} file (no image data)")
+    return _to_2d(path, arr, image=ext in IMAGE_EXTENSIONS)
+
+
+def _short(exc: Exception) -> str:
+    text = str(exc).strip().splitlines()
+    return (text[0] if text else type(exc).__name__)[:120]
+
+
+def _pick_npz(path: Path, npz, key: str | None) -> np.ndarray:
+    names = list(npz.files)
+    if key is not None:
+        if key not in names:
+            raise InputError(path, f"has no array {key!r}; it holds {', '.join(names)}")
+        return npz[key]
+    two_d = [k for k in names if npz[k].ndim >= 2]
+    if len(two_d) == 1:
+        return npz[two_d[0]]
+    for k in NPZ_KEYS:
+        if k in two_d:
+            return npz[k]
+    if not two_d:
+        raise InputError(path, "holds no 2-D array")
+    raise InputError(path, f"holds several arrays ({', '.join(two_d)}); choose one with --key")
+
+
+def _to_2d(path: Path, arr: np.ndarray, image: bool) -> np.ndarray:
+    if image and arr.ndim == 3 and arr.shape[2] in (2, 3, 4):
+        color = arr[..., :3] if arr.shape[2] >= 3 else arr[..., :1]
+        if not (color == color[..., :1]).all():
+            raise InputError(
+                path, f"is a colour image ({arr.shape[2]} channels); a height image has one"
+            )
+        arr = color[..., 0]
+    if arr.ndim != 2:
+        raise InputError(
+            path, f"holds a {arr.ndim}-D array of shape {arr.shape}; a 2-D grid is needed"
+        )
+    if not (np.issubdtype(arr.dtype, np.number) or arr.dtype == bool) or np.iscomplexobj(arr):
+        raise InputError(path, f"holds {arr.dtype} values; numbers are needed")
+    if arr.shape[0] < 2 or arr.shape[1] < 2:
+        raise InputError(path, f"is a {arr.shape[0]}x{arr.shape[1]} grid; at least 2x2 is needed")
+    return arr
+
+
+def parse_spacing(spacing) -> tuple[float, float]:
+    """``1.5``, ``(sy, sx)`` or ``"sy,sx"`` -> (sy, sx)."""
+    if spacing is None:
+        return (1.0, 1.0)
+    if isinstance(spacing, str):
+        parts = spacing.replace("x", ",").split(",")
+        try:
+            vals = [float(p) for p in parts if p.strip()]
+        except ValueError:
+            raise ParameterError(f"spacing must be a number or 'SY,SX', got {spacing!r}") from None
+    elif np.ndim(spacing) == 0:
+        vals = [float(spacing)]
+    else:
+        vals = [float(v) for v in spacing]
+    if len(vals) == 1:
+        vals = vals * 2
+    if len(vals) != 2 or not all(np.isfinite(v) and v > 0 for v in vals):
+        raise ParameterError(f"spacing must be one or two positive numbers, got {spacing!r}")
+    return (vals[0], vals[1])
+
+
+@register_reader("height", IMAGE_EXTENSIONS + ARRAY_EXTENSIONS)
+def read_height(
+    path: Path,
+    *,
+    z_scale: float = 1.0,
+    spacing=None,
+    origin=(0.0, 0.0),
+    invalid_value: float | None = None,
+    key: str | None = None,
+    **unused,
+) -> GridSurface:
+    """Read a height image.
+
+    Parameters
+    ----------
+    path : Path
+        ``.png`` (8- or 16-bit grey), ``.tif``/``.tiff`` (integer or float), ``.npy``, ``.npz``.
+    z_scale : float
+        Height units per stored unit.
+    spacing : float or (float, float) or str
+        Grid spacing ``(sy, sx)`` in world units (default 1: pixel units).
+    origin : (float, float)
+        World ``(y, x)`` of pixel (0, 0).
+    invalid_value : float, optional
+        A stored value meaning no data (NaN and ±inf always do).
+    key : str, optional
+        Array name inside an ``.npz``.
+
+    Returns
+    -------
+    GridSurface of kind "height"
+    """
+    _reject_unknown(path, unused)
+    arr = load_array(path, key)
+    z = arr.astype(np.float64)
+    if not np.isfinite(z).any():
+        raise InputError(path, "has no finite values (all NaN or inf)")
+    surface = GridSurface.from_array(
+        z,
+        spacing=parse_spacing(spacing),
+        origin=origin,
+        kind="height",
+        invalid_value=invalid_value,
+        z_scale=z_scale,
+        metadata={"source": str(path), "dtype": str(arr.dtype)},
+    )
+    return surface
+
+
+def _reject_unknown(path: Path, unused: dict):
+    bad = [k for k, v in unused.items() if v is not None]
+    if bad:
+        raise ParameterError(f"option {bad[0]!r} does not apply to height images")

@@ -1,0 +1,102 @@
+"""Optimizers: choose n grid points of a surface so that their mesh has the least Eq. (1) error.
+
+``optimize(surface, n, method=...)`` is the entry point; methods live in their own modules and
+plug in through :mod:`surfopt.optimize.registry`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ..error import delaunay, evaluate
+from ..errors import ParameterError
+from ..grid import GridSurface
+from . import registry
+from .problem import Problem, Result, Termination
+
+DEFAULT_METHOD = "greedy"
+
+__all__ = ["DEFAULT_METHOD", "Problem", "Result", "Termination", "finalize", "optimize"]
+
+
+def optimize(
+    surface: GridSurface,
+    n: int,
+    method: str = DEFAULT_METHOD,
+    seed: int | None = 0,
+    time_limit: float | None = None,
+    max_evaluations: int | None = None,
+    generations: int | None = None,
+    progress=None,
+    fixed=None,
+    **options,
+) -> Result:
+    """Select ``n`` grid points of ``surface`` with ``method``.
+
+    Parameters
+    ----------
+    surface : GridSurface
+    n : int
+        Vertex budget (the hull of the valid points, four corners on a full grid, included).
+    method : str
+        A registered method: see ``surfopt.optimize.registry.names()``.
+    seed : int, optional
+        Seeds the ``numpy.random.Generator`` every random choice goes through.
+    time_limit, max_evaluations, generations : optional
+        Budgets; the method stops at the first reached and returns its best so far.
+    progress : callable, optional
+        ``progress(fraction, message)``, called now and then.
+    fixed : array_like of shape (k, 2), optional
+        Points to keep (default: the hull vertices of the valid points).
+    **options
+        Passed to the method.
+
+    Returns
+    -------
+    Result
+        Vertices row-major sorted, triangles and SSE measured by :func:`surfopt.error.evaluate`.
+    """
+    solve = registry.get(method)
+    problem = Problem(surface, n, fixed)
+    if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
+        raise ParameterError(f"seed must be a non-negative whole number, got {seed!r}")
+    rng = np.random.default_rng(seed)
+    termination = Termination(time_limit, max_evaluations, generations)
+    t0 = time.perf_counter()
+    result = solve(problem, rng=rng, termination=termination, progress=progress, **options)
+    result.method = method
+    result.seed = seed
+    result.seconds = time.perf_counter() - t0
+    return finalize(problem, result)
+
+
+def finalize(problem: Problem, result: Result) -> Result:
+    """Check a method's selection and measure it with the one evaluator.
+
+    Sorts the vertices row-major (keeping ``triangles`` and ``vertices_z`` in step), triangulates
+    them when the method gave no triangles, and sets ``sse``.
+    """
+    v = np.asarray(result.vertices_rc, dtype=np.int64).reshape(-1, 2)
+    if len(v) != problem.n:
+        raise RuntimeError(f"{result.method} returned {len(v)} vertices, not {problem.n}")
+    if len(np.unique(v, axis=0)) != len(v):
+        raise RuntimeError(f"{result.method} returned repeated vertices")
+    if not problem.surface.valid[v[:, 0], v[:, 1]].all():
+        raise RuntimeError(f"{result.method} selected no-data cells")
+    order = np.lexsort((v[:, 1], v[:, 0]))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    v = v[order]
+    vz = None if result.vertices_z is None else np.asarray(result.vertices_z, float)[order]
+    if result.triangles is None or len(result.triangles) == 0:
+        tris = delaunay(v)
+    else:
+        tris = rank[np.asarray(result.triangles, dtype=np.int64)]
+    ev = evaluate(problem.surface, v, tris, vertices_z=vz)
+    result.vertices_rc, result.triangles, result.vertices_z = v, tris, vz
+    result.sse = ev.sse
+    if not result.history or result.history[-1][2] != ev.sse:
+        result.history.append([int(result.evaluations), float(result.seconds), ev.sse])
+    return result

@@ -1,0 +1,182 @@
+"""What an optimizer is asked to solve, and what it gives back."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.spatial import ConvexHull, QhullError
+
+from ..errors import ParameterError
+from ..grid import GridSurface
+
+
+def hull_points(valid: np.ndarray) -> np.ndarray:
+    """Vertices of the convex hull of the valid grid points.
+
+    Selecting them makes the triangulation cover every valid grid point. For a fully valid grid
+    they are the four corners.
+
+    Parameters
+    ----------
+    valid : ndarray of shape (H, W), bool
+
+    Returns
+    -------
+    ndarray of shape (k, 2), int64
+        (row, col) points in row-major order.
+    """
+    H, W = valid.shape
+    corners = np.array([[0, 0], [0, W - 1], [H - 1, 0], [H - 1, W - 1]], dtype=np.int64)
+    if valid[corners[:, 0], corners[:, 1]].all():
+        return corners
+    # Only the first and last valid cell of each row can be hull vertices.
+    rows = np.flatnonzero(valid.any(axis=1))
+    first = valid[rows].argmax(axis=1)
+    last = W - 1 - valid[rows, ::-1].argmax(axis=1)
+    cand = np.unique(np.concatenate([np.c_[rows, first], np.c_[rows, last]]), axis=0)
+    if len(cand) < 3:
+        return cand.astype(np.int64)
+    try:
+        hull = ConvexHull(cand[:, ::-1].astype(np.float64))
+        idx = np.sort(hull.vertices)
+    except QhullError:  # all on one line: the extreme points are enough
+        idx = np.unique([np.lexsort(cand.T[::-1])[0], np.lexsort(cand.T[::-1])[-1]])
+    pts = cand[idx]
+    return pts[np.lexsort((pts[:, 1], pts[:, 0]))].astype(np.int64)
+
+
+@dataclass(eq=False)
+class Problem:
+    """Choose ``n`` valid grid points of ``surface``, ``fixed`` among them, to minimise Eq. (1).
+
+    Attributes
+    ----------
+    surface : GridSurface
+    n : int
+        Vertex budget, fixed points included.
+    fixed : ndarray of shape (k, 2), int64
+        Points every solution contains (the hull of the valid points, by default).
+    """
+
+    surface: GridSurface
+    n: int
+    fixed: np.ndarray = field(default=None)  # type: ignore[assignment]
+
+    def __post_init__(self):
+        s = self.surface
+        if isinstance(self.n, bool) or not isinstance(self.n, (int, np.integer)):
+            raise ParameterError(f"n must be a whole number, got {self.n!r}")
+        self.n = int(self.n)
+        if self.n < 3:
+            raise ParameterError(f"n must be at least 3, got {self.n}")
+        if self.n > s.n_valid:
+            raise ParameterError(f"n = {self.n} exceeds the {s.n_valid} valid grid points")
+        if self.fixed is None:
+            self.fixed = hull_points(s.valid)
+        self.fixed = np.asarray(self.fixed, dtype=np.int64).reshape(-1, 2)
+        if len(self.fixed) > self.n:
+            raise ParameterError(
+                f"n = {self.n} is below the {len(self.fixed)} points needed to cover the valid "
+                "region (its convex hull)"
+            )
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.surface.shape
+
+    def fixed_mask(self) -> np.ndarray:
+        """(H, W) bool: True at fixed points."""
+        m = np.zeros(self.shape, dtype=bool)
+        m[self.fixed[:, 0], self.fixed[:, 1]] = True
+        return m
+
+
+@dataclass
+class Result:
+    """An optimizer's answer.
+
+    Attributes
+    ----------
+    vertices_rc : ndarray of shape (n, 2), int64
+        Selected grid points, row-major sorted.
+    triangles : ndarray of shape (m, 3), int64
+        Triangulation the error is measured on (indices into ``vertices_rc``).
+    sse : float
+        Eq. (1) of that triangulation, from :func:`surfopt.error.evaluate`.
+    history : list of (evaluations, seconds, best_sse)
+    method : str
+    seed : int or None
+    evaluations : int
+        Fitness evaluations spent (full or incremental).
+    seconds : float
+    vertices_z : ndarray of shape (n,), float64, or None
+        Vertex heights when they are not the grid's.
+    info : dict
+        Method-specific extras (generations, options, ...), copied into reports.
+    """
+
+    vertices_rc: np.ndarray
+    triangles: np.ndarray
+    sse: float
+    history: list = field(default_factory=list)
+    method: str = ""
+    seed: int | None = None
+    evaluations: int = 0
+    seconds: float = 0.0
+    vertices_z: np.ndarray | None = None
+    info: dict = field(default_factory=dict)
+
+    @property
+    def n_vertices(self) -> int:
+        return len(self.vertices_rc)
+
+
+class Termination:
+    """Budgets that stop an optimizer; whichever is reached first wins.
+
+    Parameters
+    ----------
+    time_limit : float, optional
+        Wall-clock seconds from construction.
+    max_evaluations : int, optional
+    generations : int, optional
+    """
+
+    def __init__(self, time_limit=None, max_evaluations=None, generations=None):
+        for name, v in (
+            ("time_limit", time_limit),
+            ("max_evaluations", max_evaluations),
+            ("generations", generations),
+        ):
+            if v is not None and not (np.isfinite(v) and v > 0):
+                raise ParameterError(f"{name} must be a positive number, got {v!r}")
+        self.time_limit = None if time_limit is None else float(time_limit)
+        self.max_evaluations = None if max_evaluations is None else int(max_evaluations)
+        self.generations = None if generations is None else int(generations)
+        self.start = time.perf_counter()
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def done(self, evaluations: int = 0, generation: int = 0) -> bool:
+        """True once any budget is spent."""
+        return self.progress(evaluations, generation) >= 1.0
+
+    def progress(self, evaluations: int = 0, generation: int = 0) -> float:
+        """Fraction in [0, 1] of the tightest budget spent (0 when there is none)."""
+        p = 0.0
+        if self.time_limit is not None:
+            p = max(p, self.elapsed() / self.time_limit)
+        if self.max_evaluations is not None:
+            p = max(p, evaluations / self.max_evaluations)
+        if self.generations is not None:
+            p = max(p, generation / self.generations)
+        return min(p, 1.0)
+
+    @property
+    def bounded(self) -> bool:
+        return not (
+            self.time_limit is None and self.max_evaluations is None and self.generations is None
+        )
