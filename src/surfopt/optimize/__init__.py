@@ -79,7 +79,8 @@ def finalize(problem: Problem, result: Result) -> Result:
     them when the method gave no triangles, and sets ``sse``.
     """
     v = np.asarray(result.vertices_rc, dtype=np.int64).reshape(-1, 2)
-    if len(v) != problem.n:
+    # A method may stop short of n when asked to (an error threshold was met first).
+    if len(v) != problem.n and not (result.info.get("stopped_early") and 3 <= len(v) < problem.n):
         raise RuntimeError(f"{result.method} returned {len(v)} vertices, not {problem.n}")
     if len(np.unique(v, axis=0)) != len(v):
         raise RuntimeError(f"{result.method} returned repeated vertices")

@@ -1,0 +1,164 @@
+"""Greedy insertion (Garland & Heckbert 1995): add the worst grid point until n vertices.
+
+Start from the fixed points (the hull of the valid points), keep the Delaunay triangulation and
+each triangle's candidate in a :class:`surfopt._tin.Tin`, and repeatedly insert the candidate
+of the triangle with the highest priority. Each insertion re-rasterises only the triangles it
+creates, so a run costs O((N + n) log n) for N grid points, as in hmm / pydelatin / delatin.
+
+Variants
+--------
+``max_error``
+    Priority = the triangle's largest abs error; the inserted point is that worst point. This
+    is exactly what hmm, pydelatin and delatin do.
+``sse``
+    Priority = the triangle's SSE (its share of Eq. (1)); the inserted point is still its
+    worst point. The SSE a split can remove is bounded by, and on smooth error roughly
+    proportional to, the triangle's SSE, so this orders triangles by the reduction to expect.
+    We first tried the exact local gain (SSE minus the SSE of the 3-way split at the worst
+    point) and rejected it: the worst point of a noisy patch is an outlier whose split makes
+    the rest of the triangle worse, so large triangles starve and never get split (2.6x the
+    SSE of ``max_error`` on a noisy synthetic 256x256 surface), and Delaunay flips made 29 %
+    of its predicted gains wrong in sign on jacksboro. Ordering by SSE gives 0.85-0.97x the
+    SSE of ``max_error`` on the same surfaces, at a larger max error.
+
+Greedy always returns exactly ``n`` points: ``termination`` budgets (time, evaluations) are
+ignored, since the whole run is a fraction of a second per thousand points and a cut-short
+greedy would break the vertex budget. The optional ``max_error`` threshold is the one
+exception: it stops once no valid point errs by more, returning fewer than ``n`` points.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .._tin import Tin
+from ..errors import ParameterError
+from ..grid import GridSurface
+from .problem import Problem, Result
+from .registry import register
+
+VARIANTS = ("max_error", "sse")
+CHECKPOINTS = 24
+
+
+def _check_options(variant, max_error):
+    if variant not in VARIANTS:
+        raise ParameterError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
+    if max_error is not None:
+        try:
+            max_error = float(max_error)
+        except (TypeError, ValueError):
+            raise ParameterError(f"max_error: must be a number, got {max_error!r}") from None
+        if not (np.isfinite(max_error) and max_error >= 0):
+            raise ParameterError(f"max_error: must be a non-negative number, got {max_error!r}")
+    return max_error
+
+
+def run_greedy(problem: Problem, variant: str = "max_error", max_error=None, progress=None):
+    """Greedy insertion on a :class:`Problem`, keeping the TIN.
+
+    Parameters
+    ----------
+    problem : Problem
+    variant : {"max_error", "sse"}
+    max_error : float, optional
+        Stop early once the largest abs error is at most this (in height units).
+    progress : callable, optional
+        ``progress(fraction, message)``.
+
+    Returns
+    -------
+    tin : surfopt._tin.Tin
+        The final TIN (vertices in insertion order: fixed points first).
+    history : list of [inserted, seconds, sse]
+        At about 24 checkpoints, SSE summed from the TIN's per-triangle sums.
+    """
+    max_error = _check_options(variant, max_error)
+    t0 = time.perf_counter()
+    tin = Tin(problem.surface, problem.fixed, capacity=problem.n, variant=variant)
+    k0 = tin.n_vertices
+    history = [[0, time.perf_counter() - t0, tin.sse()]]
+    todo = problem.n - k0
+    marks = np.unique(np.round(np.linspace(k0, problem.n, CHECKPOINTS + 1)).astype(int))[1:]
+    for m in marks:
+        got = tin.run(int(m), max_error)
+        history.append([got - k0, time.perf_counter() - t0, tin.sse()])
+        if progress is not None and todo > 0:
+            progress((got - k0) / todo, f"greedy: {got}/{problem.n} points")
+        if got < m:  # threshold reached, or every valid point is a vertex
+            break
+    if max_error is None and tin.n_vertices < problem.n:
+        raise ParameterError(
+            f"n = {problem.n} exceeds the {tin.n_vertices} valid points the fixed points' hull covers"
+        )
+    return tin, history
+
+
+def greedy_insert(surface_or_problem, n=None, variant="max_error", *, max_error=None):
+    """Greedy insertion as a plain function, for seeding other optimizers.
+
+    Parameters
+    ----------
+    surface_or_problem : GridSurface or Problem
+        A surface (fixed points: the hull of its valid points) or a ready problem.
+    n : int, optional
+        Vertex budget (required with a surface; defaults to ``problem.n``).
+    variant : {"max_error", "sse"}
+    max_error : float, optional
+        Stop early once no valid point errs by more than this.
+
+    Returns
+    -------
+    vertices_rc : ndarray of shape (n, 2), int64
+        Fixed points first, then the inserted points in insertion order.
+    triangles : ndarray of shape (m, 3), int64
+        The TIN's Delaunay triangulation, counter-clockwise in (col, row).
+    sse : float
+        Eq. (1) of that triangulation.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> s = GridSurface.from_array(np.random.default_rng(0).random((20, 20)))
+    >>> v, t, e = greedy_insert(s, 30)
+    >>> v.shape, bool(e > 0)
+    ((30, 2), True)
+    """
+    if isinstance(surface_or_problem, Problem):
+        problem = surface_or_problem
+        if n is not None and int(n) != problem.n:
+            problem = Problem(problem.surface, n, problem.fixed)
+    elif isinstance(surface_or_problem, GridSurface):
+        if n is None:
+            raise ParameterError("n: required when a surface is given")
+        problem = Problem(surface_or_problem, n)
+    else:
+        raise ParameterError(
+            f"surface_or_problem: expected a GridSurface or Problem, got {type(surface_or_problem).__name__}"
+        )
+    tin, _ = run_greedy(problem, variant, max_error)
+    return tin.vertices_rc(), tin.triangles(), tin.sse()
+
+
+@register("greedy", "greedy insertion of the worst point (Garland-Heckbert; variant=max_error|sse)")
+def greedy(
+    problem: Problem, *, rng, termination, progress=None, variant="max_error", max_error=None, **_
+):
+    """Registered method ``greedy``; deterministic, so ``rng`` is unused and budgets are
+    ignored (see the module docstring)."""
+    tin, history = run_greedy(problem, variant, max_error, progress)
+    inserted = tin.n_vertices - len(problem.fixed)
+    info = {"variant": variant}
+    if max_error is not None:
+        info["max_error"] = float(max_error)
+        info["stopped_early"] = tin.n_vertices < problem.n
+    return Result(
+        tin.vertices_rc(),
+        tin.triangles(),
+        history[-1][2],
+        history=history,
+        evaluations=inserted,
+        info=info,
+    )

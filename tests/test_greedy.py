@@ -1,0 +1,222 @@
+"""Greedy insertion against a slow, obvious greedy, against pydelatin, and its contract."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+from scipy.spatial import Delaunay
+
+import surfopt
+from conftest import random_surface
+from surfopt._tin import Tin
+from surfopt.errors import ParameterError
+from surfopt.grid import GridSurface
+from surfopt.optimize import registry
+from surfopt.optimize.greedy import greedy_insert
+from surfopt.optimize.problem import Problem, Termination, hull_points
+from test_tin import assert_delaunay, naive_owned, naive_residual
+
+# ----------------------------------------------------------------------------- naive greedy
+
+
+def exact_incircle(a, b, c, d):
+    """Python-int in-circle determinant of (x, y) points; sign-only use, any orientation."""
+    rows = [(p[0] - d[0], p[1] - d[1]) for p in (a, b, c)]
+    m = [(x, y, x * x + y * y) for x, y in rows]
+    det = (
+        m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
+        - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
+        + m[0][2] * (m[1][0] * m[2][1] - m[1][1] * m[2][0])
+    )
+    return det
+
+
+def naive_greedy_scipy(surface, n):
+    """Insert the worst point, re-triangulate from scratch with Qhull, recompute every error.
+
+    Returns the insertion order up to the first step whose Delaunay triangulation is not unique
+    (four cocircular vertices), where "the" Delaunay mesh, and so the next pick, is a choice.
+    """
+    H, W = surface.shape
+    pts = [tuple(int(x) for x in p) for p in hull_points(surface.valid)]
+    order = []
+    rr, cc = np.nonzero(surface.valid)
+    while len(pts) < n:
+        xy = np.array([(c, r) for r, c in pts], dtype=float)
+        tri = Delaunay(xy)
+        for i, simp in enumerate(tri.simplices):
+            for j in tri.neighbors[i]:
+                if j > i:
+                    other = [v for v in tri.simplices[j] if v not in simp][0]
+                    if (
+                        exact_incircle(
+                            *(xy[simp].astype(int).tolist()), xy[other].astype(int).tolist()
+                        )
+                        == 0
+                    ):
+                        return order
+        vset = set(pts)
+        cand = [(int(r), int(c)) for r, c in zip(rr, cc) if (r, c) not in vset]
+        where = tri.find_simplex(np.array([(c, r) for r, c in cand], dtype=float))
+        assert (where >= 0).all()
+        res = [
+            naive_residual(surface, np.array(pts), tri.simplices[w], r, c)
+            for (r, c), w in zip(cand, where)
+        ]
+        pick = cand[int(np.argmax(np.abs(res)))]
+        pts.append(pick)
+        order.append(pick)
+    return order
+
+
+def naive_next(tin, variant):
+    """The point greedy must insert next, from the TIN's current (Delaunay) mesh, point by point."""
+    s = tin.surface
+    v, tris = tin.vertices_rc(), tin.triangles()
+    owned = naive_owned(s, v, tris)
+    best_key, pick = -np.inf, None
+    for t, pts in zip(tris, owned):
+        pts = [p for p in pts if s.valid[p]]
+        if not pts:
+            continue
+        res = np.array([naive_residual(s, v, t, r, c) for r, c in pts])
+        key = np.abs(res).max() if variant == "max_error" else float((res**2).sum())
+        if key > best_key:
+            best_key, pick = key, pts[int(np.argmax(np.abs(res)))]
+    return pick
+
+
+def masked_surface(rng, H=14, W=16):
+    z = random_surface(rng, H, W, holes=True)
+    yy, xx = np.mgrid[0:H, 0:W]
+    z[(yy - H / 2) ** 2 / (H / 2) ** 2 + (xx - W / 2) ** 2 / (W / 2) ** 2 > 1.0] = np.nan
+    return GridSurface.from_array(z)
+
+
+# ----------------------------------------------------------------------------- tests
+
+
+def test_same_picks_as_scipy_greedy_while_the_mesh_is_unique():
+    rng = np.random.default_rng(10)
+    z = rng.random((12, 12))
+    z[np.add.outer(np.arange(12), np.arange(12)) > 11] = np.nan  # a triangle: 3 hull corners
+    s = GridSurface.from_array(z)
+    n = 40
+    expect = naive_greedy_scipy(s, n)
+    assert len(expect) >= 8, "test set-up: too short a prefix to compare"
+    v, _, _ = greedy_insert(s, n)
+    assert [tuple(p) for p in v[3 : 3 + len(expect)]] == expect
+
+
+@pytest.mark.parametrize("variant", ["max_error", "sse"])
+@pytest.mark.parametrize("masked", [False, True])
+def test_each_pick_is_the_naive_pick_on_the_current_mesh(variant, masked):
+    rng = np.random.default_rng(11 + masked)
+    s = masked_surface(rng) if masked else GridSurface.from_array(rng.random((12, 12)))
+    n = 45
+    tin = Tin(s, hull_points(s.valid), capacity=n, variant=variant)
+    while tin.n_vertices < n:
+        want = naive_next(tin, variant)
+        tin.run(tin.n_vertices + 1)
+        assert tuple(tin.vertices_rc()[-1]) == want
+    assert_delaunay(tin.vertices_rc(), tin.triangles())
+    ev = surfopt.evaluate(s, tin.vertices_rc(), tin.triangles())
+    assert tin.sse() == pytest.approx(ev.sse, rel=1e-9)
+
+
+@pytest.mark.parametrize("variant", ["max_error", "sse"])
+def test_masked_grid_exact_n_valid_unique_and_sse_matches(variant):
+    rng = np.random.default_rng(12)
+    s = masked_surface(rng, 40, 50)
+    n = 150
+    v, tris, e = greedy_insert(s, n, variant)
+    assert v.shape == (n, 2)
+    assert len(np.unique(v, axis=0)) == n
+    assert s.valid[v[:, 0], v[:, 1]].all()
+    ev = surfopt.evaluate(s, v, tris)
+    assert ev.uncovered == 0
+    assert e == pytest.approx(ev.sse, rel=1e-9)
+    assert_delaunay(v, tris)
+
+
+def test_optimize_method_returns_exactly_n_with_its_own_triangles():
+    rng = np.random.default_rng(13)
+    s = GridSurface.from_array(random_surface(rng, 30, 35))
+    v, tris, e = greedy_insert(s, 80)
+    r = surfopt.optimize(s, 80, method="greedy", time_limit=1e-6)  # budget ignored: exactly n
+    assert r.n_vertices == 80
+    assert r.sse == pytest.approx(e, rel=1e-9)
+    # finalize re-indexed the same triangles
+    ours = {tuple(sorted(map(tuple, v[t]))) for t in tris}
+    theirs = {tuple(sorted(map(tuple, r.vertices_rc[t]))) for t in r.triangles}
+    assert ours == theirs
+    h = np.array(r.history)
+    assert 5 <= len(h) <= 30
+    assert np.all(np.diff(h[:, 0]) >= 0) and h[0, 0] == 0 and h[-1, 0] == 80 - 4
+    assert r.evaluations == 76
+    assert surfopt.optimize(s, 80, method="greedy").vertices_rc.tolist() == r.vertices_rc.tolist()
+
+
+def test_max_error_threshold_stops_at_the_first_mesh_below_it():
+    rng = np.random.default_rng(15)
+    s = GridSurface.from_array(random_surface(rng, 30, 30))
+    for variant in ("max_error", "sse"):
+        tin = Tin(s, hull_points(s.valid), capacity=120, variant=variant)
+        errs = {}
+        while True:
+            errs[tin.n_vertices] = surfopt.evaluate(s, tin.vertices_rc(), tin.triangles()).max_error
+            if tin.n_vertices == 120:
+                break
+            tin.run(tin.n_vertices + 1)
+        ks = sorted(errs)
+        k0 = max(k for k in ks if k > 30 and errs[k] < min(errs[j] for j in ks if j < k) - 1e-9)
+        thr = 0.5 * (errs[k0] + min(errs[j] for j in ks if j < k0))
+        v, tris, _ = greedy_insert(s, 400, variant, max_error=thr)
+        assert len(v) == k0
+        assert surfopt.evaluate(s, v, tris).max_error <= thr
+    solve = registry.get("greedy")
+    r = solve(Problem(s, 400), rng=None, termination=Termination(), max_error=1e9)
+    assert len(r.vertices_rc) == 4 and r.info["stopped_early"]
+
+
+def test_bad_options():
+    s = GridSurface.from_array(np.random.default_rng(0).random((10, 10)))
+    with pytest.raises(ParameterError, match="variant"):
+        surfopt.optimize(s, 10, method="greedy", variant="best")
+    with pytest.raises(ParameterError, match="max_error"):
+        surfopt.optimize(s, 10, method="greedy", max_error=-1)
+    with pytest.raises(ParameterError, match="n"):
+        greedy_insert(s)
+
+
+def _delatin_points(z, n):
+    from pydelatin import Delatin
+
+    d = Delatin(z, max_points=n, max_error=0.0)
+    p = d.vertices
+    # pydelatin's y runs up from the last row
+    return np.c_[z.shape[0] - 1 - p[:, 1], p[:, 0]].astype(np.int64), d.triangles.astype(np.int64)
+
+
+def test_against_pydelatin_on_jacksboro(jacksboro):
+    z = jacksboro.astype(np.float64)
+    s = GridSurface.from_array(z)
+    n = 1000
+    greedy_insert(s, 50)  # numba compile / cache load is not timed
+    _delatin_points(z, 50)
+    ours_t, theirs_t = [], []
+    for _ in range(3):
+        t0 = time.perf_counter()
+        v, tris, _ = greedy_insert(s, n)
+        ours_t.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        pv, ptris = _delatin_points(z, n)
+        theirs_t.append(time.perf_counter() - t0)
+    assert len(pv) == n and len(v) == n
+    ours = surfopt.evaluate(s, v, tris)
+    theirs = surfopt.evaluate(s, pv, ptris)  # pydelatin's own mesh
+    assert ours.max_error <= 1.10 * theirs.max_error
+    assert ours.sse <= 1.10 * theirs.sse
+    assert np.median(ours_t) <= 10 * np.median(theirs_t)
