@@ -220,3 +220,17 @@ def test_against_pydelatin_on_jacksboro(jacksboro):
     assert ours.max_error <= 1.10 * theirs.max_error
     assert ours.sse <= 1.10 * theirs.sse
     assert np.median(ours_t) <= 10 * np.median(theirs_t)
+
+
+@pytest.mark.parametrize("threshold", [150.0, 60.0])
+def test_golden_counts_against_pydelatin_error_threshold(jacksboro, threshold):
+    """Stopping at a max error gives pydelatin's exact point and triangle counts (delatin-style
+    golden test, with pydelatin as the independent source of the counts)."""
+    from pydelatin import Delatin
+
+    z = jacksboro.astype(np.float64)
+    d = Delatin(z, max_error=threshold)
+    v, tris, _ = greedy_insert(GridSurface.from_array(z), z.size, max_error=threshold)
+    assert (len(v), len(tris)) == (len(d.vertices), len(d.triangles))
+    r = surfopt.optimize(GridSurface.from_array(z), z.size, method="greedy", max_error=threshold)
+    assert r.n_vertices == len(d.vertices) and r.info["stopped_early"]

@@ -55,6 +55,56 @@ def importer_options(fn):
             help="Stored value meaning no data.",
         ),
         click.option("--key", default=None, help="Array name inside an .npz file."),
+        # range images
+        click.option(
+            "--depth-scale",
+            type=float,
+            default=None,
+            help="Range images: depth units per stored unit (0.001: millimetre PNG in metres).",
+        ),
+        click.option("--fx", type=float, default=None, help="Range images: focal length x (px)."),
+        click.option("--fy", type=float, default=None, help="Range images: focal length y (px)."),
+        click.option("--cx", type=float, default=None, help="Range images: principal point x."),
+        click.option("--cy", type=float, default=None, help="Range images: principal point y."),
+        click.option(
+            "--intrinsics",
+            default=None,
+            metavar="FILE.json",
+            help="Range images: JSON with fx fy cx cy (or K, or Open3D's intrinsic_matrix).",
+        ),
+        click.option(
+            "--max-depth-jump",
+            type=float,
+            default=None,
+            help="Leave out faces whose depth jumps by more than this share of the depth per "
+            "pixel along an edge (range images; default 0.1; inf: off).",
+        ),
+        click.option(
+            "--max-nodata",
+            type=float,
+            default=None,
+            help="Leave out faces more than this share of whose pixels are no data "
+            "(default 0.1; 0: any).",
+        ),
+        # cylindrical scans
+        click.option(
+            "--axis",
+            default=None,
+            help="Scans: axis y (default), x, z, pca, DX,DY,DZ or DX,DY,DZ,PX,PY,PZ.",
+        ),
+        click.option(
+            "--axis-center",
+            type=click.Choice(["fit", "centroid"]),
+            default=None,
+            help="Scans: an axis without a point passes through the best-fit cylinder's centre "
+            "(default) or the centroid.",
+        ),
+        click.option(
+            "--grid",
+            default=None,
+            metavar="HxW",
+            help="Scans: unwrapped grid, rows along the axis x columns around it (e.g. 256x256).",
+        ),
     )(fn)
 
 
@@ -66,7 +116,19 @@ def importer_kwargs(params: dict) -> dict:
 
 
 #: Names of importer options that other modules add to ``importer_options``.
-EXTRA_IMPORTER_OPTIONS: list[str] = []
+EXTRA_IMPORTER_OPTIONS: list[str] = [
+    "depth_scale",
+    "fx",
+    "fy",
+    "cx",
+    "cy",
+    "intrinsics",
+    "max_depth_jump",
+    "max_nodata",
+    "axis",
+    "axis_center",
+    "grid",
+]
 
 
 def output_options(fn):

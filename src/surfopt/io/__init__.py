@@ -19,6 +19,10 @@ READERS: dict = {}
 EXTENSIONS: dict = {}
 #: Functions ``guess(path) -> kind or None`` tried in order for ``kind="auto"``.
 GUESSERS: list = []
+#: Importer options that only one kind takes: giving one settles ``kind="auto"``.
+OPTION_KINDS: dict = {}
+#: Options read by the exporter (``surfopt.mesh``), kept in ``surface.metadata`` for it.
+MESH_OPTIONS = ("max_nodata", "max_depth_jump")
 
 
 def register_reader(kind: str, extensions):
@@ -45,6 +49,7 @@ def _load_builtin():
 
 def guess_kind(path: Path) -> str:
     """The kind of a file for ``kind="auto"``: asked of each guesser, then by extension."""
+    _load_builtin()
     for guess in GUESSERS:
         kind = guess(path)
         if kind:
@@ -89,8 +94,17 @@ def read_surface(path, kind: str = "auto", **options) -> GridSurface:
         raise InputError(p, "cannot be read (permission denied)")
     if p.stat().st_size == 0:
         raise InputError(p, "is empty")
+    from ..mesh import mesh_options
+
+    for_mesh = mesh_options(**{k: options.pop(k) for k in MESH_OPTIONS if k in options})
     if kind == "auto":
-        kind = guess_kind(p)
+        hinted = {
+            OPTION_KINDS[k] for k, v in options.items() if v is not None and k in OPTION_KINDS
+        }
+        if len(hinted) == 1 and p.suffix.lower() in EXTENSIONS.get(next(iter(hinted)), ()):
+            kind = hinted.pop()
+        else:
+            kind = guess_kind(p)
     if kind not in READERS:
         raise ParameterError(
             f"kind must be auto or one of {', '.join(sorted(READERS))}, got {kind!r}"
@@ -102,4 +116,5 @@ def read_surface(path, kind: str = "auto", **options) -> GridSurface:
     except SurfoptError as exc:
         raise InputError(p, str(exc)) from exc
     surface.metadata.setdefault("source", str(p))
+    surface.metadata.update(for_mesh)
     return surface
