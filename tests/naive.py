@@ -82,3 +82,84 @@ def matplotlib_sse(z, valid, vertices_rc, triangles, vertices_z=None):
     ok = ~np.ma.getmaskarray(zi)
     d = z[rr, cc][ok] - np.asarray(zi)[ok]
     return float((d * d).sum()), float(np.abs(d).max(initial=0.0)), int((~ok).sum())
+
+
+def naive_mesh_heights(z, valid, vertices, triangles, nudge=(1e-6, 1e-9), tol=1e-9):
+    """Mesh heights point by point, for meshes with float vertices (twin of ``rasterize_mesh``).
+
+    A triangle owns a grid point when the point moved by ``nudge`` = (dx, dy) lies strictly
+    inside it (barycentric weights all > 0); it covers the point when the unmoved point is
+    within ``tol`` grid units of it. The height comes from barycentric interpolation; among
+    several owners of a valid point the one farthest from ``z`` wins.
+
+    Parameters
+    ----------
+    z : ndarray of shape (H, W)
+    valid : ndarray of shape (H, W), bool
+    vertices : ndarray of shape (k, 3)
+        (x, y, z) = (col, row, height).
+    triangles : ndarray of shape (m, 3), int
+
+    Returns
+    -------
+    height : ndarray of shape (H, W)
+        NaN where uncovered.
+    count : ndarray of shape (H, W), int
+    covered : ndarray of shape (H, W), bool
+    """
+    H, W = z.shape
+    v = np.asarray(vertices, dtype=float)
+    height = np.full((H, W), np.nan)
+    count = np.zeros((H, W), dtype=int)
+    covered = np.zeros((H, W), dtype=bool)
+    for r in range(H):
+        for c in range(W):
+            owners, border = [], []
+            for a, b, cc in np.asarray(triangles):
+                (xa, ya, za), (xb, yb, zb), (xc, yc, zc) = v[a], v[b], v[cc]
+                corners = ((xa, ya), (xb, yb), (xc, yc))
+                if (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya) == 0:
+                    continue
+                w = _barycentric(corners, c + nudge[0], r + nudge[1])
+                l0, l1, l2 = _barycentric(corners, float(c), float(r))
+                h = l0 * za + l1 * zb + l2 * zc
+                if min(w) > 0:
+                    owners.append(h)
+                    continue
+                # distance from the point to the triangle, when outside: to its nearest edge
+                if min(l0, l1, l2) >= 0:
+                    border.append(h)
+                    continue
+                dist = min(
+                    _segment_distance(c, r, p, q)
+                    for p, q in (((xa, ya), (xb, yb)), ((xb, yb), (xc, yc)), ((xc, yc), (xa, ya)))
+                )
+                if dist <= tol:
+                    border.append(h)
+            count[r, c] = len(owners)
+            if owners:
+                covered[r, c] = True
+                if valid[r, c]:
+                    height[r, c] = max(owners, key=lambda h: abs(z[r, c] - h))
+                else:
+                    height[r, c] = owners[0]
+            elif border:
+                covered[r, c] = True
+                height[r, c] = border[0]
+    return height, count, covered
+
+
+def _segment_distance(px, py, p, q):
+    (x0, y0), (x1, y1) = p, q
+    dx, dy = x1 - x0, y1 - y0
+    t = ((px - x0) * dx + (py - y0) * dy) / (dx * dx + dy * dy)
+    t = min(max(t, 0.0), 1.0)
+    return float(np.hypot(px - (x0 + t * dx), py - (y0 + t * dy)))
+
+
+def _barycentric(corners, px, py):
+    (xa, ya), (xb, yb), (xc, yc) = corners
+    det = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
+    l1 = ((px - xa) * (yc - ya) - (xc - xa) * (py - ya)) / det
+    l2 = ((xb - xa) * (py - ya) - (px - xa) * (yb - ya)) / det
+    return 1.0 - l1 - l2, l1, l2

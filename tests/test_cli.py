@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import trimesh
 from click.testing import CliRunner
-from naive import matplotlib_sse
 
+from naive import matplotlib_sse
 from surfopt.cli import cli
 
 
@@ -35,7 +35,9 @@ def test_convert_jacksboro_png_ply_obj_report(jacksboro_png, jacksboro, tmp_path
     assert report["n_vertices"] == len(v) == 1000 and report["grid_shape"] == [344, 403]
     ply = trimesh.load(tmp_path / "m.ply", process=False)
     assert len(ply.vertices) == 1000
-    obj_vertices = [ln for ln in (tmp_path / "m.obj").read_text().splitlines() if ln.startswith("v ")]
+    obj_vertices = [
+        ln for ln in (tmp_path / "m.obj").read_text().splitlines() if ln.startswith("v ")
+    ]
     assert len(obj_vertices) == 1000
     # Exported vertex k is vertices_rc[k] in world coordinates (x = col, y = -row, z = height).
     np.testing.assert_allclose(ply.vertices[:, 0], v[:, 1])
@@ -53,8 +55,21 @@ def test_convert_jacksboro_png_ply_obj_report(jacksboro_png, jacksboro, tmp_path
 def test_fraction_picture_ascii(tmp_path):
     rng = np.random.default_rng(0)
     np.save(tmp_path / "s.npy", rng.normal(size=(30, 40)).cumsum(0))
-    res = run("convert", tmp_path / "s.npy", "-o", tmp_path / "s.ply", "--fraction", 0.05,
-              "--picture", tmp_path / "s.png", "--ascii", "--method", "uniform", "--report", tmp_path / "s.json")
+    res = run(
+        "convert",
+        tmp_path / "s.npy",
+        "-o",
+        tmp_path / "s.ply",
+        "--fraction",
+        0.05,
+        "--picture",
+        tmp_path / "s.png",
+        "--ascii",
+        "--method",
+        "uniform",
+        "--report",
+        tmp_path / "s.json",
+    )
     assert res.exit_code == 0, res.output
     assert (tmp_path / "s.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (tmp_path / "s.ply").read_bytes().startswith(b"ply\nformat ascii")
@@ -67,8 +82,19 @@ def test_same_seed_same_mesh(tmp_path):
     np.save(tmp_path / "s.npy", rng.normal(size=(25, 25)))
     outs = []
     for i in range(2):
-        res = run("convert", tmp_path / "s.npy", "-o", tmp_path / f"{i}.ply", "-n", 50,
-                  "--method", "random", "--seed", 7, "-q")
+        res = run(
+            "convert",
+            tmp_path / "s.npy",
+            "-o",
+            tmp_path / f"{i}.ply",
+            "-n",
+            50,
+            "--method",
+            "random",
+            "--seed",
+            7,
+            "-q",
+        )
         assert res.exit_code == 0
         outs.append((tmp_path / f"{i}.ply").read_bytes())
     assert outs[0] == outs[1]
@@ -127,21 +153,41 @@ def test_unwritable_folder(tmp_path, monkeypatch):
     ro = tmp_path / "ro"
     ro.mkdir()
     real = os.access
-    monkeypatch.setattr(os, "access", lambda p, m: False if str(p) == str(ro) and m == os.W_OK else real(p, m))
+    monkeypatch.setattr(
+        os, "access", lambda p, m: False if str(p) == str(ro) and m == os.W_OK else real(p, m)
+    )
     res = run("convert", tmp_path / "good.npy", "-o", ro / "o.ply", "-n", 5, "--method", "uniform")
     assert res.exit_code == 1
-    assert res.stderr.strip() == f"surfopt: error: {ro / 'o.ply'}: cannot be written: folder {ro} is not writable"
+    assert (
+        res.stderr.strip()
+        == f"surfopt: error: {ro / 'o.ply'}: cannot be written: folder {ro} is not writable"
+    )
     assert not list(ro.iterdir())
 
 
 def test_console_script_exit_code_and_debug(tmp_path):
     exe = [sys.executable, "-m", "surfopt"]
-    bad = subprocess.run([*exe, "convert", str(tmp_path / "nope.png"), "-o", str(tmp_path / "o.ply"), "-n", "5"],
-                         capture_output=True, text=True)
+    bad = subprocess.run(
+        [*exe, "convert", str(tmp_path / "nope.png"), "-o", str(tmp_path / "o.ply"), "-n", "5"],
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 1
     assert bad.stderr.strip() == f"surfopt: error: {tmp_path / 'nope.png'}: no such file"
-    dbg = subprocess.run([*exe, "convert", str(tmp_path / "nope.png"), "-o", str(tmp_path / "o.ply"), "-n", "5",
-                          "--debug"], capture_output=True, text=True)
+    dbg = subprocess.run(
+        [
+            *exe,
+            "convert",
+            str(tmp_path / "nope.png"),
+            "-o",
+            str(tmp_path / "o.ply"),
+            "-n",
+            "5",
+            "--debug",
+        ],
+        capture_output=True,
+        text=True,
+    )
     assert dbg.returncode != 0 and "Traceback" in dbg.stderr
 
 

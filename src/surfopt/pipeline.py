@@ -29,6 +29,9 @@ class ConvertOptions:
     ascii: bool = False
     importer: dict = field(default_factory=dict)
     method_options: dict = field(default_factory=dict)
+    #: Also run the baselines (fast-simplification, greedy, pydelatin) at the same n and add
+    #: their figures, and our SSE's ratio to each, to the report (``baselines`` section).
+    baselines: bool = False
 
     def budget(self, n_valid: int) -> int:
         """The vertex count for a surface with ``n_valid`` valid points."""
@@ -109,6 +112,10 @@ def convert(
     report["seconds_total"] = time.perf_counter() - t0
     report["output"] = str(outs[0]) if len(outs) == 1 else [str(p) for p in outs]
     report["faces_exported"] = int(len(mesh.faces))
+    if options.baselines:
+        from .compare import baselines_section
+
+        report["baselines"] = baselines_section(surface, result, seed=options.seed)
     for p, data in zip(outs, encoded, strict=True):
         write_atomic(p, data)
     if report_path is not None:

@@ -71,6 +71,12 @@ def _attach():
 
     for command in (convert, demo, methods, batch):
         cli.add_command(command)
+    from .paper import paper  # the paper's experiments (issue 4)
+
+    cli.add_command(paper)
+    from .compare import compare  # methods against the baselines (issue 7)
+
+    cli.add_command(compare)
 
 
 _attach()

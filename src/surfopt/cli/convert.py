@@ -19,9 +19,17 @@ from .progress import progress_bar
     "--picture", "picture_path", default=None, help="Write a PNG of mesh and error map here."
 )
 @click.option("--ascii", is_flag=True, help="ASCII PLY instead of binary.")
+@click.option(
+    "--baselines",
+    is_flag=True,
+    help="Add to the report the figures of fast-simplification, greedy and pydelatin at the "
+    "same n, and our SSE's ratio to each.",
+)
 @importer_options
 @output_options
-def convert(input_path, output, report_path, picture_path, ascii, quiet, debug, **params):
+def convert(
+    input_path, output, report_path, picture_path, ascii, baselines, quiet, debug, **params
+):
     """Convert a height image, range image or scan to an optimized mesh.
 
     \b
@@ -40,6 +48,7 @@ def convert(input_path, output, report_path, picture_path, ascii, quiet, debug, 
         kind=params.pop("kind"),
         ascii=ascii,
         importer=importer,
+        baselines=baselines,
     )
     with progress_bar("optimizing", quiet) as progress:
         report = run_convert(

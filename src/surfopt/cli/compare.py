@@ -1,0 +1,147 @@
+"""``surfopt compare``: our methods against greedy meshers and quadric decimators, at the same n."""
+
+from __future__ import annotations
+
+import shlex
+import sys
+
+import click
+
+from .options import importer_kwargs, importer_options, output_options
+
+
+@click.command()
+@click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=True, path_type=str))
+@click.option("-o", "--output-dir", required=True, help="Folder for compare.md, compare.csv, PNGs.")
+@click.option("-n", "n", type=int, default=None, help="Vertex count (corners included).")
+@click.option(
+    "--fraction", type=float, default=None, help="Vertex count as a fraction of the valid points."
+)
+@click.option(
+    "--methods",
+    default="ega,fga,greedy,pydelatin,fast-simplification,open3d,uniform,random",
+    show_default=True,
+    help="Comma-separated methods: registry methods and decimators (fast-simplification, open3d).",
+)
+@click.option("--seed", type=int, default=0, show_default=True, help="Random seed.")
+@click.option(
+    "--time-limit", type=float, default=None, help="Seconds each optimizer may run (per n)."
+)
+@click.option("--max-evaluations", type=int, default=None, help="Fitness evaluations allowed.")
+@click.option(
+    "--sweep",
+    default=None,
+    metavar="F1,F2,...",
+    help="Also run every method at these fractions of the valid points (error-vs-n curves), "
+    "e.g. 0.002,0.005,0.01,0.02.",
+)
+@click.option(
+    "--decimator-z-scale",
+    default="auto",
+    show_default=True,
+    help="Height multiplier before quadric decimation: a number, or 'auto' (1; divided by 10 "
+    "each time the decimator stalls above its target).",
+)
+@click.option("--no-pictures", is_flag=True, help="Tables only.")
+@importer_options
+@output_options
+def compare(
+    input_path,
+    output_dir,
+    n,
+    fraction,
+    methods,
+    seed,
+    time_limit,
+    max_evaluations,
+    sweep,
+    decimator_z_scale,
+    no_pictures,
+    quiet,
+    debug,
+    **params,
+):
+    """Compare methods at the same vertex count, all scored by one evaluator.
+
+    Writes OUTPUT_DIR/compare.md and compare.csv (SSE, RMSE, max error, vertices, gaps, folds,
+    seconds) and meshes.png, errors.png (and sweep.png, sweep.csv with --sweep). A method that
+    is not registered, or a decimator whose package fails, is skipped with a note.
+
+    \b
+    Examples:
+      surfopt compare dem.png -o cmp/ --fraction 0.01
+      surfopt compare disp.npz -o cmp/ -n 2000 --methods greedy,pydelatin,open3d
+      surfopt compare dem.tif -o cmp/ --fraction 0.01 --sweep 0.002,0.005,0.01,0.02
+    """
+    from ..compare import compare as run_compare
+    from ..compare import parse_fractions, parse_methods, prepare_output_dir, write_outputs
+    from ..compare import sweep as run_sweep
+    from ..external import resolve_z_scale
+    from ..io import read_surface
+    from ..pipeline import ConvertOptions
+
+    names = parse_methods(methods)
+    fractions = parse_fractions(sweep) if sweep is not None else []
+    z_scale = "auto" if decimator_z_scale == "auto" else _z_number(decimator_z_scale)
+    if z_scale != "auto":
+        resolve_z_scale(z_scale)  # rejects 0, negatives, inf before any work
+    prepare_output_dir(output_dir)
+    importer = importer_kwargs(params)
+    surface = read_surface(input_path, kind=params.pop("kind"), **importer)
+    budget = ConvertOptions(n=n, fraction=fraction).budget(surface.n_valid)
+
+    def log(message):
+        if not quiet:
+            click.echo(f"compare: {message}", err=True)
+
+    runs = run_compare(
+        surface,
+        budget,
+        names,
+        seed=seed,
+        time_limit=time_limit,
+        max_evaluations=max_evaluations,
+        z_scale=z_scale,
+        error_maps=not no_pictures,
+        log=log,
+    )
+    rows = None
+    if fractions:
+        rows = run_sweep(
+            surface,
+            fractions,
+            names,
+            seed=seed,
+            time_limit=time_limit,
+            max_evaluations=max_evaluations,
+            z_scale=z_scale,
+            log=log,
+        )
+    settings = {"seed": seed, "time limit": f"{time_limit} s" if time_limit else "method default"}
+    settings["decimator z-scale"] = decimator_z_scale
+    written = write_outputs(
+        output_dir,
+        surface,
+        runs,
+        sweep_rows=rows,
+        input_name=click.format_filename(input_path, shorten=True),
+        command="surfopt " + " ".join(shlex.quote(a) for a in sys.argv[1:])
+        if sys.argv and sys.argv[0].endswith("surfopt")
+        else None,
+        settings=settings,
+        pictures=not no_pictures,
+    )
+    if not quiet:
+        click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)
+    return 0
+
+
+def _z_number(text):
+    from ..errors import ParameterError
+
+    try:
+        return float(text)
+    except ValueError:
+        raise ParameterError(
+            f"--decimator-z-scale: must be a positive number or 'auto', got {text!r}"
+        ) from None
