@@ -303,13 +303,14 @@ def test_batch_options_and_bad_arguments(tmp_path):
 
 
 def test_every_convert_option_reaches_the_conversions():
-    from surfopt.cli.batch import _convert_options, batch
+    from surfopt.cli.batch import batch
+    from surfopt.cli.options import convert_options
 
     args = ["in", "-o", "out", "-n", "30", "--seed", "3", "--z-scale", "2", "--spacing", "0.5"]
     args += ["--method", "uniform", "--time-limit", "9", "--kind", "height", "--ascii"]
     ctx = batch.make_context("batch", args)
     params = dict(ctx.params)
-    opts = _convert_options(params, params.pop("ascii"), params.pop("baselines"))
+    opts = convert_options(params, ascii=params.pop("ascii"), baselines=params.pop("baselines"))
     assert (opts.n, opts.seed, opts.method, opts.time_limit, opts.kind) == (
         30,
         3,

@@ -6,8 +6,7 @@ import sys
 
 import click
 
-from ..pipeline import ConvertOptions
-from .options import budget_options, importer_kwargs, importer_options, output_options
+from .options import budget_options, convert_options, importer_options, output_options
 
 
 @click.command()
@@ -82,7 +81,7 @@ def batch(
     """
     from ..batch import run_batch
 
-    options = _convert_options(params, ascii, baselines)
+    options = convert_options(params, ascii=ascii, baselines=baselines)
     bar = BatchProgress(quiet)
     result = run_batch(
         in_dir,
@@ -115,23 +114,6 @@ def batch(
             err=True,
         )
     return 1 if result.failed else 0
-
-
-def _convert_options(params: dict, ascii: bool, baselines: bool = False) -> ConvertOptions:
-    """The ``convert`` options, from the same decorators ``convert`` uses."""
-    importer = importer_kwargs(params)
-    return ConvertOptions(
-        n=params.pop("n"),
-        fraction=params.pop("fraction"),
-        method=params.pop("method"),
-        seed=params.pop("seed"),
-        time_limit=params.pop("time_limit"),
-        max_evaluations=params.pop("max_evaluations"),
-        kind=params.pop("kind"),
-        ascii=ascii,
-        importer=importer,
-        baselines=baselines,
-    )
 
 
 class BatchProgress:

@@ -4,9 +4,8 @@ from __future__ import annotations
 
 import click
 
-from ..pipeline import ConvertOptions
 from ..pipeline import convert as run_convert
-from .options import budget_options, importer_kwargs, importer_options, output_options
+from .options import budget_options, convert_options, importer_options, output_options
 from .progress import progress_bar
 
 
@@ -37,19 +36,7 @@ def convert(
       surfopt convert dem.png -o dem.ply -n 1000 --report dem.json
       surfopt convert depth.png -o depth.obj --fraction 0.01 --kind range --depth-scale 0.001
     """
-    importer = importer_kwargs(params)
-    options = ConvertOptions(
-        n=params.pop("n"),
-        fraction=params.pop("fraction"),
-        method=params.pop("method"),
-        seed=params.pop("seed"),
-        time_limit=params.pop("time_limit"),
-        max_evaluations=params.pop("max_evaluations"),
-        kind=params.pop("kind"),
-        ascii=ascii,
-        importer=importer,
-        baselines=baselines,
-    )
+    options = convert_options(params, ascii=ascii, baselines=baselines)
     with progress_bar("optimizing", quiet) as progress:
         report = run_convert(
             input_path,

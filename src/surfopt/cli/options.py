@@ -137,3 +137,25 @@ def output_options(fn):
         click.option("-q", "--quiet", is_flag=True, help="No progress bar or summary."),
         click.option("--debug", is_flag=True, help="Show tracebacks."),
     )(fn)
+
+
+def convert_options(params: dict, **extra):
+    """The :class:`~surfopt.pipeline.ConvertOptions` of a command built with these decorators.
+
+    Pops the budget and importer options out of ``params``; ``extra`` sets the remaining fields
+    (``ascii``, ``baselines``, ...).
+    """
+    from ..pipeline import ConvertOptions
+
+    importer = importer_kwargs(params)
+    return ConvertOptions(
+        n=params.pop("n"),
+        fraction=params.pop("fraction"),
+        method=params.pop("method"),
+        seed=params.pop("seed"),
+        time_limit=params.pop("time_limit"),
+        max_evaluations=params.pop("max_evaluations"),
+        kind=params.pop("kind"),
+        importer=importer,
+        **extra,
+    )
