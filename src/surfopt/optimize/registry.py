@@ -52,4 +52,4 @@ def _load_builtin():
         importlib.import_module(f"{__package__}.{module}")
 
 
-BUILTIN_MODULES = ("baselines", "greedy", "ega", "fga")
+BUILTIN_MODULES = ("baselines", "greedy", "ega", "fga", "pydelatin_method")
