@@ -15,7 +15,7 @@ which on steep ground is below the vertical error scored here, while on a flatte
 useful order. ``"auto"`` (the default) decimates the mesh as it is (``z_scale`` 1: grid units,
 z = height) and only when the decimator stalls above its target (``fast_simplification`` on
 steep terrain such as jacksboro in pixel units) retries with the heights divided by 10, up to
-three times. What other scales measured is in ``docs/compare.md``.
+three times. What other scales measured is in the README ("How surfopt compares").
 """
 
 from __future__ import annotations
