@@ -132,6 +132,15 @@ def parse_methods(methods) -> list[str]:
         known = set()
     known |= set(EXTERNAL) | set(PLANNED) | {"greedy", "pydelatin", "uniform", "random"}
     for m in names:
+        if "+" in m:  # a registry method with modifiers beyond the paper's model: greedy+ddt+lsq
+            from .optimize.refine import parse_spec
+
+            base, _ = parse_spec(m)
+            if base in EXTERNAL or base not in known:
+                raise ParameterError(
+                    f"--methods: {m!r}: +ddt/+lsq/+loop apply to registry methods, not {base!r}"
+                )
+            continue
         if m not in known:
             raise ParameterError(
                 f"--methods: unknown method {m!r}; choose from {', '.join(sorted(known))}"
@@ -213,18 +222,21 @@ def run_method(
             score = score_mesh(surface, d.vertices, d.triangles, error_map=error_map)
             return Run(method, n, "ok", "", score, d.seconds, d.vertices, d.triangles, info)
         from .optimize import optimize, registry
+        from .optimize.refine import parse_spec
 
-        if method not in registry.names():
-            return Run(method, n, "skipped", f"method {method!r} is not registered in this build")
+        base, model = parse_spec(method)  # "greedy+ddt+lsq" -> greedy with the richer model
+        if base not in registry.names():
+            return Run(method, n, "skipped", f"method {base!r} is not registered in this build")
         _warm_up(method)
         t0 = time.perf_counter()
         result = optimize(
             surface,
             n,
-            method=method,
+            method=base,
             seed=seed,
             time_limit=time_limit,
             max_evaluations=max_evaluations,
+            **model,
         )
         secs = time.perf_counter() - t0
         verts = grid_vertices(surface, result)
@@ -246,11 +258,15 @@ def _warm_up(method: str) -> None:
         return
     _WARM.add(method)
     from .optimize import optimize
+    from .optimize.refine import parse_spec
 
     rng = np.random.default_rng(0)
     tiny = GridSurface.from_array(rng.normal(size=(12, 12)).cumsum(0))
     try:
-        optimize(tiny, 10, method=method, time_limit=0.5, max_evaluations=200)
+        base, model = parse_spec(method)
+        if "in_loop" in model:
+            model["in_loop"] = 0.2
+        optimize(tiny, 10, method=base, time_limit=0.5, max_evaluations=200, **model)
     except Exception:  # the real run will report the failure
         pass
 

@@ -32,9 +32,34 @@ class ConvertOptions:
     #: Also run the baselines (fast-simplification, greedy, pydelatin) at the same n and add
     #: their figures, and our SSE's ratio to each, to the report (``baselines`` section).
     baselines: bool = False
+    #: Beyond the paper's model (:mod:`surfopt.optimize.refine`): "delaunay" or "ddt" (flips).
+    triangulation: str = "delaunay"
+    #: "grid" or "lsq" (least-squares vertex heights).
+    heights: str = "grid"
+    #: Seconds of selection exchanges under that model, after the method (None: off).
+    in_loop: float | None = None
+    #: Error bounds: the smallest n meeting them (:mod:`surfopt.optimize.target`); -n /
+    #: --fraction, if given, cap n.
+    target_rmse: float | None = None
+    target_max_error: float | None = None
+
+    @property
+    def has_target(self) -> bool:
+        return self.target_rmse is not None or self.target_max_error is not None
+
+    def model_options(self) -> dict:
+        """The refinement keywords of :func:`surfopt.optimize.optimize`."""
+        return {
+            "triangulation": self.triangulation,
+            "heights": self.heights,
+            "in_loop": self.in_loop,
+        }
 
     def budget(self, n_valid: int) -> int:
-        """The vertex count for a surface with ``n_valid`` valid points."""
+        """The vertex count for a surface with ``n_valid`` valid points (with a target and no
+        -n / --fraction: ``n_valid``, the cap of the search)."""
+        if self.has_target and self.n is None and self.fraction is None:
+            return n_valid
         if (self.n is None) == (self.fraction is None):
             raise ParameterError("give exactly one of -n N or --fraction F")
         if self.n is not None:
@@ -89,16 +114,27 @@ def convert(
         check_writable(picture_path, (".png",))
     surface = read_surface(input_path, kind=options.kind, **options.importer)
     n = options.budget(surface.n_valid)
-    result = optimize(
-        surface,
-        n,
+    run = dict(
         method=options.method or DEFAULT_METHOD,
         seed=options.seed,
         time_limit=options.time_limit,
         max_evaluations=options.max_evaluations,
         progress=progress,
+        **options.model_options(),
         **options.method_options,
     )
+    if options.has_target:
+        from .optimize.target import smallest_n
+
+        result = smallest_n(
+            surface,
+            target_rmse=options.target_rmse,
+            target_max_error=options.target_max_error,
+            n_max=n,
+            **run,
+        )
+    else:
+        result = optimize(surface, n, **run)
     ev = evaluate(
         surface,
         result.vertices_rc,

@@ -32,6 +32,47 @@ def budget_options(fn):
         click.option(
             "--max-evaluations", type=int, default=None, help="Fitness evaluations allowed."
         ),
+        model_options,
+    )(fn)
+
+
+def model_options(fn):
+    """Beyond the paper's model: --triangulation, --heights, --in-loop, --target-rmse,
+    --target-max-error (part of :func:`budget_options`)."""
+    return _compose(
+        click.option(
+            "--triangulation",
+            type=click.Choice(["delaunay", "ddt"]),
+            default="delaunay",
+            show_default=True,
+            help="ddt: flip edges to lower the error (data-dependent triangulation).",
+        ),
+        click.option(
+            "--heights",
+            type=click.Choice(["grid", "lsq"]),
+            default="grid",
+            show_default=True,
+            help="lsq: least-squares vertex heights instead of the grid's.",
+        ),
+        click.option(
+            "--in-loop",
+            type=float,
+            default=None,
+            metavar="SECONDS",
+            help="Then move the selection under that model for this long (needs ddt or lsq).",
+        ),
+        click.option(
+            "--target-rmse",
+            type=float,
+            default=None,
+            help="The smallest n whose RMSE is at most this (-n / --fraction cap it).",
+        ),
+        click.option(
+            "--target-max-error",
+            type=float,
+            default=None,
+            help="The smallest n whose max error is at most this (-n / --fraction cap it).",
+        ),
     )(fn)
 
 
@@ -157,5 +198,10 @@ def convert_options(params: dict, **extra):
         max_evaluations=params.pop("max_evaluations"),
         kind=params.pop("kind"),
         importer=importer,
+        triangulation=params.pop("triangulation", "delaunay"),
+        heights=params.pop("heights", "grid"),
+        in_loop=params.pop("in_loop", None),
+        target_rmse=params.pop("target_rmse", None),
+        target_max_error=params.pop("target_max_error", None),
         **extra,
     )

@@ -31,6 +31,9 @@ def optimize(
     generations: int | None = None,
     progress=None,
     fixed=None,
+    triangulation: str = "delaunay",
+    heights: str = "grid",
+    in_loop=None,
     **options,
 ) -> Result:
     """Select ``n`` grid points of ``surface`` with ``method``.
@@ -50,6 +53,13 @@ def optimize(
         ``progress(fraction, message)``, called now and then.
     fixed : array_like of shape (k, 2), optional
         Points to keep (default: the hull vertices of the valid points).
+    triangulation : {"delaunay", "ddt"}
+        ``"ddt"``: after the method, flip edges to lower Eq. (1) (:mod:`surfopt.optimize.refine`).
+    heights : {"grid", "lsq"}
+        ``"lsq"``: after the method, least-squares vertex heights (``Result.vertices_z``).
+    in_loop : None, bool or float
+        Seconds of selection exchanges under that richer model after the method (True: the
+        remaining ``time_limit``, or 5 s).
     **options
         Passed to the method.
 
@@ -58,7 +68,10 @@ def optimize(
     Result
         Vertices row-major sorted, triangles and SSE measured by :func:`surfopt.error.evaluate`.
     """
+    from .refine import check_options, is_active, refine
+
     solve = registry.get(method)
+    check_options(triangulation, heights, in_loop)
     problem = Problem(surface, n, fixed)
     if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
         raise ParameterError(f"seed must be a non-negative whole number, got {seed!r}")
@@ -68,6 +81,17 @@ def optimize(
     result = solve(problem, rng=rng, termination=termination, progress=progress, **options)
     result.method = method
     result.seed = seed
+    if is_active(triangulation, heights, in_loop):
+        result.seconds = time.perf_counter() - t0
+        result = refine(
+            problem,
+            result,
+            triangulation,
+            heights,
+            in_loop,
+            termination=termination,
+            progress=progress,
+        )
     result.seconds = time.perf_counter() - t0
     return finalize(problem, result)
 

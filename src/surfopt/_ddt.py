@@ -1,0 +1,385 @@
+"""Data-dependent triangulation: edge flips on a fixed vertex set that lower Eq. (1).
+
+Dyn, Levin & Rippa (1990) replace the Delaunay triangulation of a vertex set by one adapted to
+the data: starting from any triangulation, an interior edge whose two triangles form a strictly
+convex quadrilateral is flipped to the other diagonal whenever that lowers the cost; flips are
+repeated until none helps (their local optimisation procedure, LOP). Here the cost is the SSE of
+the grid points over the two triangles, so the result is a local minimum of Eq. (1) over
+triangulations of the vertex set, and never worse than its start.
+
+Only strictly convex quadrilaterals are flipped, so every triangle stays counter-clockwise with
+positive area, the triangles keep tiling the hull, the hull edges never change, and the vertex
+set is exactly the one given: the mesh is a fold-free height field.
+
+State in flat arrays (:class:`Ddt`): ``tv`` (m, 3) vertex ids, counter-clockwise; ``tn`` (m, 3)
+the triangle across edge e (the edge opposite corner e), -1 on the hull; ``t_sse`` (m,) each
+triangle's SSE under the order-free ownership rule of :mod:`surfopt._refine_kernels`, so that
+re-rasterising the two triangles of a quad gives the exact change a flip makes: the points of
+the quad's outer edges keep their owner and their interpolated value, the points inside (the
+diagonal included) are each counted once before and once after.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from ._refine_kernels import all_tri_sse, tri_sse
+from .errors import ParameterError
+
+
+def adjacency(tris: np.ndarray) -> np.ndarray:
+    """Neighbour of each triangle across each edge.
+
+    Parameters
+    ----------
+    tris : ndarray of shape (m, 3), int64
+        Counter-clockwise triangles of a planar triangulation.
+
+    Returns
+    -------
+    tn : ndarray of shape (m, 3), int64
+        ``tn[t, e]``: the triangle sharing the edge opposite corner e of t, or -1 (hull edge).
+
+    Raises
+    ------
+    ParameterError
+        When an edge is used by more than two triangles, or twice in the same direction (the
+        triangles overlap or are not consistently oriented).
+    """
+    tris = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    m = len(tris)
+    a = tris[:, [1, 2, 0]].reshape(-1)  # edge e runs from corner e+1 to corner e+2
+    b = tris[:, [2, 0, 1]].reshape(-1)
+    nv = int(tris.max()) + 1 if m else 0
+    directed = a * nv + b
+    if len(np.unique(directed)) != len(directed):
+        raise ParameterError("triangles: an edge is used twice in the same direction")
+    undirected = np.minimum(a, b) * nv + np.maximum(a, b)
+    order = np.argsort(undirected, kind="stable")
+    key = undirected[order]
+    tn = np.full(3 * m, -1, dtype=np.int64)
+    same = key[1:] == key[:-1]
+    if (same[1:] & same[:-1]).any():
+        raise ParameterError("triangles: an edge is shared by more than two triangles")
+    i = np.flatnonzero(same)
+    e1, e2 = order[i], order[i + 1]
+    tn[e1] = e2 // 3
+    tn[e2] = e1 // 3
+    return tn.reshape(m, 3)
+
+
+@njit(cache=True)
+def _corner_of(tv, u, t_from):
+    """Corner of triangle u whose opposite edge is shared with t_from (via the vertex set)."""
+    for j in range(3):
+        w = tv[u, j]
+        if w != tv[t_from, 0] and w != tv[t_from, 1] and w != tv[t_from, 2]:
+            return j
+    return -1
+
+
+@njit(cache=True)
+def _orient(vr, vc, a, b, c):
+    return (vc[b] - vc[a]) * (vr[c] - vr[a]) - (vc[c] - vc[a]) * (vr[b] - vr[a])
+
+
+@njit(cache=True)
+def _set_nbr(tv, tn, u, old, new):
+    """In triangle u (may be -1), the neighbour ``old`` becomes ``new``."""
+    if u < 0:
+        return
+    for j in range(3):
+        if tn[u, j] == old:
+            tn[u, j] = new
+            return
+
+
+@njit(cache=True)
+def flip_gain(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, t, e):
+    """Evaluate flipping the edge opposite corner e of triangle t.
+
+    Returns
+    -------
+    gain : float
+        SSE before minus after (positive: the flip helps); -inf when the edge is on the hull
+        or its quadrilateral is not strictly convex.
+    s1, s2 : float
+        SSE of the two new triangles (a, b, d) and (a, d, c).
+    """
+    u = tn[t, e]
+    if u < 0:
+        return -np.inf, 0.0, 0.0
+    a = tv[t, e]
+    b = tv[t, (e + 1) % 3]
+    c = tv[t, (e + 2) % 3]
+    j = _corner_of(tv, u, t)
+    d = tv[u, j]
+    # Strictly convex quad a, b, d, c  <=>  both new triangles counter-clockwise.
+    if _orient(vr, vc, a, b, d) <= 0 or _orient(vr, vc, a, d, c) <= 0:
+        return -np.inf, 0.0, 0.0
+    # Outer edges: a-b (t, opposite c), c-a (t, opposite b), b-d (u, opposite c), d-c (u, opp b)
+    n_ab = tn[t, (e + 2) % 3]
+    n_ca = tn[t, (e + 1) % 3]
+    jb = 0
+    jc = 0
+    for k in range(3):
+        if tv[u, k] == b:
+            jb = k
+        elif tv[u, k] == c:
+            jc = k
+    n_bd = tn[u, jc]
+    n_dc = tn[u, jb]
+    # New triangle (a, b, d): edge opposite a is b-d, opposite b is d-a (interior), opposite d
+    # is a-b. New triangle (a, d, c): opposite a is d-c, opposite d is c-a, opposite c is a-d.
+    s1, _ = tri_sse(z, valid, vmap, vr, vc, vz, a, b, d, n_bd < 0, False, n_ab < 0)
+    s2, _ = tri_sse(z, valid, vmap, vr, vc, vz, a, d, c, n_dc < 0, n_ca < 0, False)
+    return t_sse[t] + t_sse[u] - (s1 + s2), s1, s2
+
+
+@njit(cache=True)
+def do_flip(tv, tn, t_sse, t, e, s1, s2):
+    """Flip the edge opposite corner e of t (the caller checked convexity): t becomes
+    (a, b, d), its neighbour u becomes (a, d, c). Returns u."""
+    u = tn[t, e]
+    a = tv[t, e]
+    b = tv[t, (e + 1) % 3]
+    c = tv[t, (e + 2) % 3]
+    j = _corner_of(tv, u, t)
+    d = tv[u, j]
+    n_ab = tn[t, (e + 2) % 3]
+    n_ca = tn[t, (e + 1) % 3]
+    jb = 0
+    jc = 0
+    for k in range(3):
+        if tv[u, k] == b:
+            jb = k
+        elif tv[u, k] == c:
+            jc = k
+    n_bd = tn[u, jc]
+    n_dc = tn[u, jb]
+    tv[t, 0], tv[t, 1], tv[t, 2] = a, b, d
+    tn[t, 0], tn[t, 1], tn[t, 2] = n_bd, u, n_ab
+    tv[u, 0], tv[u, 1], tv[u, 2] = a, d, c
+    tn[u, 0], tn[u, 1], tn[u, 2] = n_dc, n_ca, t
+    _set_nbr(tv, tn, n_bd, u, t)  # b-d used to border u, now borders t
+    _set_nbr(tv, tn, n_ca, t, u)  # c-a used to border t, now borders u
+    t_sse[t] = s1
+    t_sse[u] = s2
+    return u
+
+
+@njit(cache=True)
+def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_stack):
+    """Dyn-Levin-Rippa local optimisation: flip edges while a flip lowers the SSE.
+
+    A flip is taken when it lowers the SSE of its quad by more than ``rtol`` times the quad's
+    SSE (plus 1e-12 of the total, so rounding can never make flips cycle). Edges are kept in a
+    stack (each once, by (triangle, corner)); after a flip the four outer edges of the quad are
+    pushed again.
+
+    Parameters
+    ----------
+    z, valid, vmap, vr, vc, vz
+        As :func:`surfopt._refine_kernels.tri_sse`.
+    tv, tn : ndarray of shape (m, 3), int64
+        In/out: the triangulation.
+    t_sse : ndarray of shape (m,), float64
+        In/out: per-triangle SSE under the same heights ``vz``.
+    rtol : float
+    max_flips : int
+    stack : ndarray of shape (3 m,), int64
+        Work space; its first entries (``stack[:k]``, k passed as ``in_stack.sum()``) hold
+        ``3 t + e`` codes of the edges to examine, and ``in_stack`` (3 m,) uint8 marks them.
+
+    Returns
+    -------
+    flips : int
+    """
+    m = tv.shape[0]
+    top = 0
+    for i in range(3 * m):
+        if in_stack[i]:
+            stack[top] = i
+            top += 1
+    total = 0.0
+    for t in range(m):
+        total += t_sse[t]
+    floor = 1e-12 * total + 1e-300
+    flips = 0
+    while top > 0 and flips < max_flips:
+        top -= 1
+        code = stack[top]
+        in_stack[code] = 0
+        t = code // 3
+        e = code % 3
+        u = tn[t, e]
+        if u < 0:
+            continue
+        gain, s1, s2 = flip_gain(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, t, e)
+        if gain <= rtol * (t_sse[t] + t_sse[u]) + floor:
+            continue
+        do_flip(tv, tn, t_sse, t, e, s1, s2)
+        flips += 1
+        # the four outer edges: t = (a, b, d) edges 0 (b-d) and 2 (a-b); u = (a, d, c) 0, 1
+        for tt, ee in ((t, 0), (t, 2), (u, 0), (u, 1)):
+            nb = tn[tt, ee]
+            if nb < 0:
+                continue
+            c = 3 * tt + ee
+            if not in_stack[c]:
+                in_stack[c] = 1
+                stack[top] = c
+                top += 1
+    return flips
+
+
+class Ddt:
+    """A triangulation of fixed vertices whose edges are flipped to lower Eq. (1).
+
+    Parameters
+    ----------
+    surface : GridSurface
+    vertices_rc : ndarray of shape (n, 2), int
+        Distinct grid points.
+    triangles : ndarray of shape (m, 3), int
+        A planar triangulation of them (any orientation; made counter-clockwise).
+    vertices_z : ndarray of shape (n,), float64, optional
+        Vertex heights (default: the grid's).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from surfopt import GridSurface
+    >>> from surfopt.error import delaunay, evaluate
+    >>> s = GridSurface.from_array(np.random.default_rng(1).random((30, 30)).cumsum(0))
+    >>> v = np.array([[0, 0], [0, 29], [29, 0], [29, 29], [10, 12], [20, 5], [15, 22]])
+    >>> d = Ddt(s, v, delaunay(v))
+    >>> before = d.sse()
+    >>> flips = d.optimize()
+    >>> bool(d.sse() <= before), bool(np.isclose(d.sse(), evaluate(s, v, d.triangles()).sse))
+    (True, True)
+    """
+
+    def __init__(self, surface, vertices_rc, triangles, vertices_z=None):
+        v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+        tv = np.asarray(triangles, dtype=np.int64).reshape(-1, 3).copy()
+        if len(tv) == 0:
+            raise ParameterError("triangles: none given")
+        H, W = surface.shape
+        self.surface = surface
+        self.vr = v[:, 0].copy()
+        self.vc = v[:, 1].copy()
+        area = _orient_np(self.vr, self.vc, tv)
+        if (area == 0).any():
+            raise ParameterError("triangles: some have zero area")
+        cw = area < 0
+        tv[cw] = tv[cw][:, [0, 2, 1]]
+        self.tv = tv
+        self.tn = adjacency(tv)
+        self.vmap = np.full((H, W), -1, dtype=np.int64)
+        self.vmap[self.vr, self.vc] = np.arange(len(v))
+        self.set_heights(vertices_z)
+
+    def set_heights(self, vertices_z=None) -> None:
+        """Use other vertex heights (default: the grid's) and re-measure every triangle."""
+        s = self.surface
+        if vertices_z is None:
+            vz = s.z[self.vr, self.vc].copy()
+        else:
+            vz = np.asarray(vertices_z, dtype=np.float64).reshape(-1).copy()
+            if vz.shape != self.vr.shape or not np.isfinite(vz).all():
+                raise ParameterError(f"vertices_z: must hold {len(self.vr)} finite heights")
+        self.vz = vz
+        self.t_sse, _ = all_tri_sse(
+            s.z, s.valid, self.vmap, self.vr, self.vc, vz, self.tv, self.tn < 0
+        )
+
+    def vertex_sse(self) -> float:
+        """The vertex points' share of Eq. (1): 0 with grid heights."""
+        s = self.surface
+        ok = s.valid[self.vr, self.vc]
+        d = s.z[self.vr[ok], self.vc[ok]] - self.vz[ok]
+        return float(d @ d)
+
+    def sse(self) -> float:
+        """Eq. (1) of the current triangulation and heights."""
+        return float(self.t_sse.sum()) + self.vertex_sse()
+
+    def triangles(self) -> np.ndarray:
+        """(m, 3) int64, counter-clockwise in (col, row)."""
+        return self.tv.copy()
+
+    def hull_mask(self) -> np.ndarray:
+        """(m, 3) bool: edge opposite corner e of triangle t is on the hull."""
+        return self.tn < 0
+
+    def optimize(self, rtol: float = 1e-9, max_flips: int | None = None, edges=None) -> int:
+        """Flip edges (LOP) until no flip lowers the SSE; returns the number of flips.
+
+        Parameters
+        ----------
+        rtol : float
+            A flip must lower its quad's SSE by more than this share.
+        max_flips : int, optional
+            Stop after this many flips (default: 50 per triangle, a bound never reached in
+            practice; LOP terminates anyway since every flip lowers the SSE).
+        edges : ndarray of shape (k,), int64, optional
+            Codes ``3 t + e`` to start from (default: every interior edge).
+        """
+        m = len(self.tv)
+        in_stack = np.zeros(3 * m, dtype=np.uint8)
+        if edges is None:
+            in_stack[:] = (self.tn.reshape(-1) >= 0).astype(np.uint8)
+        else:
+            in_stack[np.asarray(edges, dtype=np.int64)] = 1
+        stack = np.empty(3 * m, dtype=np.int64)
+        s = self.surface
+        cap = 50 * m if max_flips is None else int(max_flips)
+        return int(
+            lop(
+                s.z,
+                s.valid,
+                self.vmap,
+                self.vr,
+                self.vc,
+                self.vz,
+                self.tv,
+                self.tn,
+                self.t_sse,
+                float(rtol),
+                cap,
+                stack,
+                in_stack,
+            )
+        )
+
+
+def _orient_np(vr, vc, tv):
+    a, b, c = tv[:, 0], tv[:, 1], tv[:, 2]
+    return (vc[b] - vc[a]) * (vr[c] - vr[a]) - (vc[c] - vc[a]) * (vr[b] - vr[a])
+
+
+def ddt(surface, vertices_rc, triangles, vertices_z=None, *, rtol: float = 1e-9):
+    """Data-dependent triangulation of ``vertices_rc``, started from ``triangles``.
+
+    Parameters
+    ----------
+    surface : GridSurface
+    vertices_rc : ndarray of shape (n, 2), int
+    triangles : ndarray of shape (m, 3), int
+        Starting triangulation (e.g. :func:`surfopt.error.delaunay`).
+    vertices_z : ndarray of shape (n,), optional
+        Vertex heights the SSE is judged with (default: the grid's).
+    rtol : float
+        Minimum relative gain of a flip.
+
+    Returns
+    -------
+    triangles : ndarray of shape (m, 3), int64
+        Counter-clockwise; same vertex set, same hull, SSE never above the start's.
+    flips : int
+    """
+    d = Ddt(surface, vertices_rc, triangles, vertices_z)
+    flips = d.optimize(rtol)
+    return d.triangles(), flips
