@@ -1,3 +1,6 @@
+import importlib.util
+from pathlib import Path
+
 import numpy as np
 import pytest
 
@@ -37,3 +40,23 @@ def random_selection(rng, valid, n, corners=True):
     if corners:
         v = np.unique(np.concatenate([[[0, 0], [0, W - 1], [H - 1, 0], [H - 1, W - 1]], v]), axis=0)
     return v
+
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_cli(*args):
+    """Invoke the ``surfopt`` command in-process; arguments may be paths or numbers."""
+    from click.testing import CliRunner
+
+    from surfopt.cli import cli
+
+    return CliRunner().invoke(cli, [str(a) for a in args])
+
+
+def load_data_gen(name):
+    """Import ``data_gen/NAME.py`` (not a package: the generators are scripts)."""
+    spec = importlib.util.spec_from_file_location(name, ROOT / "data_gen" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod

@@ -7,14 +7,9 @@ import sys
 import numpy as np
 import pytest
 import trimesh
-from click.testing import CliRunner
 
+from conftest import run_cli as run
 from naive import matplotlib_sse
-from surfopt.cli import cli
-
-
-def run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args])
 
 
 def test_convert_jacksboro_png_ply_obj_report(jacksboro_png, jacksboro, tmp_path):

@@ -5,19 +5,14 @@ import json
 
 import numpy as np
 import pytest
-from click.testing import CliRunner
 
 import surfopt
+from conftest import run_cli as run
 from surfopt import GridSurface, ParameterError, external
 from surfopt import compare as cmp
-from surfopt.cli import cli
 from surfopt.meshscore import score_mesh
 
 PNG = b"\x89PNG\r\n\x1a\n"
-
-
-def run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args])
 
 
 def smooth(H=30, W=36, holes=False, seed=0):

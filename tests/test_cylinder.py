@@ -2,16 +2,15 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
-from click.testing import CliRunner
 
-from surfopt.cli import cli
+from conftest import load_data_gen
+from conftest import run_cli as run
 from surfopt.errors import InputError, ParameterError
 from surfopt.grid import GridSurface
 from surfopt.io import guess_kind, read_surface
@@ -20,17 +19,6 @@ from surfopt.mesh import seam_triangles, to_mesh, world_coordinates
 from surfopt.optimize import optimize
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args])
-
-
-def load_data_gen(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "data_gen" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def distances(mesh: trimesh.Trimesh, points) -> np.ndarray:

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
@@ -11,18 +10,12 @@ import pytest
 from click.testing import CliRunner
 
 import surfopt
+from conftest import load_data_gen
 from surfopt import paper
 from surfopt.cli import cli
 from surfopt.errors import ParameterError
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def load_data_gen():
-    spec = importlib.util.spec_from_file_location("paper_data", ROOT / "data_gen" / "paper_data.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def strip_timing(results):
@@ -36,7 +29,7 @@ def strip_timing(results):
 def test_matching_target_is_the_seeded_one():
     opt = paper.matching_target()
     assert opt.shape == (16, 16) and opt.dtype == bool and opt.sum() == 34
-    np.testing.assert_array_equal(opt, load_data_gen().matching_target())
+    np.testing.assert_array_equal(opt, load_data_gen("paper_data").matching_target())
 
 
 def test_function_surface():
@@ -69,7 +62,9 @@ def test_face_surface_data():
 @pytest.mark.slow
 def test_face_grid_regenerates_from_the_scan():
     pytest.importorskip("pymeshlab")
-    np.testing.assert_allclose(load_data_gen().face_grid(), paper.face_surface().z, atol=1e-9)
+    np.testing.assert_allclose(
+        load_data_gen("paper_data").face_grid(), paper.face_surface().z, atol=1e-9
+    )
 
 
 def test_experiments():

@@ -2,18 +2,17 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 import trimesh
-from click.testing import CliRunner
 
+from conftest import load_data_gen
+from conftest import run_cli as run
 from naive import scipy_sse
 from surfopt import _mesh_kernels
-from surfopt.cli import cli
 from surfopt.errors import InputError, ParameterError
 from surfopt.grid import GridSurface, Intrinsics
 from surfopt.io import guess_kind, read_surface
@@ -22,17 +21,6 @@ from surfopt.mesh import faces_to_keep, to_mesh
 from surfopt.optimize import optimize
 
 ROOT = Path(__file__).resolve().parents[1]
-
-
-def run(*args):
-    return CliRunner().invoke(cli, [str(a) for a in args])
-
-
-def load_data_gen(name):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "data_gen" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 # ----------------------------------------------------------------------------------------------
