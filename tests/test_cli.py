@@ -15,9 +15,22 @@ from naive import matplotlib_sse
 def test_convert_jacksboro_png_ply_obj_report(jacksboro_png, jacksboro, tmp_path):
     """The foundation's done-when: 1000 vertices, an independent evaluator reproduces the SSE."""
     rep = tmp_path / "r.json"
-    res = run("convert", jacksboro_png, "-o", tmp_path / "m.ply", "-n", 1000, "--report", rep, "-q")
+    # The default method (ega) with a short budget: the contract is about what gets written.
+    budget = ("--max-evaluations", 20_000)
+    res = run(
+        "convert",
+        jacksboro_png,
+        "-o",
+        tmp_path / "m.ply",
+        "-n",
+        1000,
+        "--report",
+        rep,
+        "-q",
+        *budget,
+    )
     assert res.exit_code == 0, res.output
-    res = run("convert", jacksboro_png, "-o", tmp_path / "m.obj", "-n", 1000, "-q")
+    res = run("convert", jacksboro_png, "-o", tmp_path / "m.obj", "-n", 1000, "-q", *budget)
     assert res.exit_code == 0, res.output
     report = json.loads(rep.read_text())
     for key in (
@@ -45,6 +58,10 @@ def test_convert_jacksboro_png_ply_obj_report(jacksboro_png, jacksboro, tmp_path
     assert report["max_error"] == pytest.approx(max_abs, rel=1e-6)
     assert report["rmse"] == pytest.approx(np.sqrt(sse / z.size), rel=1e-6)
     assert report["valid_points"] == z.size
+    assert report["method"] == "ega" and report["evaluations"] <= 20_000
+    # Same seed and budget, same mesh: the OBJ run chose the same vertices.
+    obj_xyz = np.array([[float(t) for t in ln.split()[1:4]] for ln in obj_vertices])
+    np.testing.assert_allclose(obj_xyz, ply.vertices, rtol=1e-6)
 
 
 def test_fraction_picture_ascii(tmp_path):

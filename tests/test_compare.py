@@ -54,24 +54,19 @@ def test_compare_scores_every_method_alike():
         assert r["sse_vs_best"] == pytest.approx(r["sse"] / best)
 
 
-def test_unregistered_and_failing_methods_are_skipped_not_fatal(monkeypatch):
-    from surfopt.optimize import registry
-
+def test_a_failing_method_is_a_row_not_the_end(monkeypatch):
     s = GridSurface.from_array(smooth(20, 24))
-    names = registry.names()
-    monkeypatch.setattr(registry, "names", lambda: [m for m in names if m != "fga"])
 
     def broken(vertices, triangles, target):
         raise RuntimeError("simulated crash")
 
     monkeypatch.setitem(external.DECIMATORS, "open3d", broken)
-    runs = cmp.compare(s, 30, ["fga", "open3d", "uniform"])
+    runs = cmp.compare(s, 30, ["open3d", "uniform"])
     by = {r.method: r for r in runs}
-    assert by["fga"].status == "skipped" and "not registered" in by["fga"].message
     assert by["open3d"].status == "failed" and "simulated crash" in by["open3d"].message
     assert by["uniform"].ok
     md = cmp.markdown_report(s, runs, input_name="x")
-    assert "| fga | skipped |" in md and "simulated crash" in md
+    assert "simulated crash" in md
 
 
 def test_unknown_method_and_bad_sweep_are_parameter_errors():

@@ -310,15 +310,16 @@ def test_fga_bad_repair():
 def test_registered_methods(method):
     assert method in registry.names()
     s = small_surface(holes=True)
-    r1 = surfopt.optimize(s, 26, method=method, seed=3, generations=2, npop=10)
-    r2 = surfopt.optimize(s, 26, method=method, seed=3, generations=2, npop=10)
+    paper = {"preset": "paper"} if method == "ega" else {}
+    r1 = surfopt.optimize(s, 26, method=method, seed=3, generations=2, npop=10, **paper)
+    r2 = surfopt.optimize(s, 26, method=method, seed=3, generations=2, npop=10, **paper)
     np.testing.assert_array_equal(r1.vertices_rc, r2.vertices_rc)
     assert r1.sse == pytest.approx(surfopt.sse(s, r1.vertices_rc))
     assert len(r1.vertices_rc) == 26 and s.valid[r1.vertices_rc[:, 0], r1.vertices_rc[:, 1]].all()
     fixed = Problem(s, 26).fixed
     assert {tuple(p) for p in fixed} <= {tuple(p) for p in r1.vertices_rc}
     assert r1.info["generations"] == 2
-    r3 = surfopt.optimize(s, 26, method=method, seed=3, max_evaluations=25, npop=10)
+    r3 = surfopt.optimize(s, 26, method=method, seed=3, max_evaluations=25, npop=10, **paper)
     assert r3.evaluations == 25
 
 

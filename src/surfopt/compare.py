@@ -27,10 +27,9 @@ from .grid import GridSurface
 from .meshscore import MeshScore, grid_vertices, score_mesh
 
 EXTERNAL = tuple(external.DECIMATORS)
-#: Accepted in ``--methods`` even before they are registered; such a method is skipped.
-PLANNED = ("ega", "fga")
 DEFAULT_METHODS = (
     "ega",
+    "ega+paper",
     "fga",
     "greedy",
     "pydelatin",
@@ -130,7 +129,7 @@ def parse_methods(methods) -> list[str]:
         known = set(registry.names())
     except Exception:  # a broken optimizer module must not stop the baselines
         known = set()
-    known |= set(EXTERNAL) | set(PLANNED) | {"greedy", "pydelatin", "uniform", "random"}
+    known |= set(EXTERNAL) | {"greedy", "pydelatin", "uniform", "random"}
     for m in names:
         if "+" in m:  # a registry method with modifiers beyond the paper's model: greedy+ddt+lsq
             from .optimize.refine import parse_spec

@@ -15,7 +15,7 @@ def _compose(*decorators):
 
 
 def budget_options(fn):
-    """-n / --fraction, --method, --seed, --time-limit, --max-evaluations."""
+    """-n / --fraction, --method, --preset, --seed, --time-limit, --max-evaluations."""
     return _compose(
         click.option("-n", "n", type=int, default=None, help="Vertex count (corners included)."),
         click.option(
@@ -24,7 +24,16 @@ def budget_options(fn):
             default=None,
             help="Vertex count as a fraction of the valid points.",
         ),
-        click.option("--method", default=None, help="Optimizer (see `surfopt methods`)."),
+        click.option(
+            "--method", default=None, help="Optimizer (default ega; see `surfopt methods`)."
+        ),
+        click.option(
+            "--preset",
+            type=click.Choice(["practical", "paper"]),
+            default=None,
+            help="For --method ega: practical (default: greedy-seeded, incremental) or paper "
+            "(the paper's pure GA from random starts).",
+        ),
         click.option("--seed", type=int, default=0, show_default=True, help="Random seed."),
         click.option(
             "--time-limit", type=float, default=None, help="Seconds the optimizer may run."
@@ -186,9 +195,16 @@ def convert_options(params: dict, **extra):
     Pops the budget and importer options out of ``params``; ``extra`` sets the remaining fields
     (``ascii``, ``baselines``, ...).
     """
+    from ..errors import ParameterError
     from ..pipeline import ConvertOptions
 
     importer = importer_kwargs(params)
+    method_options = {}
+    preset = params.pop("preset", None)
+    if preset is not None:
+        if (params.get("method") or "ega") != "ega":
+            raise ParameterError("--preset applies to --method ega only")
+        method_options["preset"] = preset
     return ConvertOptions(
         n=params.pop("n"),
         fraction=params.pop("fraction"),
@@ -203,5 +219,6 @@ def convert_options(params: dict, **extra):
         in_loop=params.pop("in_loop", None),
         target_rmse=params.pop("target_rmse", None),
         target_max_error=params.pop("target_max_error", None),
+        method_options=method_options,
         **extra,
     )

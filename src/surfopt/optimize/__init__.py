@@ -16,7 +16,7 @@ from ..grid import GridSurface
 from . import registry
 from .problem import Problem, Result, Termination
 
-DEFAULT_METHOD = "greedy"
+DEFAULT_METHOD = "ega"
 
 __all__ = ["DEFAULT_METHOD", "Problem", "Result", "Termination", "finalize", "optimize"]
 

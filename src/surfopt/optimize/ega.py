@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ParameterError
 from .ga import GeneticAlgorithm, SurfaceFitness, _choice
 from .oax import CHILD2_FLIPS, OAX
 from .problem import Problem, Result
@@ -105,11 +106,35 @@ class EGA(GeneticAlgorithm):
         return result
 
 
-@register("ega", "the paper's GA with the 2-D orthogonal crossover (Huang & Ho)")
-def ega(problem: Problem, *, rng, termination, progress=None, **options) -> Result:
+PRESETS = ("practical", "paper")
+
+
+@register(
+    "ega",
+    "EGA with the 2-D orthogonal crossover: greedy-seeded, incremental, anytime "
+    "(preset=paper: the paper's pure GA)",
+)
+def ega(
+    problem: Problem, *, rng, termination, progress=None, preset="practical", **options
+) -> Result:
     """Minimise Eq. (1) of ``problem.surface`` with the EGA; ``problem.fixed`` never move.
 
-    Options: :class:`~surfopt.optimize.ga.GAOptions` fields and :class:`EGA` extras.
+    Parameters
+    ----------
+    preset : {"practical", "paper"}
+        ``"practical"`` (default): :func:`surfopt.optimize.practical.solve` — seeded from greedy
+        insertion, exact-delta local moves and OAX on the incremental engine, 20 s when no
+        budget is given. ``"paper"``: the paper's configuration (random start, Npop = 100,
+        Ps = 0.04, Pc = 0.5, Pm = 0.18, l = 2; 50 generations when no budget is given).
+    **options
+        For ``"paper"``: :class:`~surfopt.optimize.ga.GAOptions` fields and :class:`EGA`
+        extras; for ``"practical"``: the options of :func:`surfopt.optimize.practical.solve`.
     """
-    fitness = SurfaceFitness.from_problem(problem)
-    return EGA(fitness, rng=rng, termination=termination, progress=progress, **options).run()
+    if preset == "paper":
+        fitness = SurfaceFitness.from_problem(problem)
+        return EGA(fitness, rng=rng, termination=termination, progress=progress, **options).run()
+    if preset == "practical":
+        from .practical import solve
+
+        return solve(problem, rng=rng, termination=termination, progress=progress, **options)
+    raise ParameterError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")

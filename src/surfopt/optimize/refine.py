@@ -50,7 +50,7 @@ MAX_ROUNDS = 8
 #: In-loop budget (seconds) when ``in_loop=True`` and the run has no time limit.
 DEFAULT_LOOP_SECONDS = 5.0
 #: Modifiers of a method spec string (``greedy+ddt+lsq+loop``).
-SPEC_MODIFIERS = ("ddt", "lsq", "loop")
+SPEC_MODIFIERS = ("ddt", "lsq", "loop", "paper")
 
 
 def check_options(triangulation="delaunay", heights="grid", in_loop=None):
@@ -112,9 +112,11 @@ def parse_spec(spec: str) -> tuple[str, dict]:
         name, _, value = m.partition("=")
         if name not in SPEC_MODIFIERS or (value and name != "loop"):
             raise ParameterError(
-                f"method {spec!r}: unknown modifier {m!r}; use +ddt, +lsq, +loop or +loop=SECONDS"
+                f"method {spec!r}: unknown modifier {m!r}; use +ddt, +lsq, +loop, +loop=SECONDS or +paper"
             )
-        if name == "ddt":
+        if name == "paper":  # ega+paper: the paper's pure EGA preset
+            opts["preset"] = "paper"
+        elif name == "ddt":
             opts["triangulation"] = "ddt"
         elif name == "lsq":
             opts["heights"] = "lsq"

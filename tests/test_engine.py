@@ -1,0 +1,466 @@
+"""The incremental engine: vertex removal and moves, canonical ties, local-search kernels.
+
+References: the evaluator (``surfopt.evaluate`` on the TIN's triangles), an exact Python-int
+empty-circle check (plain and with the canonical perturbation), TINs rebuilt from scratch, and
+brute-force neighbourhood scans.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from conftest import random_surface
+from surfopt import _tin, evaluate
+from surfopt._tin import Tin, _cell_weight
+from surfopt.errors import ParameterError
+from surfopt.grid import GridSurface
+from surfopt.optimize.problem import hull_points
+from test_tin import check_invariants
+
+# ----------------------------------------------------------------------------- naive twins
+
+
+def naive_weight(r, c):
+    """The tie-breaking weight, in Python integers (the kernel's twin)."""
+    m = (1 << 64) - 1
+    h = (r * 0x9E3779B97F4A7C15 + c * 0xC2B2AE3D27D4EB4F) & m
+    h ^= h >> 29
+    h = (h * 0xBF58476D1CE4E5B9) & m
+    h ^= h >> 32
+    return h & 0xFFFFF
+
+
+def assert_regular(verts, tris):
+    """Canonical empty circle: for every triangle and every other vertex, the lifted
+    determinant (exact, then its perturbation term) is never positive."""
+    v = [(int(r), int(c)) for r, c in verts]
+    w = [naive_weight(r, c) for r, c in v]
+    for t in tris:
+        a, b, c = (int(i) for i in t)
+        (ay, ax), (by, bx), (cy, cx) = v[a], v[b], v[c]
+        for d, (dy, dx) in enumerate(v):
+            if d in (a, b, c):
+                continue
+            adx, ady, bdx, bdy, cdx, cdy = ax - dx, ay - dy, bx - dx, by - dy, cx - dx, cy - dy
+            m0, m1, m2 = bdx * cdy - cdx * bdy, cdx * ady - adx * cdy, adx * bdy - bdx * ady
+            det = (adx**2 + ady**2) * m0 + (bdx**2 + bdy**2) * m1 + (cdx**2 + cdy**2) * m2
+            if det == 0:
+                det = (w[a] - w[d]) * m0 + (w[b] - w[d]) * m1 + (w[c] - w[d]) * m2
+            assert det <= 0, f"vertex {d} inside the (perturbed) circle of {t}"
+
+
+def tri_set(tin):
+    """Triangles as a set of frozensets of (row, col) points (vertex ids do not matter)."""
+    v = tin.vertices_rc()
+    return {frozenset(map(tuple, v[t])) for t in tin.triangles()}
+
+
+def plane_free_surface(rng, H, W, holes=False):
+    return GridSurface.from_array(random_surface(rng, H, W, holes=holes))
+
+
+def disc_surface(rng, H=15, W=17):
+    z = random_surface(rng, H, W, holes=True)
+    yy, xx = np.mgrid[0:H, 0:W]
+    z[(yy - 7) ** 2 + (xx - 8) ** 2 > 60] = np.nan
+    return GridSurface.from_array(z)
+
+
+def random_free_cell(rng, tin):
+    s = tin.surface
+    while True:
+        r, c = int(rng.integers(s.shape[0])), int(rng.integers(s.shape[1]))
+        if s.valid[r, c] and tin.vertex_at(r, c) < 0:
+            return r, c
+
+
+# ----------------------------------------------------------------------------- tests
+
+
+def test_cell_weight_matches_its_twin():
+    for r, c in [(0, 0), (1, 0), (0, 1), (123, 4567), (2047, 2047), (29999, 1)]:
+        assert _cell_weight(r, c) == naive_weight(r, c)
+
+
+@pytest.mark.parametrize("canonical", [False, True])
+@pytest.mark.parametrize("masked", [False, True])
+def test_random_inserts_removes_moves_keep_every_invariant(canonical, masked):
+    rng = np.random.default_rng(20 + 2 * masked + canonical)
+    s = disc_surface(rng) if masked else plane_free_surface(rng, 14, 12)
+    fixed = hull_points(s.valid)
+    tin = Tin(s, fixed, capacity=70, canonical=canonical)
+    for _ in range(35):
+        tin.insert(*random_free_cell(rng, tin))
+    check_invariants(tin)
+    ops = {"insert": 0, "remove": 0, "move": 0}
+    for it in range(240):
+        op = rng.choice(["insert", "remove", "move"], p=[0.25, 0.25, 0.5])
+        movable = np.flatnonzero(~tin.is_fixed())
+        before = tin.sse()
+        if op == "insert" and tin.n_vertices < 70:
+            tin.insert(*random_free_cell(rng, tin))
+        elif op == "remove" and len(movable) > 3:
+            v = int(rng.choice(movable))
+            gone = tuple(tin.vertices_rc()[v])
+            d = tin.remove(v)
+            assert tin.vertex_at(*gone) == -1
+            assert before + d == pytest.approx(tin.sse(), rel=1e-9, abs=1e-12)
+        elif op == "move" and len(movable):
+            v = int(rng.choice(movable))
+            r, c = random_free_cell(rng, tin)
+            if rng.random() < 0.5:  # mostly short moves, as the optimizer makes
+                r0, c0 = tin.vertices_rc()[v]
+                r, c = (
+                    int(np.clip(r0 + rng.integers(-2, 3), 0, s.shape[0] - 1)),
+                    int(np.clip(c0 + rng.integers(-2, 3), 0, s.shape[1] - 1)),
+                )
+                if not s.valid[r, c] or tin.vertex_at(r, c) >= 0:
+                    continue
+            d = tin.move(v, r, c)
+            assert tin.vertex_at(r, c) == v
+            assert before + d == pytest.approx(tin.sse(), rel=1e-9, abs=1e-12)
+        else:
+            continue
+        ops[op] += 1
+        # The fixed points never go anywhere.
+        assert {tuple(p) for p in fixed} <= {tuple(p) for p in tin.vertices_rc()}
+        if it % 15 == 0:
+            check_invariants(tin, naive=it % 45 == 0)
+            if canonical:
+                assert_regular(tin.vertices_rc(), tin.triangles())
+    check_invariants(tin)
+    assert min(ops.values()) > 20
+
+
+def test_hull_corners_and_fixed_points_are_refused():
+    rng = np.random.default_rng(30)
+    s = plane_free_surface(rng, 10, 10)
+    tin = Tin(s, [[0, 0], [0, 9], [9, 0], [9, 9], [4, 4], [2, 7]], fixed=[[4, 4]], capacity=12)
+    before = (tin.vertices_rc().copy(), tri_set(tin), tin.sse())
+    for corner in ([0, 0], [0, 9], [9, 0], [9, 9]):
+        v = tin.vertex_at(*corner)
+        with pytest.raises(ParameterError, match="corner|fixed"):
+            tin.remove(v)
+        with pytest.raises(ParameterError, match="corner|fixed"):
+            tin.move(v, 5, 5)
+        # Even unmarked, a strict corner is refused by the geometry itself.
+        tin.state.vfix[v] = 0
+        assert _tin.remove_vertex(tin.state, v) == -1
+        assert _tin.move_vertex(tin.state, v, 5, 5) == -3
+        with pytest.raises(ParameterError, match="corner"):
+            tin.remove(v)
+        tin.state.vfix[v] = 1
+    with pytest.raises(ParameterError, match="fixed"):
+        tin.remove(tin.vertex_at(4, 4))
+    with pytest.raises(ParameterError, match="fixed"):
+        tin.move(tin.vertex_at(4, 4), 5, 5)
+    with pytest.raises(ParameterError, match="already a vertex"):
+        tin.move(tin.vertex_at(2, 7), 4, 4)
+    with pytest.raises(ParameterError, match="does not exist"):
+        tin.remove(17)
+    # Nothing changed.
+    np.testing.assert_array_equal(tin.vertices_rc(), before[0])
+    assert tri_set(tin) == before[1] and tin.sse() == pytest.approx(before[2], rel=1e-12)
+    check_invariants(tin)
+
+
+def test_vertices_on_a_straight_hull_edge_can_be_removed_and_slide_along_it():
+    rng = np.random.default_rng(31)
+    s = plane_free_surface(rng, 9, 12)
+    tin = Tin(s, [[0, 0], [0, 11], [8, 0], [8, 11], [0, 5], [4, 0], [8, 6], [3, 6]], capacity=12)
+    check_invariants(tin)
+    tin.move(tin.vertex_at(0, 5), 0, 3)  # along the top edge
+    check_invariants(tin)
+    tin.move(tin.vertex_at(4, 0), 5, 5)  # off the left edge into the interior
+    check_invariants(tin)
+    tin.remove(tin.vertex_at(8, 6))  # two bottom hull edges merge
+    check_invariants(tin)
+    assert tin.n_vertices == 7
+    hull = {tuple(p) for p in tin.vertices_rc()} & {(0, 0), (0, 11), (8, 0), (8, 11)}
+    assert len(hull) == 4
+    assert evaluate(s, tin.vertices_rc(), tin.triangles()).uncovered == 0
+
+
+def test_canonical_mesh_depends_only_on_the_vertex_set():
+    # A smooth function on a grid: plenty of cocircular quadruples.
+    x = np.linspace(-2, 2, 21)
+    s = GridSurface.from_array(np.exp(-np.add.outer(x**2, x**2)))
+    rng = np.random.default_rng(32)
+    cells = rng.choice(21 * 21, size=60, replace=False)
+    pts = np.unique(np.concatenate([hull_points(s.valid), np.c_[cells // 21, cells % 21]]), axis=0)
+    a = Tin(s, pts, canonical=True)
+    b = Tin(s, pts[rng.permutation(len(pts))], canonical=True)
+    assert tri_set(a) == tri_set(b)
+    assert_regular(a.vertices_rc(), a.triangles())
+    # Removal gives the mesh of the remaining points built from scratch; so does a move.
+    keep = [p for p in pts.tolist() if p != pts[30].tolist()]
+    a.remove(a.vertex_at(*pts[30]))
+    assert tri_set(a) == tri_set(Tin(s, keep, canonical=True))
+    free = next((r, c) for r in range(21) for c in range(21) if a.vertex_at(r, c) < 0)
+    a.move(a.vertex_at(*pts[40]), *free)
+    moved = [p for p in keep if p != pts[40].tolist()] + [list(free)]
+    ref = Tin(s, moved, canonical=True)
+    assert tri_set(a) == tri_set(ref)
+    assert a.sse() == pytest.approx(ref.sse(), rel=1e-12)
+
+
+def test_move_and_move_back_restores_the_canonical_mesh_exactly():
+    x = np.linspace(-2.5, 2.5, 30)
+    X, Y = np.meshgrid(x, x)
+    s = GridSurface.from_array(-0.5 * X * np.exp(-(X**2 + Y**2)))
+    rng = np.random.default_rng(33)
+    tin = Tin(s, hull_points(s.valid), capacity=80, canonical=True)
+    for _ in range(76):
+        tin.insert(*random_free_cell(rng, tin))
+    for _ in range(150):
+        v = int(rng.choice(np.flatnonzero(~tin.is_fixed())))
+        r0, c0 = (int(q) for q in tin.vertices_rc()[v])
+        r, c = r0 + int(rng.integers(-1, 2)), c0 + int(rng.integers(-1, 2))
+        if not (0 <= r < 30 and 0 <= c < 30) or tin.vertex_at(r, c) >= 0:
+            continue
+        t0, e0 = tri_set(tin), tin.sse()
+        d = tin.move(v, r, c)
+        d2 = tin.move(v, r0, c0)
+        assert tri_set(tin) == t0
+        assert d + d2 == pytest.approx(0.0, abs=1e-12 * max(e0, 1e-300) + 1e-18)
+        assert tin.sse() == pytest.approx(e0, rel=1e-12)
+
+
+def test_removal_cost_and_try_move_against_rebuilt_meshes():
+    rng = np.random.default_rng(34)
+    s = plane_free_surface(rng, 16, 16)
+    tin = Tin(s, hull_points(s.valid), capacity=40, canonical=True)
+    for _ in range(30):
+        tin.insert(*random_free_cell(rng, tin))
+    pts = tin.vertices_rc().tolist()
+    e0 = tin.sse()
+    for v in np.flatnonzero(~tin.is_fixed())[:8]:
+        cost = _tin.removal_cost(tin.state, int(v))
+        ref = Tin(s, [p for i, p in enumerate(pts) if i != v], canonical=True)
+        ev = evaluate(s, ref.vertices_rc(), ref.triangles()).sse
+        assert cost == pytest.approx(ev - e0, rel=1e-9, abs=1e-12)
+        assert tin.sse() == pytest.approx(e0, rel=1e-12)  # it was put back
+    assert tin.vertices_rc().tolist() == pts
+    assert _tin.removal_cost(tin.state, tin.vertex_at(0, 0)) == np.inf
+    # try_move keeps a move exactly when the rebuilt mesh is better.
+    kept = undone = 0
+    for _ in range(40):
+        v = int(rng.choice(np.flatnonzero(~tin.is_fixed())))
+        r, c = random_free_cell(rng, tin)
+        cur = tin.vertices_rc().tolist()
+        moved = [p if i != v else [r, c] for i, p in enumerate(cur)]
+        want = Tin(s, moved, canonical=True).sse()
+        before = tin.sse()
+        status, d = _tin.try_move(tin.state, v, r, c, 0.0)
+        if want < before:
+            assert status == 1 and d == pytest.approx(want - before, rel=1e-9, abs=1e-12)
+            assert tin.vertices_rc()[v].tolist() == [r, c]
+            kept += 1
+        else:
+            assert status == 0 and tin.vertices_rc().tolist() == cur
+            undone += 1
+    assert kept and undone
+    check_invariants(tin)
+
+
+def test_relocate_pass_reaches_a_local_optimum_of_its_neighbourhood():
+    rng = np.random.default_rng(35)
+    s = plane_free_surface(rng, 14, 14)
+    tin = Tin(s, hull_points(s.valid), capacity=25, canonical=True)
+    for _ in range(21):
+        tin.insert(*random_free_cell(rng, tin))
+    e0 = tin.sse()
+    dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+    dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+    ids = np.flatnonzero(~tin.is_fixed())
+    total = 0.0
+    for _ in range(100):
+        tr, acc, d = _tin.relocate_pass(tin.state, ids, dr, dc, 1e-12, 64, 1 << 40)
+        total += d
+        if acc == 0:
+            break
+    assert acc == 0 and tin.sse() < e0
+    assert total == pytest.approx(tin.sse() - e0, rel=1e-9)
+    # Brute force: no single 8-neighbour move of any vertex lowers the rebuilt mesh's SSE.
+    pts = tin.vertices_rc().tolist()
+    occupied = {tuple(p) for p in pts}
+    best = tin.sse()
+    for v in ids:
+        for a, b in zip(dr, dc):
+            r, c = pts[v][0] + a, pts[v][1] + b
+            if 0 <= r < 14 and 0 <= c < 14 and (r, c) not in occupied:
+                moved = [p if i != v else [r, c] for i, p in enumerate(pts)]
+                assert Tin(s, moved, canonical=True).sse() >= best * (1 - 1e-12)
+    check_invariants(tin)
+
+
+def test_exchange_pass_and_apply_moves_and_set_mode():
+    rng = np.random.default_rng(36)
+    s = plane_free_surface(rng, 20, 20)
+    tin = Tin(s, hull_points(s.valid), capacity=30, variant="sse", canonical=True)
+    for _ in range(26):
+        tin.insert(*random_free_cell(rng, tin))
+    ids = np.flatnonzero(~tin.is_fixed())
+    costs = np.empty(len(ids))
+    _tin.removal_costs(tin.state, ids, costs)
+    e0 = tin.sse()
+    tr, acc, d = _tin.exchange_pass(tin.state, ids[np.argsort(costs)], 4, 1e-12)
+    assert tin.sse() == pytest.approx(e0 + d, rel=1e-9) and tin.sse() <= e0
+    check_invariants(tin)
+    # apply_moves == moving one by one; the result is the rebuilt mesh of the moved set.
+    v = ids[:3].astype(np.int64)
+    cells = []
+    while len(cells) < 3:
+        rc = random_free_cell(rng, tin)
+        if rc not in cells:
+            cells.append(rc)
+    rs, cs = np.array(cells).T.copy()
+    want = tin.vertices_rc().tolist()
+    for i, k in enumerate(v):
+        want[k] = [int(rs[i]), int(cs[i])]
+    assert _tin.apply_moves(tin.state, v, rs, cs) == 0
+    assert tin.vertices_rc().tolist() == want
+    assert tri_set(tin) == tri_set(Tin(s, want, canonical=True))
+    # set_mode re-keys the heap: its root is the triangle of largest SSE, then of largest error.
+    st = tin.state
+    alive = np.flatnonzero(st.tv[: 3 * st.cnt[_tin.NT] : 3] >= 0)
+    _tin.set_mode(st, _tin.MODE_SSE)
+    assert st.t_sse[st.heap[0]] == st.t_sse[alive].max()
+    _tin.set_mode(st, _tin.MODE_MAX_ERROR)
+    assert st.t_err[st.heap[0]] == st.t_err[alive].max()
+    assert st.cnt[_tin.HEAP_N] == np.count_nonzero(st.t_npts[alive] > 0)
+
+
+def test_removal_down_to_the_hull_and_back():
+    rng = np.random.default_rng(37)
+    s = disc_surface(rng)
+    fixed = hull_points(s.valid)
+    tin = Tin(s, fixed, capacity=60)
+    for _ in range(40):
+        tin.insert(*random_free_cell(rng, tin))
+    while True:
+        movable = np.flatnonzero(~tin.is_fixed())
+        if not len(movable):
+            break
+        tin.remove(int(movable[0]))
+        if len(movable) % 9 == 0:
+            check_invariants(tin)
+    assert tin.n_vertices == len(fixed)
+    check_invariants(tin)
+    for _ in range(20):  # the freed slots are reused
+        tin.insert(*random_free_cell(rng, tin))
+    check_invariants(tin)
+
+
+def test_ils_batch_never_worsens_and_undoes_exactly():
+    x = np.linspace(-2.5, 2.5, 30)
+    X, Y = np.meshgrid(x, x)
+    s = GridSurface.from_array(-0.5 * X * np.exp(-(X**2 + Y**2)))
+    rng = np.random.default_rng(38)
+    tin = Tin(s, hull_points(s.valid), capacity=60, canonical=True)
+    for _ in range(56):
+        tin.insert(*random_free_cell(rng, tin))
+    st = tin.state
+    cap = len(st.vr)
+    queue, inq, qh = np.zeros(cap, np.int64), np.zeros(cap, np.uint8), np.zeros(2, np.int64)
+    nb, kv, logn = np.zeros(cap, np.int64), np.zeros(8, np.int64), np.zeros(1, np.int64)
+    log = np.zeros((512, 3), np.int64)
+    dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+    dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+    movable = np.flatnonzero(~tin.is_fixed())
+    improved_any = False
+    for _ in range(6):
+        before, tris = tin.sse(), tri_set(tin)
+        B = 1  # one iteration at a time, to check each outcome
+        kick_v = rng.choice(movable, size=B)
+        kdr, kdc = rng.integers(-3, 4, size=(B, 3)), rng.integers(-3, 4, size=(B, 3))
+        it, imp, tr, d = _tin.ils_batch(
+            st, kick_v, kdr, kdc, dr, dc, 1e-12, 1 << 40, queue, inq, qh, nb, kv, log, logn
+        )
+        assert it == 1 and qh[1] == 0 and not inq.any()
+        if imp:
+            improved_any = True
+            assert tin.sse() < before and tin.sse() == pytest.approx(before + d, rel=1e-9)
+        else:  # undone exactly: the same triangles and total
+            assert tri_set(tin) == tris and tin.sse() == pytest.approx(before, rel=1e-12)
+    # Many iterations at once: monotone, still a canonical Delaunay mesh measured right.
+    before = tin.sse()
+    B = 200
+    _tin.ils_batch(
+        st, rng.choice(movable, size=B), rng.integers(-3, 4, size=(B, 3)),
+        rng.integers(-3, 4, size=(B, 3)), dr, dc, 1e-12, 1 << 40, queue, inq, qh, nb, kv, log, logn,
+    )  # fmt: skip
+    assert tin.sse() <= before
+    check_invariants(tin)
+    assert_regular(tin.vertices_rc(), tin.triangles())
+    assert improved_any or tin.sse() < before
+
+
+def test_relocate_queue_converges_to_a_local_optimum_and_logs_its_moves():
+    rng = np.random.default_rng(39)
+    s = plane_free_surface(rng, 14, 14)
+    tin = Tin(s, hull_points(s.valid), capacity=25, canonical=True)
+    for _ in range(21):
+        tin.insert(*random_free_cell(rng, tin))
+    start = tin.vertices_rc().copy()
+    e0 = tin.sse()
+    st = tin.state
+    cap = len(st.vr)
+    ids = np.flatnonzero(~tin.is_fixed())
+    queue, inq, qh = np.zeros(cap, np.int64), np.zeros(cap, np.uint8), np.zeros(2, np.int64)
+    queue[: len(ids)], inq[ids], qh[1] = ids, 1, len(ids)
+    log, logn = np.zeros((4096, 3), np.int64), np.zeros(1, np.int64)
+    dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+    dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+    tr, acc, d = _tin.relocate_queue(
+        st, dr, dc, 1e-12, 1 << 40, queue, inq, qh, np.zeros(cap, np.int64), log, logn
+    )
+    assert qh[1] == 0 and acc == logn[0] > 0
+    assert tin.sse() == pytest.approx(e0 + d, rel=1e-9) and tin.sse() < e0
+    pts = tin.vertices_rc().tolist()
+    occupied = {tuple(p) for p in pts}
+    for v in ids:
+        for a, b in zip(dr, dc):
+            r, c = pts[v][0] + a, pts[v][1] + b
+            if 0 <= r < 14 and 0 <= c < 14 and (r, c) not in occupied:
+                moved = [p if i != v else [r, c] for i, p in enumerate(pts)]
+                assert Tin(s, moved, canonical=True).sse() >= tin.sse() * (1 - 1e-12)
+    # Undoing the logged moves in reverse order gives back the start exactly.
+    for v, r, c in log[: logn[0]][::-1]:
+        tin.move(int(v), int(r), int(c))
+    np.testing.assert_array_equal(tin.vertices_rc(), start)
+    assert tin.sse() == pytest.approx(e0, rel=1e-12)
+
+
+def naive_hilbert(x, y, order=16):
+    """xy2d of the Hilbert curve (Wikipedia's reference algorithm), Python integers."""
+    d = 0
+    s = 1 << (order - 1)
+    while s > 0:
+        rx = 1 if x & s else 0
+        ry = 1 if y & s else 0
+        d += s * s * ((3 * rx) ^ ry)
+        if ry == 0:
+            if rx == 1:
+                x, y = s - 1 - x, s - 1 - y
+            x, y = y, x
+        s >>= 1
+    return d
+
+
+def test_hilbert_keys_match_the_reference_and_walk_unit_steps():
+    rng = np.random.default_rng(40)
+    rows = rng.integers(0, 3000, 200)
+    cols = rng.integers(0, 3000, 200)
+    out = np.empty(200, np.int64)
+    _tin.hilbert_keys(rows, cols, out)
+    assert out.tolist() == [naive_hilbert(int(c), int(r)) for r, c in zip(rows, cols)]
+    # On a 16x16 block at the origin the curve visits every cell once, in unit steps.
+    r, c = np.divmod(np.arange(256), 16)
+    keys = np.empty(256, np.int64)
+    _tin.hilbert_keys(r, c, keys)
+    order = np.argsort(keys)
+    assert sorted(keys.tolist()) == list(range(256))
+    steps = np.abs(np.diff(r[order])) + np.abs(np.diff(c[order]))
+    assert (steps == 1).all()

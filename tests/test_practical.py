@@ -1,0 +1,162 @@
+"""The practical optimizer (``ega``, the default preset): its contract, and its OAX children against the
+paper operator's own assembly."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import pytest
+
+import surfopt
+from conftest import random_surface
+from surfopt._tin import Tin
+from surfopt.errors import ParameterError
+from surfopt.grid import GridSurface
+from surfopt.optimize.greedy import greedy_insert
+from surfopt.optimize.oax import OAX, orthogonal_array
+from surfopt.optimize.practical import Individual, Practical, _Budget
+from surfopt.optimize.problem import Problem, Termination, hull_points
+from test_engine import assert_regular
+from test_tin import assert_delaunay
+
+
+def smooth_surface(seed, H=26, W=30):
+    rng = np.random.default_rng(seed)
+    return GridSurface.from_array(random_surface(rng, H, W))
+
+
+def disc_surface(seed, H=28, W=30):
+    rng = np.random.default_rng(seed)
+    z = random_surface(rng, H, W)
+    yy, xx = np.mgrid[0:H, 0:W]
+    z[(yy - H / 2) ** 2 + (xx - W / 2) ** 2 > (H / 2 - 1) ** 2] = np.nan
+    return GridSurface.from_array(z)
+
+
+def greedy_best(s, n):
+    return min(greedy_insert(s, n, v)[2] for v in ("max_error", "sse"))
+
+
+@pytest.mark.parametrize("masked", [False, True])
+def test_contract_exact_n_fixed_kept_better_than_greedy_and_measured_right(masked):
+    s = disc_surface(40) if masked else smooth_surface(41)
+    n = 45
+    r = surfopt.optimize(s, n, method="ega", seed=3, max_evaluations=40_000)
+    v = r.vertices_rc
+    assert v.shape == (n, 2) and len(np.unique(v, axis=0)) == n
+    assert s.valid[v[:, 0], v[:, 1]].all()
+    assert {tuple(p) for p in hull_points(s.valid)} <= {tuple(p) for p in v}
+    ev = surfopt.evaluate(s, v, r.triangles)
+    assert r.sse == pytest.approx(ev.sse, rel=1e-12) and ev.uncovered == 0
+    assert_delaunay(v, r.triangles)
+    g = greedy_best(s, n)
+    assert r.sse < g  # strictly better than both greedy variants
+    assert r.info["greedy_sse"] <= g * (1 + 1e-12)  # the best seed: pure or mixed greedy
+    h = np.array(r.history)
+    # Non-increasing up to the rounding of summing the same triangles in another order.
+    assert (np.diff(h[:, 0]) >= 0).all() and (np.diff(h[:, 2]) <= 1e-9 * h[0, 2]).all()
+    assert h[-1, 2] == pytest.approx(r.sse, rel=1e-9)
+    assert r.evaluations <= 40_000 + n  # the budget is checked between kernel calls
+
+
+def test_deterministic_for_a_seed_with_an_evaluation_budget():
+    s = smooth_surface(42)
+    a = surfopt.optimize(s, 40, method="ega", seed=5, max_evaluations=15_000)
+    b = surfopt.optimize(s, 40, method="ega", seed=5, max_evaluations=15_000)
+    assert a.vertices_rc.tolist() == b.vertices_rc.tolist()
+    assert a.sse == b.sse and a.evaluations == b.evaluations
+
+
+def test_never_worse_than_its_greedy_seed_even_with_almost_no_budget():
+    s = smooth_surface(43)
+    n = 50
+    g = greedy_best(s, n)
+    for budget in (1, 10, 300):
+        r = surfopt.optimize(s, n, method="ega", seed=0, max_evaluations=budget)
+        assert r.n_vertices == n
+        assert r.sse <= g * (1 + 1e-12)
+
+
+def test_time_limit_progress_and_options():
+    s = smooth_surface(44, 60, 64)
+    calls = []
+    t0 = time.perf_counter()
+    r = surfopt.optimize(
+        s, 90, method="ega", seed=1, time_limit=1.0, progress=lambda f, m: calls.append((f, m))
+    )
+    assert time.perf_counter() - t0 < 4.0
+    assert r.n_vertices == 90 and r.sse < greedy_best(s, 90)
+    assert calls and all(0.0 <= f <= 1.0 for f, _ in calls)
+    assert all("ega" in m for _, m in calls)
+    for kw in ({"population": 4}, {"population": 3, "crossover": False}, {"radius": 1},
+               {"workers": 2}):  # fmt: skip
+        r2 = surfopt.optimize(s, 90, method="ega", seed=1, max_evaluations=5_000, **kw)
+        assert r2.n_vertices == 90 and r2.sse < greedy_best(s, 90)
+    for bad in ({"population": 0}, {"radius": 0}, {"block": 1.5}, {"default_time_limit": -1},
+                {"workers": 0}):  # fmt: skip
+        with pytest.raises(ParameterError):
+            surfopt.optimize(s, 90, method="ega", max_evaluations=10, **bad)
+
+
+def test_population_runs_oax_generations():
+    s = smooth_surface(47, 20, 20)
+    r = surfopt.optimize(s, 30, method="ega", seed=2, max_evaluations=200_000, population=4)
+    assert r.info["oax"] > 0 and r.info["generations"] > 0
+    assert r.sse < greedy_best(s, 30)
+    h = np.array(r.history)
+    assert (np.diff(h[:, 2]) <= 1e-9 * h[0, 2]).all()
+
+
+def test_oax_children_are_the_paper_assembly_built_incrementally():
+    s = smooth_surface(45, 24, 24)
+    n = 60
+    p = Problem(s, n)
+    rng = np.random.default_rng(0)
+    opt = Practical(p, rng, _Budget(Termination(max_evaluations=10**9)), population=2)
+    seeds = opt.seeds()
+    a, b = seeds[0], seeds[1]
+    m1, m2 = a.mask(), b.mask()
+    op = OAX(s.shape, 2)
+    segs = op.segments(m1, m2)
+    assert len(segs) >= 2
+    L = orthogonal_array(len(segs))
+    bstart = np.array([q for q, _ in segs])
+    for row in L[1:]:
+        child = opt._child(a, m1, m2, segs, row, bstart)
+        want = op.assemble(m1, m2, segs, row)
+        np.testing.assert_array_equal(child.mask(), want)
+        assert child.mask().sum() == n
+        # The incremental child is exactly the canonical mesh of its point set, built afresh.
+        W = s.shape[1]
+        pts = np.c_[np.flatnonzero(want) // W, np.flatnonzero(want) % W]
+        ref = Tin(s, pts, canonical=True)
+        assert child.sse == pytest.approx(ref.sse(), rel=1e-9)
+        assert_regular(child.tin.vertices_rc(), child.tin.triangles())
+    # The parents are untouched by building children from them.
+    np.testing.assert_array_equal(a.mask(), m1)
+    assert isinstance(a, Individual) and a.sse == pytest.approx(a.tin.sse(), rel=1e-12)
+
+
+def test_ega_is_the_default_and_its_presets_dispatch():
+    from surfopt.optimize import DEFAULT_METHOD, registry
+
+    assert DEFAULT_METHOD == "ega" and "ega" in registry.names()
+    s = smooth_surface(46, 20, 24)
+    practical = surfopt.optimize(s, 30, seed=2, max_evaluations=3_000)
+    paper = surfopt.optimize(s, 30, seed=2, max_evaluations=3_000, preset="paper")
+    assert "greedy_sse" in practical.info and "best_per_generation" in paper.info
+    assert practical.sse <= practical.info["greedy_sse"]
+    with pytest.raises(surfopt.ParameterError, match="preset"):
+        surfopt.optimize(s, 30, max_evaluations=10, preset="fast")
+
+
+def test_nothing_to_move_returns_at_once():
+    s = smooth_surface(46, 8, 9)
+    for n in (4, s.n_valid):  # only the fixed corners; every cell selected
+        t0 = time.perf_counter()
+        r = surfopt.optimize(s, n, method="ega", seed=0)  # no budget: 20 s default
+        assert time.perf_counter() - t0 < 5.0
+        assert r.n_vertices == n
+        assert r.sse == pytest.approx(surfopt.evaluate(s, r.vertices_rc, r.triangles).sse)
+    assert r.sse == pytest.approx(0.0, abs=1e-20)
