@@ -160,3 +160,18 @@ def test_nothing_to_move_returns_at_once():
         assert r.n_vertices == n
         assert r.sse == pytest.approx(surfopt.evaluate(s, r.vertices_rc, r.triangles).sse)
     assert r.sse == pytest.approx(0.0, abs=1e-20)
+
+
+def test_compilation_is_not_charged_to_the_time_limit(monkeypatch):
+    """A first run with a short time limit still optimizes: the warm-up runs before the clock."""
+    from surfopt.optimize import registry
+
+    calls = []
+    real = registry.WARM_UPS["ega"]
+    monkeypatch.setitem(registry.WARM_UPS, "ega", lambda: (calls.append(1), real()))
+    monkeypatch.setattr(registry, "_WARMED", set())
+    s = smooth_surface(7, 40, 48)
+    r = surfopt.optimize(s, 60, seed=0, time_limit=0.5)
+    surfopt.optimize(s, 60, seed=0, time_limit=0.2)
+    assert calls == [1]  # once per process
+    assert r.info["relocated"] > 0 and r.sse < r.info["greedy_sse"]

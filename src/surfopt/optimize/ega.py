@@ -109,10 +109,25 @@ class EGA(GeneticAlgorithm):
 PRESETS = ("practical", "paper")
 
 
+def _warm_up():
+    """Compile (or load from numba's cache) the engine's kernels on a tiny problem."""
+    from ..grid import GridSurface
+    from .practical import solve
+    from .problem import Termination
+
+    z = np.add.outer(np.sin(np.arange(12.0)), np.cos(np.arange(14.0) / 2))
+    solve(
+        Problem(GridSurface.from_array(z), 20),
+        rng=np.random.default_rng(0),
+        termination=Termination(max_evaluations=400),
+    )
+
+
 @register(
     "ega",
     "EGA with the 2-D orthogonal crossover: greedy-seeded, incremental, anytime "
     "(preset=paper: the paper's pure GA)",
+    warm_up=_warm_up,
 )
 def ega(
     problem: Problem, *, rng, termination, progress=None, preset="practical", **options

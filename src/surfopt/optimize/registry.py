@@ -16,17 +16,34 @@ METHODS: dict[str, Callable] = {}
 DESCRIPTIONS: dict[str, str] = {}
 
 
-def register(name: str, description: str = ""):
-    """Decorator: make ``fn`` available as ``optimize(..., method=name)``."""
+WARM_UPS: dict[str, Callable] = {}
+_WARMED: set[str] = set()
+
+
+def register(name: str, description: str = "", warm_up: Callable | None = None):
+    """Decorator: make ``fn`` available as ``optimize(..., method=name)``.
+
+    ``warm_up()``, if given, runs once per process before the method's first budgeted run, so
+    that numba's compilation (or loading its cache) is not charged to the user's time limit.
+    """
 
     def deco(fn):
         if name in METHODS:
             raise RuntimeError(f"method {name!r} registered twice")
         METHODS[name] = fn
         DESCRIPTIONS[name] = description or (fn.__doc__ or "").strip().split("\n")[0]
+        if warm_up is not None:
+            WARM_UPS[name] = warm_up
         return fn
 
     return deco
+
+
+def warm_up(name: str) -> None:
+    """Run ``name``'s warm-up once in this process (a no-op for methods without one)."""
+    if name in WARM_UPS and name not in _WARMED:
+        _WARMED.add(name)
+        WARM_UPS[name]()
 
 
 def get(name: str) -> Callable:
