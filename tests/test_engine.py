@@ -464,3 +464,88 @@ def test_hilbert_keys_match_the_reference_and_walk_unit_steps():
     assert sorted(keys.tolist()) == list(range(256))
     steps = np.abs(np.diff(r[order])) + np.abs(np.diff(c[order]))
     assert (steps == 1).all()
+
+
+# ----------------------------------------------------------------------------- evaluation only
+
+
+def hull_area2(verts):
+    """Twice the area of the convex hull of (row, col) points (scipy's Qhull)."""
+    from scipy.spatial import ConvexHull
+
+    return 2.0 * ConvexHull(np.asarray(verts, float)).volume
+
+
+@pytest.mark.parametrize(
+    "seed, H, W, n, holes, lattice",
+    [(0, 30, 40, 60, False, False), (1, 25, 25, 80, True, False), (2, 33, 21, 40, False, True),
+     (3, 40, 40, 200, True, True), (4, 12, 9, 4, False, False)],
+)  # fmt: skip
+def test_evaluate_points_is_delaunay_and_matches_the_evaluator(seed, H, W, n, holes, lattice):
+    from test_tin import assert_delaunay, naive_owned, naive_residual
+
+    rng = np.random.default_rng(seed)
+    s = plane_free_surface(rng, H, W, holes=holes)
+    valid = s.valid.copy()
+    if lattice:  # points on a coarse lattice: many cocircular quadruples, collinear hull runs
+        keep = np.zeros_like(valid)
+        keep[::4, ::3] = True
+        valid &= keep
+    flat = np.flatnonzero(valid)
+    pick = rng.choice(flat, size=min(n, len(flat)), replace=False)
+    v = np.c_[pick // W, pick % W]
+    sse, tris = _tin.evaluate_points(s, v, return_triangles=True)
+    assert tris.shape[1] == 3 and len(np.unique(tris)) == len(v)  # every vertex is used
+    assert_delaunay(v, tris)
+    p = v[tris][:, :, ::-1].astype(float)  # (x, y)
+    area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 2, 0] - p[:, 0, 0]) * (
+        p[:, 1, 1] - p[:, 0, 1]
+    )
+    assert np.all(area2 > 0)
+    assert area2.sum() == pytest.approx(hull_area2(v), rel=1e-12)  # a tiling of the hull
+    ref = evaluate(s, v, tris)
+    assert sse == pytest.approx(ref.sse, rel=1e-9, abs=1e-12)
+    assert sse == pytest.approx(_tin.evaluate_points(s, v[::-1]), rel=1e-9, abs=1e-12)
+    # Vertex ownership: with vertex heights 1 above the grid, the evaluator counts each
+    # vertex's point once (error 1); the kernel leaves them to the vertices (error 0 there).
+    st, order = _tin.build_delaunay(s, v)
+    st.vz[:] += 1.0
+    lifted = evaluate(s, v[order], _tin.state_triangles(st), vertices_z=st.vz)
+    assert _tin.sse_all(st) + len(v) == pytest.approx(lifted.sse, rel=1e-9)
+    if H * W <= 1200:  # the ownership rule point by point (naive twin of the kernel)
+        owned = naive_owned(s, v, tris)
+        naive = sum(
+            naive_residual(s, v, t, r, c) ** 2
+            for t, pts in zip(tris, owned)
+            for r, c in pts
+            if s.valid[r, c]
+        )
+        assert sse == pytest.approx(naive, rel=1e-9, abs=1e-12)
+        counts = np.zeros((H, W), int)
+        for pts in owned:
+            for r, c in pts:
+                counts[r, c] += 1
+        counts[v[:, 0], v[:, 1]] += 1
+        assert counts.max() == 1
+
+
+def test_evaluate_points_on_the_full_grid_hull_and_bad_input():
+    rng = np.random.default_rng(9)
+    s = plane_free_surface(rng, 20, 24)
+    v = hull_points(s.valid)
+    v = np.unique(np.concatenate([v, [[5, 5], [10, 0], [0, 7], [19, 12], [7, 23]]]), axis=0)
+    sse, tris = _tin.evaluate_points(s, v, return_triangles=True)
+    assert sse == pytest.approx(evaluate(s, v, tris).sse, rel=1e-9)
+    on_border = (v[:, 0] % 19 == 0) | (v[:, 1] % 23 == 0)
+    assert len(tris) == 2 * len(v) - 2 - on_border.sum()  # Euler, points on the hull count
+    plane = GridSurface.from_array(np.add.outer(0.5 * np.arange(6.0), np.arange(7.0)))
+    assert _tin.evaluate_points(plane, [[0, 0], [0, 6], [5, 0], [5, 6], [2, 3]]) < 1e-24
+    with pytest.raises(ParameterError, match="repeated"):
+        _tin.evaluate_points(s, [[0, 0], [0, 4], [0, 4], [4, 0]])
+    with pytest.raises(ParameterError, match="one line"):
+        _tin.evaluate_points(s, [[0, 0], [2, 2], [4, 4]])
+    with pytest.raises(ParameterError, match="outside"):
+        _tin.evaluate_points(s, [[0, 0], [0, 4], [20, 0]])
+    holes = GridSurface.from_array(np.where(np.eye(6, dtype=bool), np.nan, 1.0))
+    with pytest.raises(ParameterError, match="no-data"):
+        _tin.evaluate_points(holes, [[0, 0], [0, 4], [4, 1]])

@@ -1,0 +1,193 @@
+"""The incremental engine against scipy: full evaluation, one vertex move, peak memory.
+
+Run: ``.venv/bin/python benchmarks/bench_engine.py [--repeat 7] [--skip-memory]``.
+
+1. Full evaluation of a 512x512 surface at n = 2,621 (1 %): scipy's ``Delaunay`` +
+   ``LinearNDInterpolator`` over every grid point (the obvious way), against
+   ``surfopt.evaluate`` (Qhull + our rasteriser), against building a canonical
+   :class:`surfopt._tin.Tin` from scratch (what an optimizer does for a new point set: it gets
+   the per-triangle state for later incremental moves with it), and against
+   :func:`surfopt._tin.evaluate_points` (the engine's evaluation-only path: the same
+   incremental Delaunay build without accounting, then one lean rasterisation; single-threaded;
+   the issue-5 target is >= 15x). Medians and ratios from one process; all SSEs are printed so
+   they can be compared (cocircular ties may pick other diagonals, so they differ slightly).
+2. One incremental vertex move on that mesh (remove + Delaunay re-insert + re-rasterise the
+   changed triangles + update the total): the median over single moves called from Python
+   (including numba's argument dispatch, ~7 us), and the mean per move inside the kernel in
+   batches of 100 (median over batches), for short moves (within 2 cells, as local search
+   makes) and long ones (anywhere, as an exchange makes).
+3. Peak memory (``ru_maxrss`` of a fresh subprocess) of greedy + the practical optimizer for a
+   few seconds on a 2048x2048 surface at n = 1 %.
+
+The machine is shared: the 1-minute load average is printed with the results.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import time
+
+import numpy as np
+
+import surfopt
+from surfopt import _tin
+from surfopt._tin import Tin
+from surfopt.grid import GridSurface
+from surfopt.optimize.greedy import greedy_insert
+
+
+def synthetic(H=512, W=512, seed=0):
+    """Seeded smooth hills plus a little noise (the same as benchmarks/bench_greedy.py)."""
+    rng = np.random.default_rng(seed)
+    yy, xx = np.mgrid[0:H, 0:W] / max(H, W)
+    z = np.zeros((H, W))
+    for _ in range(30):
+        cy, cx, w, a = rng.random(4)
+        z += a * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (0.002 + 0.03 * w))
+    return z + 0.005 * rng.standard_normal((H, W))
+
+
+def timings(fn, repeat):
+    ts, out = [], None
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        out = fn()
+        ts.append(time.perf_counter() - t0)
+    return np.array(ts), out
+
+
+def median_time(fn, repeat):
+    ts, out = timings(fn, repeat)
+    return float(np.median(ts)), out
+
+
+def scipy_sse(z, v):
+    from scipy.interpolate import LinearNDInterpolator
+    from scipy.spatial import Delaunay
+
+    H, W = z.shape
+    tri = Delaunay(v[:, ::-1].astype(np.float64))
+    f = LinearNDInterpolator(tri, z[v[:, 0], v[:, 1]])
+    yy, xx = np.mgrid[0:H, 0:W]
+    zi = f(xx, yy)
+    return float(np.sum((zi - z) ** 2))
+
+
+def bench_full(repeat):
+    z = synthetic()
+    s = GridSurface.from_array(z)
+    v, _, _ = greedy_insert(s, 2621)
+    Tin(s, v, canonical=True)  # load the numba cache
+    surfopt.evaluate(s, v)
+    _tin.evaluate_points(s, v)
+    ts_sp, e_sp = timings(lambda: scipy_sse(z, v), max(3, repeat // 2))
+    t_sp = float(np.median(ts_sp))
+    t_ev, ev = median_time(lambda: surfopt.evaluate(s, v), repeat)
+    t_tin, tin = median_time(lambda: Tin(s, v, canonical=True), repeat)
+    t_fast, e_fast = median_time(lambda: _tin.evaluate_points(s, v), repeat)
+    print("1. full evaluation, 512x512, n = 2621")
+    print(f"   {'method':<42}{'median ms':>10}{'speed-up':>10}{'SSE':>14}")
+    print(
+        f"   {'scipy Delaunay + LinearNDInterpolator':<42}{t_sp * 1e3:>10.1f}{1.0:>10.1f}{e_sp:>14.6f}"
+    )
+    print(
+        f"   {'surfopt.evaluate (Qhull + rasteriser)':<42}{t_ev * 1e3:>10.1f}{t_sp / t_ev:>10.1f}{ev.sse:>14.6f}"
+    )
+    print(f"   {'Tin from scratch (canonical, incremental)':<42}{t_tin * 1e3:>10.1f}{t_sp / t_tin:>10.1f}{tin.sse():>14.6f}")  # fmt: skip
+    print(f"   {'_tin.evaluate_points (evaluation only)':<42}{t_fast * 1e3:>10.1f}{t_sp / t_fast:>10.1f}{e_fast:>14.6f}")  # fmt: skip
+    # scipy's point location sometimes falls back to a brute-force search and takes seconds
+    # instead of ~0.1 s on these (cocircular) grid points: show the spread, and the ratio
+    # against its fastest run as the conservative figure.
+    print(
+        f"   scipy runs {ts_sp.min() * 1e3:.1f} .. {ts_sp.max() * 1e3:.1f} ms; against its fastest"
+        f" run: evaluate {ts_sp.min() / t_ev:.1f}x, evaluate_points {ts_sp.min() / t_fast:.1f}x"
+    )
+    return s, tin
+
+
+def bench_moves(s, tin, n_single=3000, n_batches=200, batch=100):
+    rng = np.random.default_rng(1)
+    st = tin.state
+    H, W = s.shape
+    movable = np.flatnonzero(~tin.is_fixed())
+
+    def targets(k, radius):
+        vs = rng.choice(movable, size=k)
+        if radius is None:
+            return vs, rng.integers(0, H, k), rng.integers(0, W, k)
+        rs = np.clip(st.vr[vs] + rng.integers(-radius, radius + 1, k), 0, H - 1)
+        cs = np.clip(st.vc[vs] + rng.integers(-radius, radius + 1, k), 0, W - 1)
+        return vs, rs, cs
+
+    print(f"2. one incremental vertex move, 512x512, n = {tin.n_vertices}")
+    for label, radius in (("short (<= 2 cells)", 2), ("long (anywhere)", None)):
+        vs, rs, cs = targets(n_single, radius)
+        single = []
+        for v, r, c in zip(vs.tolist(), rs.tolist(), cs.tolist()):
+            t0 = time.perf_counter()
+            code = _tin.move_vertex(st, v, r, c)
+            dt = time.perf_counter() - t0
+            if code == 0:
+                single.append(dt)
+        per = []
+        for _ in range(n_batches):
+            vs, rs, cs = targets(batch, radius)
+            t0 = time.perf_counter()
+            bad = _tin.apply_moves(st, vs, rs, cs)
+            dt = time.perf_counter() - t0
+            if bad < batch:
+                per.append(dt / (batch - bad))
+        print(
+            f"   {label:<20} single call median {np.median(single) * 1e6:6.1f} us "
+            f"(p90 {np.percentile(single, 90) * 1e6:6.1f}); in-kernel {np.median(per) * 1e6:6.1f} us"
+        )
+    ev = surfopt.evaluate(s, tin.vertices_rc(), tin.triangles()).sse
+    print(f"   after the moves: TIN total {tin.sse():.9g}, evaluator {ev:.9g}")
+
+
+MEMORY_CHILD = r"""
+import resource, time, numpy as np, surfopt
+from surfopt.grid import GridSurface
+import benchmarks.bench_engine as be
+z = be.synthetic(2048, 2048, seed=3)
+s = GridSurface.from_array(z)
+n = s.n_valid // 100
+t0 = time.perf_counter()
+r = surfopt.optimize(s, n, method="ega-fast", seed=0, time_limit=float(SECONDS))
+print(n, r.sse, r.info["greedy_sse"], time.perf_counter() - t0,
+      resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
+"""
+
+
+def bench_memory(seconds):
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    code = MEMORY_CHILD.replace("SECONDS", str(seconds))
+    out = subprocess.run(
+        [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True
+    ).stdout.split()
+    n, e, g, dt, mb = int(out[0]), float(out[1]), float(out[2]), float(out[3]), float(out[4])
+    print(f"3. peak memory, 2048x2048, n = {n}, greedy + ega-fast for {seconds} s")
+    print(
+        f"   peak RSS {mb:.0f} MB (target <= 1024 MB); run {dt:.1f} s; SSE / greedy-seed {e / g:.3f}"
+    )
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--repeat", type=int, default=7)
+    ap.add_argument("--skip-memory", action="store_true")
+    ap.add_argument("--memory-seconds", type=float, default=10.0)
+    args = ap.parse_args()
+    print(f"load average (1 min) {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    s, tin = bench_full(args.repeat)
+    bench_moves(s, tin)
+    if not args.skip_memory:
+        bench_memory(args.memory_seconds)
+    print(f"load average (1 min) {os.getloadavg()[0]:.1f}")
+
+
+if __name__ == "__main__":
+    main()
