@@ -144,6 +144,8 @@ def test_cli_convert_options(tmp_path, surface):
             "--report",
             str(rep),
             "-q",
+            "--max-evaluations",
+            "5000",
         ],
     )
     assert res.exit_code == 0, res.output
