@@ -38,16 +38,9 @@ from surfopt._tin import Tin
 from surfopt.grid import GridSurface
 from surfopt.optimize.greedy import greedy_insert
 
-
-def synthetic(H=512, W=512, seed=0):
-    """Seeded smooth hills plus a little noise (the same as benchmarks/bench_greedy.py)."""
-    rng = np.random.default_rng(seed)
-    yy, xx = np.mgrid[0:H, 0:W] / max(H, W)
-    z = np.zeros((H, W))
-    for _ in range(30):
-        cy, cx, w, a = rng.random(4)
-        z += a * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (0.002 + 0.03 * w))
-    return z + 0.005 * rng.standard_normal((H, W))
+# data_gen/ is a folder of scripts, not a package: make it importable from the repo root.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from data_gen.synthetic_terrain import hills  # noqa: E402
 
 
 def timings(fn, repeat):
@@ -77,7 +70,7 @@ def scipy_sse(z, v):
 
 
 def bench_full(repeat):
-    z = synthetic()
+    z = hills()
     s = GridSurface.from_array(z)
     v, _, _ = greedy_insert(s, 2621)
     Tin(s, v, canonical=True)  # load the numba cache
@@ -151,12 +144,14 @@ def bench_moves(s, tin, n_single=3000, n_batches=200, batch=100):
 MEMORY_CHILD = r"""
 import resource, time, numpy as np, surfopt
 from surfopt.grid import GridSurface
-import benchmarks.bench_engine as be
-z = be.synthetic(2048, 2048, seed=3)
+import sys
+sys.path.insert(0, ".")
+from data_gen.synthetic_terrain import hills
+z = hills(2048, 2048, seed=3)
 s = GridSurface.from_array(z)
 n = s.n_valid // 100
 t0 = time.perf_counter()
-r = surfopt.optimize(s, n, method="ega-fast", seed=0, time_limit=float(SECONDS))
+r = surfopt.optimize(s, n, method="ega", seed=0, time_limit=float(SECONDS))
 print(n, r.sse, r.info["greedy_sse"], time.perf_counter() - t0,
       resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0)
 """
@@ -169,7 +164,7 @@ def bench_memory(seconds):
         [sys.executable, "-c", code], cwd=root, capture_output=True, text=True, check=True
     ).stdout.split()
     n, e, g, dt, mb = int(out[0]), float(out[1]), float(out[2]), float(out[3]), float(out[4])
-    print(f"3. peak memory, 2048x2048, n = {n}, greedy + ega-fast for {seconds} s")
+    print(f"3. peak memory, 2048x2048, n = {n}, greedy + ega for {seconds} s")
     print(
         f"   peak RSS {mb:.0f} MB (target <= 1024 MB); run {dt:.1f} s; SSE / greedy-seed {e / g:.3f}"
     )

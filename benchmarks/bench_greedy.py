@@ -7,6 +7,8 @@ with :func:`surfopt.evaluate`; pydelatin's on its own triangles. Ratios are ours
 from __future__ import annotations
 
 import argparse
+import os
+import sys
 import time
 
 import numpy as np
@@ -17,16 +19,9 @@ import surfopt
 from surfopt.grid import GridSurface
 from surfopt.optimize.greedy import greedy_insert
 
-
-def synthetic(H=512, W=512, seed=0):
-    """Seeded smooth hills plus a little noise (heights in [0, ~2])."""
-    rng = np.random.default_rng(seed)
-    yy, xx = np.mgrid[0:H, 0:W] / max(H, W)
-    z = np.zeros((H, W))
-    for _ in range(30):
-        cy, cx, w, a = rng.random(4)
-        z += a * np.exp(-((xx - cx) ** 2 + (yy - cy) ** 2) / (0.002 + 0.03 * w))
-    return z + 0.005 * rng.standard_normal((H, W))
+# data_gen/ is a folder of scripts, not a package: make it importable from the repo root.
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+from data_gen.synthetic_terrain import hills  # noqa: E402
 
 
 def delatin(z, n):
@@ -51,7 +46,7 @@ def main():
     args = ap.parse_args()
     jz = cbook.get_sample_data("jacksboro_fault_dem.npz")["elevation"].astype(np.float64)
     cases = [("jacksboro 344x403", jz, 1000), ("jacksboro 344x403", jz, jz.size // 100)]
-    sz = synthetic()
+    sz = hills()
     cases.append(("synthetic 512x512", sz, sz.size // 100))
     greedy_insert(GridSurface.from_array(jz), 20)  # compile / load the numba cache
     delatin(jz, 20)

@@ -1,4 +1,4 @@
-"""SSE of the practical optimizer (``ega-fast``) against pydelatin at equal n.
+"""SSE of the practical optimizer (``ega``) against pydelatin at equal n.
 
 Run: ``.venv/bin/python benchmarks/bench_quality.py [--time-limit 20] [--only NAME ...]``.
 
@@ -14,7 +14,7 @@ Every SSE is Eq. (1) from ``surfopt.evaluate`` at the same n:
 * ``real pydel``: the real pydelatin package through the ``pydelatin`` method (no-data cells
   filled, off-mask points replaced), measured on the Delaunay mesh of its points.
 * ``greedy sse``: greedy insertion by triangle SSE, for reference.
-* ``ega-fast``: measured on the triangles it returns (a Delaunay triangulation of its points,
+* ``ega``: measured on the triangles it returns (a Delaunay triangulation of its points,
   cocircular ties broken canonically); ``qhull`` re-measures the same points on Qhull's
   Delaunay triangulation instead.
 
@@ -71,7 +71,7 @@ def main():
     ap.add_argument("--time-limit", type=float, default=20.0)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", nargs="*", help="surface names (prefixes) to run")
-    ap.add_argument("--option", action="append", default=[], help="key=value for ega-fast")
+    ap.add_argument("--option", action="append", default=[], help="key=value for ega")
     args = ap.parse_args()
     opts = {}
     for kv in args.option:
@@ -80,7 +80,7 @@ def main():
     print(f"load average (1 min) {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; "
           f"time limit {args.time_limit:g} s; options {opts}")  # fmt: skip
     head = (f"{'surface':<18}{'shape':>11}{'n':>6}{'pydelatin':>12}{'real pydel':>12}"
-            f"{'greedy sse':>12}{'ega-fast':>12}{'ratio':>7}{'qhull':>7}{'time s':>8}")  # fmt: skip
+            f"{'greedy sse':>12}{'ega':>12}{'ratio':>7}{'qhull':>7}{'time s':>8}")  # fmt: skip
     print(head)
     ratios = []
     for name, s, n in surfaces():
@@ -90,9 +90,7 @@ def main():
         _, _, e_sse = greedy_insert(s, n, "sse")
         e_real = real_pydelatin(s, n)
         t0 = time.perf_counter()
-        r = surfopt.optimize(
-            s, n, method="ega-fast", seed=args.seed, time_limit=args.time_limit, **opts
-        )
+        r = surfopt.optimize(s, n, method="ega", seed=args.seed, time_limit=args.time_limit, **opts)
         dt = time.perf_counter() - t0
         e = surfopt.evaluate(s, r.vertices_rc, r.triangles).sse
         e_q = surfopt.evaluate(s, r.vertices_rc).sse
@@ -102,7 +100,7 @@ def main():
         print(f"{name:<18}{shape:>11}{n:>6}{e_max:>12.5g}{e_real:>12.5g}{e_sse:>12.5g}"
               f"{e:>12.5g}{e / e_max:>7.3f}{e_q / e_max:>7.3f}{dt:>8.1f}", flush=True)  # fmt: skip
     r = np.array(ratios)
-    print(f"SSE ratio ega-fast / pydelatin: median {np.median(r):.3f}, max {r.max():.3f} "
+    print(f"SSE ratio ega / pydelatin: median {np.median(r):.3f}, max {r.max():.3f} "
           f"(targets <= 0.5 and <= 0.65)")  # fmt: skip
     print(f"load average (1 min) {os.getloadavg()[0]:.1f}")
 
