@@ -37,14 +37,11 @@ def register_reader(kind: str, extensions):
 
 
 def _load_builtin():
-    from . import height  # noqa: F401
+    # Importing an importer module registers it; done lazily so `import surfopt` stays light.
+    import importlib
 
-    for name in ("range", "cylinder"):
-        try:
-            __import__(f"{__name__}.{name}")
-        except ModuleNotFoundError as exc:  # importer not present in this build
-            if exc.name != f"{__name__}.{name}":
-                raise
+    for name in ("height", "range", "cylinder"):
+        importlib.import_module(f"{__name__}.{name}")
 
 
 def guess_kind(path: Path) -> str:
