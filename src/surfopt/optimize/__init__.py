@@ -76,8 +76,10 @@ def optimize(
     if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
         raise ParameterError(f"seed must be a non-negative whole number, got {seed!r}")
     rng = np.random.default_rng(seed)
+    # A run bounded by time (the user's, or a method's default when no budget is given) must
+    # not spend it on numba compilation: warm the method up before the clock starts.
     if time_limit is not None or not (max_evaluations or generations):
-        registry.warm_up(method)  # JIT compilation must not eat the time budget
+        registry.warm_up(method)
     termination = Termination(time_limit, max_evaluations, generations)
     t0 = time.perf_counter()
     result = solve(problem, rng=rng, termination=termination, progress=progress, **options)
