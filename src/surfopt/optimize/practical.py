@@ -31,14 +31,16 @@ configuration                                      median  worst
 =================================================  ======  =====
 population 4, OAX, local search + kicks (no ILS)   0.408   0.433
 same with the relocation work queue                0.400   0.424
-population 2 + ILS                                 0.400   0.427
-**population 1 + ILS** (the default)               0.380   0.415
+**population 2 + ILS** (the default)               0.400   0.427
+population 1 + ILS                                 0.380   0.415
 =================================================  ======  =====
 
 With several individuals most of the budget goes into polishing the extra seeds, and OAX
 children of two polished parents rarely beat a longer iterated local search of the best one
-(on the small paper function, 0.26 with population 1 or 2). So the default
-population is 1 (the crossover stays available as ``population >= 2``).
+(on the small paper function, 0.26 with population 1 or 2). The default is still population 2,
+so that ``ega`` is an EGA: OAX generations recombine the two seeds-turned-parents (20 s on the
+7 surfaces: median 0.392, worst 0.423); ``population=1`` is pure iterated local search, about 5 %
+lower SSE in the same time.
 
 The run is anytime: it stops at the termination budget (``default_time_limit`` option, 20 s,
 when there is no budget) and returns the best individual so far, never worse than the
@@ -507,7 +509,7 @@ def solve(
     rng,
     termination,
     progress=None,
-    population=1,
+    population=2,
     radius=2,
     crossover=True,
     block=2,
@@ -517,7 +519,7 @@ def solve(
 ):
     """The default ``ega`` (``preset="practical"``); see the module docstring.
 
-    Options: ``population`` (1, per worker; 2 or more adds OAX generations), ``radius`` (2), ``crossover`` (True), ``block``
+    Options: ``population`` (2, per worker; 1 turns the OAX generations off), ``radius`` (2), ``crossover`` (True), ``block``
     (2), ``default_time_limit`` (20 s; only when ``termination`` has no budget) and
     ``workers`` (1): independent worker processes (forked; each seeds from its own greedy
     mixtures with its own generator drawn from ``rng`` and gets an equal share of the
