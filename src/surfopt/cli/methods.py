@@ -7,7 +7,7 @@ import click
 
 @click.command()
 def methods():
-    """List the optimizers ``--method`` accepts."""
+    """List the optimizers that --method accepts."""
     from ..optimize import DEFAULT_METHOD, registry
 
     for name in registry.names():
