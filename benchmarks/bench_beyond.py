@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import time
 
 import numpy as np
 from matplotlib import cbook
@@ -21,6 +20,7 @@ from surfopt.error import evaluate
 from surfopt.grid import GridSurface
 from surfopt.optimize import optimize
 from surfopt.optimize.refine import fit_model
+from timing import median_time  # noqa: E402
 
 
 def inputs():
@@ -32,15 +32,6 @@ def inputs():
     with np.load(path) as d:
         z = d[d.files[0]].astype(float)
     yield "motorcycle", GridSurface.from_array(z, invalid_value=0)
-
-
-def median_time(fn, repeat):
-    ts, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)), out
 
 
 def main():

@@ -21,15 +21,7 @@ import numpy as np
 import surfopt
 from surfopt import external
 from surfopt.meshscore import grid_vertices, score_mesh
-
-
-def median_time(fn, repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return float(np.median(times))
+from timing import median_time  # noqa: E402
 
 
 def main(argv=None):
@@ -44,8 +36,8 @@ def main(argv=None):
     r = surfopt.optimize(s, n, method="greedy")
     verts = grid_vertices(s, r)
     score_mesh(s, verts, r.triangles)  # compile
-    t_eval = median_time(lambda: surfopt.evaluate(s, r.vertices_rc, r.triangles), args.repeats)
-    t_score = median_time(lambda: score_mesh(s, verts, r.triangles), args.repeats)
+    t_eval = median_time(lambda: surfopt.evaluate(s, r.vertices_rc, r.triangles), args.repeats)[0]
+    t_score = median_time(lambda: score_mesh(s, verts, r.triangles), args.repeats)[0]
     print(f"jacksboro {s.shape[0]}x{s.shape[1]}, n = {n}")
     print(f"evaluate (Eq. 1)          {t_eval * 1e3:8.2f} ms")
     print(f"score_mesh, same mesh     {t_score * 1e3:8.2f} ms   ratio {t_score / t_eval:5.2f}x")
@@ -58,7 +50,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         v, f = external.decimate(backend, *mesh, 2 * n)
         t_dec = time.perf_counter() - t0
-        t_off = median_time(lambda v=v, f=f: score_mesh(s, v, f), args.repeats)
+        t_off = median_time(lambda v=v, f=f: score_mesh(s, v, f), args.repeats)[0]
         print(
             f"{backend:20s} one decimation {t_dec:7.2f} s ({len(v)} vertices) = "
             f"{t_dec / t_off:7.0f}x score_mesh of its mesh ({t_off * 1e3:.2f} ms)"

@@ -42,19 +42,7 @@ from surfopt.optimize.greedy import greedy_insert
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from data_gen.synthetic_terrain import hills  # noqa: E402
 
-
-def timings(fn, repeat):
-    ts, out = [], None
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return np.array(ts), out
-
-
-def median_time(fn, repeat):
-    ts, out = timings(fn, repeat)
-    return float(np.median(ts)), out
+from timing import median_time, timings  # noqa: E402
 
 
 def scipy_sse(z, v):

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-import time
 
 import numpy as np
 from matplotlib import cbook
@@ -23,21 +22,14 @@ from surfopt.optimize.greedy import greedy_insert
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from data_gen.synthetic_terrain import hills  # noqa: E402
 
+from timing import median_time  # noqa: E402
+
 
 def delatin(z, n):
     d = Delatin(z, max_points=n, max_error=0.0)
     p = d.vertices
     v = np.c_[z.shape[0] - 1 - p[:, 1], p[:, 0]].astype(np.int64)
     return v, d.triangles.astype(np.int64)
-
-
-def median_time(fn, repeat):
-    ts = []
-    for _ in range(repeat):
-        t0 = time.perf_counter()
-        out = fn()
-        ts.append(time.perf_counter() - t0)
-    return float(np.median(ts)), out
 
 
 def main():

@@ -60,3 +60,14 @@ def load_data_gen(name):
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def assert_fails_cleanly(res, message, folder, *never):
+    """A CLI run that failed as a user mistake should: non-zero exit, one stderr line holding
+    ``message``, no traceback, none of the ``never`` paths written, no temporary file left."""
+    assert res.exit_code != 0, res.output
+    lines = res.stderr.strip().splitlines()
+    assert len(lines) == 1 and message in lines[0], res.stderr
+    assert "Traceback" not in res.output
+    assert not any(p.exists() for p in never)
+    assert not list(folder.glob(".*.part"))

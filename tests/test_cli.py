@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
+from conftest import assert_fails_cleanly
 from conftest import run_cli as run
 from naive import matplotlib_sse
 
@@ -146,14 +147,7 @@ def bad_cases(tmp_path):
 def test_bad_input_one_line_no_output(tmp_path):
     out, cases = bad_cases(tmp_path)
     for args, message in cases:
-        res = run(*args)
-        assert res.exit_code != 0, args
-        lines = res.stderr.strip().splitlines()
-        assert len(lines) == 1, (args, res.stderr)
-        assert message in lines[0], (args, lines[0])
-        assert "Traceback" not in res.output
-        assert not out.exists() and not (tmp_path / "out.stl").exists()
-        assert not list(tmp_path.glob(".*.part"))
+        assert_fails_cleanly(run(*args), message, tmp_path, out, tmp_path / "out.stl")
 
 
 def test_unwritable_folder(tmp_path, monkeypatch):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import load_data_gen
+from conftest import assert_fails_cleanly, load_data_gen
 from conftest import run_cli as run
 from surfopt.errors import InputError, ParameterError
 from surfopt.grid import GridSurface
@@ -265,11 +265,7 @@ def test_bad_scans_one_line(tmp_path, head):
     ]
     for args, message in cases:
         res = run("convert", *args, "-o", out, "-n", 50, "--method", "uniform")
-        assert res.exit_code != 0, args
-        lines = res.stderr.strip().splitlines()
-        assert len(lines) == 1 and message in lines[0], (args, res.stderr)
-        assert "Traceback" not in res.output
-        assert not out.exists() and not list(tmp_path.glob(".*.part"))
+        assert_fails_cleanly(res, message, tmp_path, out)
 
 
 def test_sparse_cloud_works_on_a_coarse_grid(tmp_path):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import load_data_gen
+from conftest import assert_fails_cleanly, load_data_gen
 from conftest import run_cli as run
 from naive import scipy_sse
 from surfopt import _mesh_kernels
@@ -372,8 +372,4 @@ def test_bad_range_input_one_line(tmp_path, depth_scene):
     ]
     for args, message in cases:
         res = run("convert", *args, "-o", out, "-n", 50, "--method", "uniform")
-        assert res.exit_code != 0, args
-        lines = res.stderr.strip().splitlines()
-        assert len(lines) == 1 and message in lines[0], (args, res.stderr)
-        assert "Traceback" not in res.output
-        assert not out.exists() and not list(tmp_path.glob(".*.part"))
+        assert_fails_cleanly(res, message, tmp_path, out)

@@ -95,6 +95,28 @@ def _set_nbr(tv, tn, u, old, new):
             return
 
 
+@njit(cache=True, inline="always")
+def _quad(tv, tn, t, e):
+    """The quadrilateral around the edge opposite corner e of t (t must have a neighbour u there).
+
+    Returns ``u, a, b, c, d, n_ab, n_ca, n_bd, n_dc``: t = (a, b, c), u holds b, c and d, and
+    ``n_xy`` is the triangle across the outer edge x-y (-1 on the hull).
+    """
+    u = tn[t, e]
+    a = tv[t, e]
+    b = tv[t, (e + 1) % 3]
+    c = tv[t, (e + 2) % 3]
+    d = tv[u, _corner_of(tv, u, t)]
+    jb = 0
+    jc = 0
+    for k in range(3):
+        if tv[u, k] == b:
+            jb = k
+        elif tv[u, k] == c:
+            jc = k
+    return u, a, b, c, d, tn[t, (e + 2) % 3], tn[t, (e + 1) % 3], tn[u, jc], tn[u, jb]
+
+
 @njit(cache=True)
 def flip_gain(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, t, e):
     """Evaluate flipping the edge opposite corner e of triangle t.
@@ -107,29 +129,12 @@ def flip_gain(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, t, e):
     s1, s2 : float
         SSE of the two new triangles (a, b, d) and (a, d, c).
     """
-    u = tn[t, e]
-    if u < 0:
+    if tn[t, e] < 0:
         return -np.inf, 0.0, 0.0
-    a = tv[t, e]
-    b = tv[t, (e + 1) % 3]
-    c = tv[t, (e + 2) % 3]
-    j = _corner_of(tv, u, t)
-    d = tv[u, j]
+    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = _quad(tv, tn, t, e)
     # Strictly convex quad a, b, d, c  <=>  both new triangles counter-clockwise.
     if _orient(vr, vc, a, b, d) <= 0 or _orient(vr, vc, a, d, c) <= 0:
         return -np.inf, 0.0, 0.0
-    # Outer edges: a-b (t, opposite c), c-a (t, opposite b), b-d (u, opposite c), d-c (u, opp b)
-    n_ab = tn[t, (e + 2) % 3]
-    n_ca = tn[t, (e + 1) % 3]
-    jb = 0
-    jc = 0
-    for k in range(3):
-        if tv[u, k] == b:
-            jb = k
-        elif tv[u, k] == c:
-            jc = k
-    n_bd = tn[u, jc]
-    n_dc = tn[u, jb]
     # New triangle (a, b, d): edge opposite a is b-d, opposite b is d-a (interior), opposite d
     # is a-b. New triangle (a, d, c): opposite a is d-c, opposite d is c-a, opposite c is a-d.
     s1, _ = tri_sse(z, valid, vmap, vr, vc, vz, a, b, d, n_bd < 0, False, n_ab < 0)
@@ -141,23 +146,7 @@ def flip_gain(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, t, e):
 def do_flip(tv, tn, t_sse, t, e, s1, s2):
     """Flip the edge opposite corner e of t (the caller checked convexity): t becomes
     (a, b, d), its neighbour u becomes (a, d, c). Returns u."""
-    u = tn[t, e]
-    a = tv[t, e]
-    b = tv[t, (e + 1) % 3]
-    c = tv[t, (e + 2) % 3]
-    j = _corner_of(tv, u, t)
-    d = tv[u, j]
-    n_ab = tn[t, (e + 2) % 3]
-    n_ca = tn[t, (e + 1) % 3]
-    jb = 0
-    jc = 0
-    for k in range(3):
-        if tv[u, k] == b:
-            jb = k
-        elif tv[u, k] == c:
-            jc = k
-    n_bd = tn[u, jc]
-    n_dc = tn[u, jb]
+    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = _quad(tv, tn, t, e)
     tv[t, 0], tv[t, 1], tv[t, 2] = a, b, d
     tn[t, 0], tn[t, 1], tn[t, 2] = n_bd, u, n_ab
     tv[u, 0], tv[u, 1], tv[u, 2] = a, d, c
@@ -234,6 +223,40 @@ def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_st
     return flips
 
 
+def oriented(surface, vertices_rc, triangles):
+    """Vertex rows/columns, counter-clockwise triangles and the grid-cell -> vertex map.
+
+    The set-up both the flip optimizer and the least-squares solve start from.
+
+    Parameters
+    ----------
+    surface : GridSurface
+    vertices_rc : ndarray of shape (n, 2), int
+    triangles : ndarray of shape (m, 3), int
+        Any orientation.
+
+    Returns
+    -------
+    vr, vc : ndarray of shape (n,), int64
+    tris : ndarray of shape (m, 3), int64
+        A copy, clockwise triangles turned.
+    area : ndarray of shape (m,), int64
+        Twice the signed area of each triangle as given (negative: it was turned).
+    vmap : ndarray of shape (H, W), int64
+        Vertex index at each selected cell, -1 elsewhere.
+    """
+    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3).copy()
+    vr, vc = v[:, 0].copy(), v[:, 1].copy()
+    a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+    area = (vc[b] - vc[a]) * (vr[c] - vr[a]) - (vc[c] - vc[a]) * (vr[b] - vr[a])
+    cw = area < 0
+    tris[cw] = tris[cw][:, [0, 2, 1]]
+    vmap = np.full(surface.shape, -1, dtype=np.int64)
+    vmap[vr, vc] = np.arange(len(v))
+    return vr, vc, tris, area, vmap
+
+
 class Ddt:
     """A triangulation of fixed vertices whose edges are flipped to lower Eq. (1).
 
@@ -262,23 +285,13 @@ class Ddt:
     """
 
     def __init__(self, surface, vertices_rc, triangles, vertices_z=None):
-        v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
-        tv = np.asarray(triangles, dtype=np.int64).reshape(-1, 3).copy()
-        if len(tv) == 0:
+        if len(np.asarray(triangles).reshape(-1, 3)) == 0:
             raise ParameterError("triangles: none given")
-        H, W = surface.shape
         self.surface = surface
-        self.vr = v[:, 0].copy()
-        self.vc = v[:, 1].copy()
-        area = _orient_np(self.vr, self.vc, tv)
+        self.vr, self.vc, self.tv, area, self.vmap = oriented(surface, vertices_rc, triangles)
         if (area == 0).any():
             raise ParameterError("triangles: some have zero area")
-        cw = area < 0
-        tv[cw] = tv[cw][:, [0, 2, 1]]
-        self.tv = tv
-        self.tn = adjacency(tv)
-        self.vmap = np.full((H, W), -1, dtype=np.int64)
-        self.vmap[self.vr, self.vc] = np.arange(len(v))
+        self.tn = adjacency(self.tv)
         self.set_heights(vertices_z)
 
     def set_heights(self, vertices_z=None) -> None:
@@ -355,9 +368,6 @@ class Ddt:
         )
 
 
-def _orient_np(vr, vc, tv):
-    a, b, c = tv[:, 0], tv[:, 1], tv[:, 2]
-    return (vc[b] - vc[a]) * (vr[c] - vr[a]) - (vc[c] - vc[a]) * (vr[b] - vr[a])
 
 
 def ddt(surface, vertices_rc, triangles, vertices_z=None, *, rtol: float = 1e-9):

@@ -367,23 +367,20 @@ def sweep(
             Problem(surface, n)
         except ParameterError as exc:
             raise ParameterError(f"--sweep: fraction {f} gives n = {n}: {exc}") from None
-    mesh = external.grid_mesh(surface) if any(m in EXTERNAL for m in names) else None
     rows = []
     for f, n in zip(fracs, ns):
-        for m in names:
-            run = run_method(
-                surface,
-                m,
-                n,
-                seed=seed,
-                time_limit=time_limit,
-                max_evaluations=max_evaluations,
-                z_scale=z_scale,
-                mesh=mesh,
-            )
-            if log is not None:
-                log(f"sweep {f:g}: " + describe(run))
-            rows.append({"fraction": f, **run.row()})
+        runs = compare(
+            surface,
+            n,
+            names,
+            seed=seed,
+            time_limit=time_limit,
+            max_evaluations=max_evaluations,
+            z_scale=z_scale,
+            error_maps=False,
+            log=None if log is None else (lambda line, f=f: log(f"sweep {f:g}: {line}")),
+        )
+        rows.extend({"fraction": f, **run.row()} for run in runs)
     return rows
 
 

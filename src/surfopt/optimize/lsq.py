@@ -25,7 +25,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-from .._ddt import adjacency
+from .._ddt import adjacency, oriented
 from .._refine_kernels import tri_blocks
 from ..errors import ParameterError
 from ..grid import GridSurface
@@ -52,26 +52,18 @@ def normal_equations(surface: GridSurface, vertices_rc, triangles, hull=None):
     zz : float
         Sum of z^2 over the valid points, so that Eq. (1) = ``zz - 2 b.h + h.G h``.
     """
-    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
-    tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3).copy()
-    vr, vc = v[:, 0].copy(), v[:, 1].copy()
-    a, b_, c = tris[:, 0], tris[:, 1], tris[:, 2]
-    area = (vc[b_] - vc[a]) * (vr[c] - vr[a]) - (vc[c] - vc[a]) * (vr[b_] - vr[a])
+    vr, vc, tris, area, vmap = oriented(surface, vertices_rc, triangles)
     cw = area < 0
-    tris[cw] = tris[cw][:, [0, 2, 1]]
     if hull is None:
         hull = adjacency(tris) < 0
     elif cw.any():
         hull = np.asarray(hull).copy()
         hull[cw] = hull[cw][:, [0, 2, 1]]
-    H, W = surface.shape
-    vmap = np.full((H, W), -1, dtype=np.int64)
-    vmap[vr, vc] = np.arange(len(v))
     m = len(tris)
     Gt = np.empty((m, 3, 3))
     bt = np.empty((m, 3))
     tri_blocks(surface.z, surface.valid, vmap, vr, vc, tris, np.asarray(hull, bool), Gt, bt)
-    n = len(v)
+    n = len(vr)
     on_valid = surface.valid[vr, vc]
     rows = np.concatenate([np.repeat(tris, 3, axis=1).ravel(), np.flatnonzero(on_valid)])
     cols = np.concatenate([np.tile(tris, (1, 3)).ravel(), np.flatnonzero(on_valid)])
