@@ -368,8 +368,6 @@ class Ddt:
         )
 
 
-
-
 def ddt(surface, vertices_rc, triangles, vertices_z=None, *, rtol: float = 1e-9):
     """Data-dependent triangulation of ``vertices_rc``, started from ``triangles``.
 
