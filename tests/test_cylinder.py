@@ -145,10 +145,6 @@ def test_head_unwraps_full_turn_onto_the_mesh(head):
 
 @pytest.mark.parametrize("method", ["uniform", "greedy"])
 def test_head_round_trip_has_no_seam(head, tmp_path, method):
-    from surfopt.optimize import registry
-
-    if method not in registry.names():
-        pytest.skip(f"{method} not registered yet")
     mesh, path = head
     out, rep = tmp_path / "h.ply", tmp_path / "h.json"
     res = run("convert", path, "-o", out, "-n", 300, "--grid", "40x80", "--method", method,

@@ -46,7 +46,12 @@ def test_ply_round_trip(small_result, ascii):
     back = trimesh.load(io.BytesIO(data), file_type="ply", process=False)
     np.testing.assert_allclose(back.vertices, mesh.vertices, rtol=1e-6, atol=1e-5)
     np.testing.assert_array_equal(back.faces, mesh.faces)
-    assert "vertex_normals" in back._cache or back.vertex_normals.shape == (len(r.vertices_rc), 3)
+    # The normals come from the file, not recomputed by the loader: load_ply returns them only
+    # when the file has nx/ny/nz.
+    from trimesh.exchange.ply import load_ply
+
+    stored = load_ply(io.BytesIO(data))
+    np.testing.assert_allclose(stored["vertex_normals"], mesh.vertex_normals, atol=1e-6)
 
 
 def test_obj_round_trip_plain_parse(small_result):
