@@ -16,7 +16,7 @@ import os
 import numpy as np
 from matplotlib import cbook
 
-from surfopt.error import evaluate
+from surfopt.evaluation.eq1 import evaluate
 from surfopt.grid import GridSurface
 from surfopt.optimize import optimize
 from surfopt.optimize.refine import fit_model

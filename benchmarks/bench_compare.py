@@ -1,6 +1,6 @@
 """Cost of the general mesh evaluator against Eq. (1)'s, and of one decimation, on jacksboro.
 
-``surfopt.meshscore.score_mesh`` handles off-grid vertices, overlaps and gaps, so it does more per
+``surfopt.evaluation.meshscore.score_mesh`` handles off-grid vertices, overlaps and gaps, so it does more per
 grid point than ``surfopt.evaluate``. Prints medians over repeats, measured in this process:
 
 - ``evaluate`` and ``score_mesh`` on the same greedy mesh (n = 1 % of N), and their ratio;
@@ -19,8 +19,8 @@ import time
 import numpy as np
 
 import surfopt
-from surfopt import external
-from surfopt.meshscore import grid_vertices, score_mesh
+from surfopt.baselines import decimators as external
+from surfopt.evaluation.meshscore import grid_vertices, score_mesh
 from timing import median_time  # noqa: E402
 
 

@@ -20,7 +20,7 @@ from surfopt.optimize.ega import EGA
 from surfopt.optimize.fga import FGA
 from surfopt.optimize.ga import SurfaceFitness
 from surfopt.optimize.problem import Problem, Termination
-from surfopt.paper import function_surface
+from surfopt.workflows.paper import function_surface
 
 
 def main(argv=None):

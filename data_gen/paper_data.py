@@ -13,7 +13,7 @@
   nearest sampled height. Heights are shifted so the lowest is 0; rows run down the face.
   This stands in for the paper's cylindrical face image (Fig. 12); the cylinder importer of
   ``surfopt.io`` is not needed at run time.
-* (b) is analytic and needs no file: see :func:`surfopt.paper.function_surface`.
+* (b) is analytic and needs no file: see :func:`surfopt.workflows.paper.function_surface`.
 
 Run ``python data_gen/paper_data.py`` to (re)write both files into ``src/surfopt/data/``; the
 files are committed, so ``surfopt paper`` needs neither this script nor pymeshlab.

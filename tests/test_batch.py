@@ -16,9 +16,9 @@ import numpy as np
 import pytest
 import trimesh
 
-from surfopt import batch as B
-from surfopt.errors import InputError, ParameterError
-from surfopt.pipeline import ConvertOptions, convert
+from surfopt.exceptions import InputError, ParameterError
+from surfopt.workflows import batch as B
+from surfopt.workflows.convert import ConvertOptions, convert
 
 BIN = Path(sys.executable).parent
 SURFOPT = str(BIN / "surfopt")
@@ -515,7 +515,7 @@ def test_batch_on_a_loopback_dask_cluster(tmp_path, dask_cluster):
 
 
 def test_scheduler_that_cannot_see_the_folders_is_refused(tmp_path, dask_cluster):
-    from surfopt.batch import run_dask
+    from surfopt.workflows.batch import run_dask
 
     address, client = dask_cluster
     task = {"input": "/nonexistent/x.npy"}

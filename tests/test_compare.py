@@ -8,9 +8,10 @@ import pytest
 
 import surfopt
 from conftest import run_cli as run
-from surfopt import GridSurface, ParameterError, external
-from surfopt import compare as cmp
-from surfopt.meshscore import score_mesh
+from surfopt import GridSurface, ParameterError
+from surfopt.baselines import decimators as external
+from surfopt.evaluation.meshscore import score_mesh
+from surfopt.workflows import compare as cmp
 
 PNG = b"\x89PNG\r\n\x1a\n"
 

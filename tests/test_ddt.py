@@ -7,9 +7,9 @@ from conftest import random_selection, random_surface
 from surfopt import GridSurface
 from surfopt._ddt import Ddt, adjacency, ddt
 from surfopt._refine_kernels import all_tri_sse, owner_counts
-from surfopt.error import delaunay, evaluate
-from surfopt.errors import ParameterError
-from surfopt.meshscore import score_mesh
+from surfopt.evaluation.eq1 import delaunay, evaluate
+from surfopt.evaluation.meshscore import score_mesh
+from surfopt.exceptions import ParameterError
 
 
 def naive_owned_sse(z, valid, v, tris, hull, vz):

@@ -13,7 +13,7 @@ import pytest
 from conftest import random_surface
 from surfopt import _tin, evaluate
 from surfopt._tin import Tin, _cell_weight
-from surfopt.errors import ParameterError
+from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize.problem import hull_points
 from test_tin import check_invariants

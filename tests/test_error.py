@@ -6,8 +6,8 @@ import pytest
 import surfopt
 from conftest import random_selection, random_surface
 from naive import naive_sse, scipy_sse
-from surfopt.error import delaunay, evaluate
-from surfopt.errors import ParameterError
+from surfopt.evaluation.eq1 import delaunay, evaluate
+from surfopt.exceptions import ParameterError
 from surfopt.optimize.problem import hull_points
 
 

@@ -5,9 +5,10 @@ import pytest
 
 import surfopt
 from conftest import random_surface
-from surfopt import GridSurface, ParameterError, external
-from surfopt.external import compact, decimate, decimate_to, grid_mesh
-from surfopt.meshscore import score_mesh
+from surfopt import GridSurface, ParameterError
+from surfopt.baselines import decimators as external
+from surfopt.baselines.decimators import compact, decimate, decimate_to, grid_mesh
+from surfopt.evaluation.meshscore import score_mesh
 
 
 def smooth_surface(H=30, W=40, holes=False):

@@ -11,7 +11,7 @@ from scipy.spatial import Delaunay
 import surfopt
 from conftest import random_surface
 from surfopt._tin import Tin
-from surfopt.errors import ParameterError
+from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize import registry
 from surfopt.optimize.greedy import greedy_insert

@@ -2,7 +2,7 @@ import numpy as np
 import pytest
 
 from surfopt import GridSurface
-from surfopt.errors import ParameterError
+from surfopt.exceptions import ParameterError
 from surfopt.optimize.problem import Problem, Termination, hull_points
 
 

@@ -6,7 +6,7 @@ import pytest
 import tifffile
 
 from surfopt import read_surface
-from surfopt.errors import InputError
+from surfopt.exceptions import InputError
 
 
 def test_png_8_and_16_bit(tmp_path):

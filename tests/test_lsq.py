@@ -6,7 +6,7 @@ import pytest
 from conftest import random_selection, random_surface
 from surfopt import GridSurface
 from surfopt._ddt import ddt
-from surfopt.error import delaunay, evaluate
+from surfopt.evaluation.eq1 import delaunay, evaluate
 from surfopt.optimize.lsq import lsq_heights, normal_equations
 
 

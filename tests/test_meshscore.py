@@ -7,8 +7,8 @@ from scipy.spatial import Delaunay
 from conftest import random_surface
 from naive import naive_mesh_heights
 from surfopt import GridSurface, ParameterError, evaluate
-from surfopt.error import delaunay
-from surfopt.meshscore import mesh_heights, score_mesh, score_result
+from surfopt.evaluation.eq1 import delaunay
+from surfopt.evaluation.meshscore import mesh_heights, score_mesh, score_result
 from surfopt.optimize.problem import hull_points
 
 

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from surfopt.errors import ParameterError
+from surfopt.exceptions import ParameterError
 from surfopt.optimize import oax
 from surfopt.optimize.oax import (
     OAX,

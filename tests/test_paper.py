@@ -11,9 +11,9 @@ from click.testing import CliRunner
 
 import surfopt
 from conftest import load_data_gen
-from surfopt import paper
 from surfopt.cli import cli
-from surfopt.errors import ParameterError
+from surfopt.exceptions import ParameterError
+from surfopt.workflows import paper
 
 ROOT = Path(__file__).resolve().parents[1]
 

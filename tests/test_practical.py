@@ -9,7 +9,7 @@ import pytest
 import surfopt
 from conftest import random_surface
 from surfopt._tin import Tin
-from surfopt.errors import ParameterError
+from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize.greedy import greedy_insert
 from surfopt.optimize.oax import OAX, orthogonal_array

@@ -13,7 +13,7 @@ from conftest import assert_fails_cleanly, load_data_gen
 from conftest import run_cli as run
 from naive import scipy_sse
 from surfopt import _mesh_kernels
-from surfopt.errors import InputError, ParameterError
+from surfopt.exceptions import InputError, ParameterError
 from surfopt.grid import GridSurface, Intrinsics
 from surfopt.io import guess_kind, read_surface
 from surfopt.io.pfm import pfm_bytes, read_pfm

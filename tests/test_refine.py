@@ -8,9 +8,9 @@ from click.testing import CliRunner
 
 from conftest import random_surface
 from surfopt import GridSurface
-from surfopt.error import evaluate
-from surfopt.errors import ParameterError
-from surfopt.meshscore import score_result
+from surfopt.evaluation.eq1 import evaluate
+from surfopt.evaluation.meshscore import score_result
+from surfopt.exceptions import ParameterError
 from surfopt.optimize import optimize
 from surfopt.optimize.refine import check_options, parse_spec
 
@@ -106,7 +106,7 @@ def test_export_watertight_fold_free(surface):
 
 
 def test_compare_specs(surface):
-    from surfopt.compare import compare, parse_methods
+    from surfopt.workflows.compare import compare, parse_methods
 
     assert parse_methods("greedy,greedy+ddt+lsq") == ["greedy", "greedy+ddt+lsq"]
     with pytest.raises(ParameterError):

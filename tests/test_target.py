@@ -5,8 +5,8 @@ import pytest
 
 from conftest import random_surface
 from surfopt import GridSurface
-from surfopt.error import evaluate
-from surfopt.errors import ParameterError
+from surfopt.evaluation.eq1 import evaluate
+from surfopt.exceptions import ParameterError
 from surfopt.optimize import optimize
 from surfopt.optimize.greedy import greedy_insert
 from surfopt.optimize.target import smallest_n

@@ -8,7 +8,7 @@ import pytest
 from conftest import random_surface
 from surfopt import _kernels, evaluate
 from surfopt._tin import NT, Tin, _incircle, _orient
-from surfopt.errors import ParameterError
+from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize.problem import hull_points
 

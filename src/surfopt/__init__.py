@@ -10,8 +10,8 @@ from __future__ import annotations
 
 __version__ = "0.1.0"
 
-from .error import Evaluation, evaluate, sse
-from .errors import InputError, ParameterError, SurfoptError
+from .evaluation.eq1 import Evaluation, evaluate, sse
+from .exceptions import InputError, ParameterError, SurfoptError
 from .export import export  # the subpackage's name would otherwise shadow the function
 from .grid import CylinderFrame, GridSurface, Intrinsics
 from .optimize import Result, optimize

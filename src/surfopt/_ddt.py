@@ -25,7 +25,7 @@ import numpy as np
 from numba import njit
 
 from ._refine_kernels import all_tri_sse, tri_sse
-from .errors import ParameterError
+from .exceptions import ParameterError
 
 
 def adjacency(tris: np.ndarray) -> np.ndarray:
@@ -274,7 +274,7 @@ class Ddt:
     --------
     >>> import numpy as np
     >>> from surfopt import GridSurface
-    >>> from surfopt.error import delaunay, evaluate
+    >>> from surfopt.evaluation.eq1 import delaunay, evaluate
     >>> s = GridSurface.from_array(np.random.default_rng(1).random((30, 30)).cumsum(0))
     >>> v = np.array([[0, 0], [0, 29], [29, 0], [29, 29], [10, 12], [20, 5], [15, 22]])
     >>> d = Ddt(s, v, delaunay(v))
@@ -376,7 +376,7 @@ def ddt(surface, vertices_rc, triangles, vertices_z=None, *, rtol: float = 1e-9)
     surface : GridSurface
     vertices_rc : ndarray of shape (n, 2), int
     triangles : ndarray of shape (m, 3), int
-        Starting triangulation (e.g. :func:`surfopt.error.delaunay`).
+        Starting triangulation (e.g. :func:`surfopt.evaluation.eq1.delaunay`).
     vertices_z : ndarray of shape (n,), optional
         Vertex heights the SSE is judged with (default: the grid's).
     rtol : float

@@ -15,7 +15,7 @@ triangle order, so these kernels use an order-free rule instead:
 - on a hull edge (no triangle beyond), the one triangle there owns the whole edge.
 
 Interpolation is continuous across edges, so the sum over triangles plus the vertex term is the
-same Eq. (1) as :func:`surfopt.error.evaluate` measures; only its split between triangles
+same Eq. (1) as :func:`surfopt.evaluation.eq1.evaluate` measures; only its split between triangles
 differs. Every kernel has a naive twin in the tests.
 
 Conventions: x = col, y = row; triangles are counter-clockwise in (x, y) (positive

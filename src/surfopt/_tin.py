@@ -1682,7 +1682,7 @@ def build_delaunay(surface, vertices_rc):
         Vertex ``i`` of the state is input point ``order[i]``; rasterise with :func:`sse_all`.
     order : ndarray of shape (n,), int64
     """
-    from .errors import ParameterError
+    from .exceptions import ParameterError
 
     pts = np.asarray(vertices_rc)
     if pts.ndim != 2 or pts.shape[1] != 2 or pts.shape[0] < 3:
@@ -1792,7 +1792,7 @@ class Tin:
     ):
         from scipy.spatial import ConvexHull, QhullError
 
-        from .errors import ParameterError
+        from .exceptions import ParameterError
 
         pts = np.asarray(points_rc, dtype=np.int64).reshape(-1, 2)
         if len(pts) < 3:
@@ -1918,7 +1918,7 @@ class Tin:
     # -- operations
     def remove(self, v: int) -> float:
         """Remove vertex v (the last vertex takes its id); returns the SSE change."""
-        from .errors import ParameterError
+        from .exceptions import ParameterError
 
         self._check_vertex(v)
         code = int(remove_vertex(self.state, int(v)))
@@ -1930,7 +1930,7 @@ class Tin:
 
     def move(self, v: int, r: int, c: int) -> float:
         """Move vertex v to grid point (r, c), keeping its id; returns the SSE change."""
-        from .errors import ParameterError
+        from .exceptions import ParameterError
 
         self._check_vertex(v)
         if not (0 <= r < self.surface.shape[0] and 0 <= c < self.surface.shape[1]):
@@ -1947,14 +1947,14 @@ class Tin:
         return self.last_delta
 
     def _check_vertex(self, v):
-        from .errors import ParameterError
+        from .exceptions import ParameterError
 
         if not (0 <= int(v) < self.n_vertices):
             raise ParameterError(f"vertex {v} does not exist ({self.n_vertices} vertices)")
 
     def insert(self, r: int, c: int) -> int:
         """Insert grid point (r, c) (any valid point inside the hull); returns its vertex id."""
-        from .errors import ParameterError
+        from .exceptions import ParameterError
 
         if not (0 <= r < self.surface.shape[0] and 0 <= c < self.surface.shape[1]):
             raise ParameterError(f"point ({r}, {c}) is outside the grid")

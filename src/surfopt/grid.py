@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ParameterError
+from .exceptions import ParameterError
 
 KINDS = ("height", "range", "cylinder")
 

@@ -27,7 +27,7 @@ import numpy as np
 import trimesh
 
 from . import _mesh_kernels
-from .errors import ParameterError
+from .exceptions import ParameterError
 from .grid import GridSurface
 
 #: Share of a face's grid points that may be no data before the face is left out.

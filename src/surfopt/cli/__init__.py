@@ -10,7 +10,7 @@ import sys
 
 import click
 
-from ..errors import SurfoptError
+from ..exceptions import SurfoptError
 
 
 class SurfoptGroup(click.Group):

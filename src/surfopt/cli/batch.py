@@ -79,7 +79,7 @@ def batch(
       surfopt batch scans/ -o meshes/ --fraction 0.01 --pattern '*.png' --workers 4
       surfopt batch /shared/scans -o /shared/meshes -n 2000 --scheduler tcp://head:8786
     """
-    from ..batch import run_batch
+    from ..workflows.batch import run_batch
 
     options = convert_options(params, ascii=ascii, baselines=baselines)
     bar = BatchProgress(quiet)

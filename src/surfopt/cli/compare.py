@@ -73,12 +73,17 @@ def compare(
       surfopt compare disp.npz -o cmp/ -n 2000 --methods greedy,pydelatin,open3d
       surfopt compare dem.tif -o cmp/ --fraction 0.01 --sweep 0.002,0.005,0.01,0.02
     """
-    from ..compare import compare as run_compare
-    from ..compare import parse_fractions, parse_methods, prepare_output_dir, write_outputs
-    from ..compare import sweep as run_sweep
-    from ..external import resolve_z_scale
+    from ..baselines.decimators import resolve_z_scale
     from ..io import read_surface
-    from ..pipeline import ConvertOptions
+    from ..workflows.compare import compare as run_compare
+    from ..workflows.compare import (
+        parse_fractions,
+        parse_methods,
+        prepare_output_dir,
+        write_outputs,
+    )
+    from ..workflows.compare import sweep as run_sweep
+    from ..workflows.convert import ConvertOptions
 
     names = parse_methods(methods)
     fractions = parse_fractions(sweep) if sweep is not None else []
@@ -137,7 +142,7 @@ def compare(
 
 
 def _z_number(text):
-    from ..errors import ParameterError
+    from ..exceptions import ParameterError
 
     try:
         return float(text)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import click
 
-from ..pipeline import convert as run_convert
+from ..workflows.convert import convert as run_convert
 from .options import budget_options, convert_options, importer_options, output_options
 from .progress import progress_bar
 

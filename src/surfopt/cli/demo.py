@@ -6,8 +6,8 @@ from pathlib import Path
 
 import click
 
-from ..pipeline import ConvertOptions
-from ..pipeline import convert as run_convert
+from ..workflows.convert import ConvertOptions
+from ..workflows.convert import convert as run_convert
 from .convert import summary_line
 from .options import output_options
 from .progress import progress_bar

@@ -190,13 +190,13 @@ def output_options(fn):
 
 
 def convert_options(params: dict, **extra):
-    """The :class:`~surfopt.pipeline.ConvertOptions` of a command built with these decorators.
+    """The :class:`~surfopt.workflows.convert.ConvertOptions` of a command built with these decorators.
 
     Pops the budget and importer options out of ``params``; ``extra`` sets the remaining fields
     (``ascii``, ``baselines``, ...).
     """
-    from ..errors import ParameterError
-    from ..pipeline import ConvertOptions
+    from ..exceptions import ParameterError
+    from ..workflows.convert import ConvertOptions
 
     importer = importer_kwargs(params)
     method_options = {}

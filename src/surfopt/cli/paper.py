@@ -46,7 +46,7 @@ def paper(
       surfopt paper function --seeds 5 --evaluations 20000 -o docs/paper/function
       surfopt paper matching --seeds 2 --evaluations 2000 -o /tmp/matching -q
     """
-    from ..paper import medians, run
+    from ..workflows.paper import medians, run
 
     names = tuple(m.strip() for m in methods.split(",") if m.strip())
 

@@ -6,7 +6,7 @@ import os
 import tempfile
 from pathlib import Path
 
-from ..errors import InputError, ParameterError
+from ..exceptions import InputError, ParameterError
 
 
 def check_writable(path, extensions=None) -> Path:

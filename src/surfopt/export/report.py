@@ -17,7 +17,7 @@ def build_report(surface, result, evaluation, *, input_path=None, extra=None) ->
     surface : GridSurface
     result : Result
     evaluation : Evaluation
-        Of ``result`` on ``surface`` (from :func:`surfopt.error.evaluate`).
+        Of ``result`` on ``surface`` (from :func:`surfopt.evaluation.eq1.evaluate`).
     input_path : str, optional
     extra : dict, optional
         Merged in last (for example ``baselines``).

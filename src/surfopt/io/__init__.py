@@ -2,7 +2,7 @@
 
 ``read_surface(path, kind="auto", **options)`` checks the path, picks the importer for the kind
 (guessed from the file when ``kind="auto"``) and wraps whatever goes wrong into one
-:class:`~surfopt.errors.InputError` line that names the file.
+:class:`~surfopt.exceptions.InputError` line that names the file.
 """
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from ..errors import InputError, ParameterError, SurfoptError
+from ..exceptions import InputError, ParameterError, SurfoptError
 from ..grid import GridSurface
 
 #: kind -> reader(path, **options) -> GridSurface. Importer modules add themselves here.

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ParameterError
+from ..exceptions import InputError, ParameterError
 from ..grid import CylinderFrame, GridSurface
 from . import OPTION_KINDS, register_reader
 

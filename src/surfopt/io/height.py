@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ParameterError
+from ..exceptions import InputError, ParameterError
 from ..grid import GridSurface
 from . import register_reader
 

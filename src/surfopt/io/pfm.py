@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError
+from ..exceptions import InputError
 
 
 def read_pfm(path) -> np.ndarray:

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import InputError, ParameterError
+from ..exceptions import InputError, ParameterError
 from ..grid import GridSurface, Intrinsics
 from . import GUESSERS, OPTION_KINDS, register_reader
 from .height import ARRAY_EXTENSIONS, IMAGE_EXTENSIONS, load_array

@@ -10,8 +10,8 @@ import time
 
 import numpy as np
 
-from ..error import delaunay, evaluate
-from ..errors import ParameterError
+from ..evaluation.eq1 import delaunay, evaluate
+from ..exceptions import ParameterError
 from ..grid import GridSurface
 from . import registry
 from .problem import Problem, Result, Termination
@@ -66,7 +66,7 @@ def optimize(
     Returns
     -------
     Result
-        Vertices row-major sorted, triangles and SSE measured by :func:`surfopt.error.evaluate`.
+        Vertices row-major sorted, triangles and SSE measured by :func:`surfopt.evaluation.eq1.evaluate`.
     """
     from .refine import check_options, is_active, refine
 

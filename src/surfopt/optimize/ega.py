@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..exceptions import ParameterError
 from .ga import GeneticAlgorithm, SurfaceFitness, _choice
 from .oax import CHILD2_FLIPS, OAX
 from .problem import Problem, Result

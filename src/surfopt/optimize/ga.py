@@ -21,8 +21,8 @@ import numpy as np
 from scipy.spatial import Delaunay
 
 from .. import _kernels
-from ..error import delaunay
-from ..errors import ParameterError
+from ..evaluation.eq1 import delaunay
+from ..exceptions import ParameterError
 from ..grid import GridSurface
 from .problem import Problem, Result, Termination
 
@@ -38,10 +38,10 @@ __all__ = [
 
 
 class SurfaceFitness:
-    """Eq. (1) of a surface as a GA fitness: the lean path of :func:`surfopt.error.sse`.
+    """Eq. (1) of a surface as a GA fitness: the lean path of :func:`surfopt.evaluation.eq1.sse`.
 
     Validation is skipped (the GA only makes feasible masks) and buffers are reused. The
-    points of a mask come out row-major, the order :func:`surfopt.error.delaunay` gives Qhull,
+    points of a mask come out row-major, the order :func:`surfopt.evaluation.eq1.delaunay` gives Qhull,
     so the triangulation and the error are those of the evaluator.
 
     Parameters

@@ -34,7 +34,7 @@ import time
 import numpy as np
 
 from .._tin import Tin
-from ..errors import ParameterError
+from ..exceptions import ParameterError
 from ..grid import GridSurface
 from .problem import Problem, Result
 from .registry import register

@@ -27,7 +27,7 @@ from scipy.sparse.linalg import spsolve
 
 from .._ddt import adjacency, oriented
 from .._refine_kernels import tri_blocks
-from ..errors import ParameterError
+from ..exceptions import ParameterError
 from ..grid import GridSurface
 
 
@@ -85,7 +85,7 @@ def lsq_heights(surface: GridSurface, vertices_rc, triangles, *, hull=None) -> n
     vertices_rc : ndarray of shape (n, 2), int
         Distinct grid points.
     triangles : ndarray of shape (m, 3), int
-        A planar triangulation of them (e.g. :func:`surfopt.error.delaunay`).
+        A planar triangulation of them (e.g. :func:`surfopt.evaluation.eq1.delaunay`).
     hull : ndarray of shape (m, 3), bool, optional
         Hull edges (see :func:`normal_equations`).
 
@@ -104,7 +104,7 @@ def lsq_heights(surface: GridSurface, vertices_rc, triangles, *, hull=None) -> n
     --------
     >>> import numpy as np
     >>> from surfopt import GridSurface
-    >>> from surfopt.error import delaunay, evaluate
+    >>> from surfopt.evaluation.eq1 import delaunay, evaluate
     >>> s = GridSurface.from_array(np.sin(np.arange(400.0).reshape(20, 20) / 7))
     >>> v = np.array([[0, 0], [0, 19], [19, 0], [19, 19], [8, 9], [12, 4]])
     >>> t = delaunay(v)

@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..exceptions import ParameterError
 from .orthogonal import n_experiments, orthogonal_array
 
 __all__ = [

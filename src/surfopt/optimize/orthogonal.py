@@ -15,7 +15,7 @@ from functools import lru_cache
 
 import numpy as np
 
-from ..errors import ParameterError
+from ..exceptions import ParameterError
 
 
 def n_experiments(n_factors: int) -> int:

@@ -59,7 +59,7 @@ import numpy as np
 
 from .. import _tin
 from .._tin import Tin
-from ..errors import ParameterError
+from ..exceptions import ParameterError
 from .oax import OAX, best_levels, main_effects, orthogonal_array, pick_factor
 from .problem import Problem, Result
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy.spatial import ConvexHull, QhullError
 
-from ..errors import ParameterError
+from ..exceptions import ParameterError
 from ..grid import GridSurface
 
 
@@ -104,7 +104,7 @@ class Result:
     triangles : ndarray of shape (m, 3), int64
         Triangulation the error is measured on (indices into ``vertices_rc``).
     sse : float
-        Eq. (1) of that triangulation, from :func:`surfopt.error.evaluate`.
+        Eq. (1) of that triangulation, from :func:`surfopt.evaluation.eq1.evaluate`.
     history : list of (evaluations, seconds, best_sse)
     method : str
     seed : int or None

@@ -37,8 +37,8 @@ import numpy as np
 
 from .._ddt import Ddt
 from .._refine_kernels import removal_costs, worst_points
-from ..error import delaunay
-from ..errors import ParameterError
+from ..evaluation.eq1 import delaunay
+from ..exceptions import ParameterError
 from .lsq import lsq_heights
 from .problem import Problem, Result
 
@@ -158,7 +158,7 @@ def fit_model(
     vertices_z : ndarray of shape (n,), float64, or None (grid heights)
     sse : float
         Eq. (1) of that mesh (the order-free per-triangle sum; equal to
-        :func:`surfopt.error.evaluate` up to rounding).
+        :func:`surfopt.evaluation.eq1.evaluate` up to rounding).
     stages : dict
         SSE after each stage, and the flips and rounds spent.
     """

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from ..errors import ParameterError
+from ..exceptions import ParameterError
 
 METHODS: dict[str, Callable] = {}
 DESCRIPTIONS: dict[str, str] = {}
@@ -66,7 +66,13 @@ def _load_builtin():
     import importlib
 
     for module in BUILTIN_MODULES:
-        importlib.import_module(f"{__package__}.{module}")
+        importlib.import_module(module)
 
 
-BUILTIN_MODULES = ("baselines", "greedy", "ega", "fga", "pydelatin_method")
+BUILTIN_MODULES = (
+    "surfopt.optimize.greedy",
+    "surfopt.optimize.ega",
+    "surfopt.optimize.fga",
+    "surfopt.baselines.simple",
+    "surfopt.baselines.pydelatin",
+)

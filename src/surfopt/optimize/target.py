@@ -24,8 +24,8 @@ import time
 
 import numpy as np
 
-from ..error import evaluate
-from ..errors import ParameterError
+from ..evaluation.eq1 import evaluate
+from ..exceptions import ParameterError
 from .problem import Problem
 
 
@@ -51,7 +51,7 @@ def check_targets(target_rmse=None, target_max_error=None):
 
 
 def meets(ev, target_rmse=None, target_max_error=None) -> bool:
-    """Whether an :class:`~surfopt.error.Evaluation` meets the bounds (uncovered points fail)."""
+    """Whether an :class:`~surfopt.evaluation.eq1.Evaluation` meets the bounds (uncovered points fail)."""
     if ev.uncovered:
         return False
     if target_rmse is not None and ev.rmse > target_rmse:

@@ -25,8 +25,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .errors import ParameterError
-from .grid import GridSurface
+from ..exceptions import ParameterError
+from ..grid import GridSurface
 
 #: Height multiplier before decimation: a number, or "auto" (1, divided by 10 on each stall).
 DEFAULT_Z_SCALE = "auto"

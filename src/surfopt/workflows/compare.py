@@ -1,10 +1,10 @@
 """Our methods against the meshers and decimators users know, at the same n, by one evaluator.
 
-Every method is scored by :func:`surfopt.meshscore.score_mesh` (vertical error at every valid
+Every method is scored by :func:`surfopt.evaluation.meshscore.score_mesh` (vertical error at every valid
 grid point; gaps penalised and counted; folds and overlaps counted): registry methods
 (``ega``, ``fga``, ``greedy``, ``pydelatin``, ``uniform``, ``random``) on their own
 triangulation, quadric decimators (``fast-simplification``, ``open3d``) on theirs, each
-calibrated to within 1 % of n vertices (:mod:`surfopt.external`).
+calibrated to within 1 % of n vertices (:mod:`surfopt.baselines.decimators`).
 
 >>> runs = compare(surface, 1000, ["greedy", "open3d"])          # doctest: +SKIP
 >>> write_outputs("out/", surface, runs, input_name="dem.png")   # doctest: +SKIP
@@ -21,10 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from . import external
-from .errors import InputError, ParameterError
-from .grid import GridSurface
-from .meshscore import MeshScore, grid_vertices, score_mesh
+from ..baselines import decimators as external
+from ..evaluation.meshscore import MeshScore, grid_vertices, score_mesh
+from ..exceptions import InputError, ParameterError
+from ..grid import GridSurface
 
 EXTERNAL = tuple(external.DECIMATORS)
 DEFAULT_METHODS = (
@@ -119,7 +119,7 @@ class Run:
 
 def parse_methods(methods) -> list[str]:
     """``"a,b"`` or an iterable -> validated list of names (unknown names are an error)."""
-    from .optimize import registry
+    from ..optimize import registry
 
     names = [m.strip() for m in methods.split(",")] if isinstance(methods, str) else list(methods)
     names = [m for m in names if m]
@@ -132,7 +132,7 @@ def parse_methods(methods) -> list[str]:
     known |= set(EXTERNAL) | {"greedy", "pydelatin", "uniform", "random"}
     for m in names:
         if "+" in m:  # a registry method with modifiers beyond the paper's model: greedy+ddt+lsq
-            from .optimize.refine import parse_spec
+            from ..optimize.refine import parse_spec
 
             base, _ = parse_spec(m)
             if base in EXTERNAL or base not in known:
@@ -191,7 +191,7 @@ def run_method(
     seed, time_limit, max_evaluations
         For registry methods.
     z_scale : float or "auto"
-        For decimators (see :mod:`surfopt.external`).
+        For decimators (see :mod:`surfopt.baselines.decimators`).
     error_map : bool
         Keep the error map in the score (for pictures).
     mesh : (vertices, triangles), optional
@@ -220,8 +220,8 @@ def run_method(
                 return Run(method, n, "failed", msg, info=info)
             score = score_mesh(surface, d.vertices, d.triangles, error_map=error_map)
             return Run(method, n, "ok", "", score, d.seconds, d.vertices, d.triangles, info)
-        from .optimize import optimize, registry
-        from .optimize.refine import parse_spec
+        from ..optimize import optimize, registry
+        from ..optimize.refine import parse_spec
 
         base, model = parse_spec(method)  # "greedy+ddt+lsq" -> greedy with the richer model
         if base not in registry.names():
@@ -256,8 +256,8 @@ def _warm_up(method: str) -> None:
     if method in _WARM:
         return
     _WARM.add(method)
-    from .optimize import optimize
-    from .optimize.refine import parse_spec
+    from ..optimize import optimize
+    from ..optimize.refine import parse_spec
 
     rng = np.random.default_rng(0)
     tiny = GridSurface.from_array(rng.normal(size=(12, 12)).cumsum(0))
@@ -303,7 +303,7 @@ def compare(
     list of Run
         In the order of ``methods``.
     """
-    from .optimize.problem import Problem
+    from ..optimize.problem import Problem
 
     names = parse_methods(methods)
     Problem(surface, n)  # the budget is valid for every method, or none
@@ -357,7 +357,7 @@ def sweep(
     list of dict
         Table rows (:data:`COLUMNS` plus ``fraction``), without error maps.
     """
-    from .optimize.problem import Problem
+    from ..optimize.problem import Problem
 
     names = parse_methods(methods)
     fracs = parse_fractions(fractions)
@@ -440,7 +440,7 @@ def markdown_table(rows) -> str:
 
 
 SCORING_NOTE = """\
-Scoring (`surfopt.meshscore`, the same for every method): vertical error `z - mesh` at every
+Scoring (`surfopt.evaluation.meshscore`, the same for every method): vertical error `z - mesh` at every
 valid grid point, where a point takes the height of the triangle whose (x, y) projection covers
 it. *gaps*: valid grid points no triangle covers; each is penalised with the mesh height of the
 nearest covered grid point (its squared error is in the SSE). *folds*: triangles oriented against
@@ -641,7 +641,7 @@ def write_outputs(
     list of Path
         The files written.
     """
-    from .export import write_atomic
+    from ..export import write_atomic
 
     out = prepare_output_dir(out_dir)
     out.mkdir(exist_ok=True)
@@ -691,14 +691,14 @@ def baselines_section(
         vertices, gaps, folds, overlaps, seconds, ours_over_theirs_sse, message}}}``; every
         value JSON-ready (None where not measured).
     """
-    from .meshscore import score_result
+    from ..evaluation.meshscore import score_result
 
     n = int(result.n_vertices)
     ours = score_result(surface, result)
     mesh = external.grid_mesh(surface) if any(m in EXTERNAL for m in methods) else None
     section = {
         "n": n,
-        "scoring": "surfopt.meshscore: vertical error at every valid grid point; gaps "
+        "scoring": "surfopt.evaluation.meshscore: vertical error at every valid grid point; gaps "
         "penalised with the nearest covered point's mesh height",
         "ours": {"method": result.method, **ours.as_dict()},
         "methods": {},

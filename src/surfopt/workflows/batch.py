@@ -1,14 +1,14 @@
 """Folders of inputs: one mesh and one report per file, on local processes or a Dask cluster.
 
 ``run_batch(in_dir, out_dir, options)`` walks ``in_dir``, mirrors its layout in ``out_dir`` and
-converts every input with :func:`surfopt.pipeline.convert`, each in a worker process (a local
+converts every input with :func:`surfopt.workflows.convert.convert`, each in a worker process (a local
 ``ProcessPoolExecutor`` with the ``spawn`` start method, or the workers of a Dask scheduler that
 see the same shared filesystem). A corrupt input fails alone. A manifest in ``out_dir``, rewritten
 atomically after every finished input, records what was done with the hashes of the input's bytes
 and of the options that shape its output, so a rerun (also after SIGKILL) redoes only what is
 missing or changed. At the end ``summary.csv`` and ``overview.png`` describe the whole batch.
 
->>> from surfopt.pipeline import ConvertOptions
+>>> from surfopt.workflows.convert import ConvertOptions
 >>> res = run_batch("scans", "meshes", ConvertOptions(n=1000))     # doctest: +SKIP
 >>> res.failed, res.done, res.unchanged                            # doctest: +SKIP
 (0, 12, 0)
@@ -31,8 +31,8 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
-from .errors import InputError, ParameterError, SurfoptError
-from .pipeline import ConvertOptions
+from ..exceptions import InputError, ParameterError, SurfoptError
+from .convert import ConvertOptions
 
 MANIFEST_NAME = "surfopt-manifest.json"
 SUMMARY_NAME = "summary.csv"
@@ -67,7 +67,7 @@ RESERVED = (MANIFEST_NAME, SUMMARY_NAME, OVERVIEW_NAME, LOCK_NAME)
 
 def default_extensions() -> tuple[str, ...]:
     """Extensions (lower case, with the dot) that some registered importer reads."""
-    from . import io as surf_io
+    from .. import io as surf_io
 
     surf_io._load_builtin()
     return tuple(sorted({e for exts in surf_io.EXTENSIONS.values() for e in exts}))
@@ -178,7 +178,7 @@ def file_sha256(path) -> str:
 
 def options_record(options: ConvertOptions, fmt: str, pictures: bool) -> dict:
     """The options that shape an input's outputs, as plain JSON data (the default method named)."""
-    from .optimize import DEFAULT_METHOD
+    from ..optimize import DEFAULT_METHOD
 
     conv = dataclasses.asdict(options)
     conv["method"] = options.method or DEFAULT_METHOD
@@ -260,8 +260,8 @@ class Manifest:
 
     def record(self, rel: str, entry: dict, options: dict, digest: str) -> None:
         """Store ``entry`` for ``rel`` and rewrite the manifest atomically."""
-        from . import __version__
-        from .export.files import write_atomic
+        from .. import __version__
+        from ..export.files import write_atomic
 
         self.entries[rel] = entry
         self.options[digest] = options
@@ -312,7 +312,7 @@ def convert_task(task: dict) -> dict:
     ----------
     task : dict
         ``input``, ``mesh``, ``report``, ``picture`` (absolute paths, picture may be None) and
-        ``options`` (:class:`~surfopt.pipeline.ConvertOptions`).
+        ``options`` (:class:`~surfopt.workflows.convert.ConvertOptions`).
 
     Returns
     -------
@@ -321,7 +321,7 @@ def convert_task(task: dict) -> dict:
         ``message`` (one line), ``deterministic`` (True when the same input and options will fail
         the same way) and ``traceback`` for unexpected errors. Always ``host``.
     """
-    from .pipeline import convert
+    from .convert import convert
 
     out = {"host": socket.gethostname(), "pid": os.getpid()}
     try:
@@ -460,7 +460,7 @@ def run_local(tasks, workers: int, on_result, fn=convert_task) -> None:
 
 def _worker_check(in_dir: str, out_dir: str) -> dict:
     """Run on each Dask worker: can it see the batch's folders, and which surfopt is it?"""
-    from . import __version__
+    from .. import __version__
 
     return {
         "in_dir": os.path.isdir(in_dir),
@@ -493,7 +493,7 @@ def run_dask(tasks, client, on_result, *, in_dir, out_dir, warn=None, fn=convert
     """
     from distributed import as_completed
 
-    from . import __version__
+    from .. import __version__
 
     tasks = list(tasks)
     if not tasks:
@@ -785,7 +785,7 @@ def run_batch(
                 progress.close()
 
         result.rows = [rows[r] for r in sorted(rows)]
-        from .export.files import write_atomic
+        from ..export.files import write_atomic
 
         result.summary_path = write_atomic(out_root / SUMMARY_NAME, summary_csv(result.rows))
         result.overview_path = write_atomic(
@@ -797,7 +797,7 @@ def run_batch(
 
 def _check_options(options: ConvertOptions) -> None:
     """Fail before any work on options that would fail every input the same way."""
-    from .optimize import DEFAULT_METHOD, registry
+    from ..optimize import DEFAULT_METHOD, registry
 
     options.budget(10**9)
     if options.n is not None and options.n < 3:

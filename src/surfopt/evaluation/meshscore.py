@@ -1,7 +1,7 @@
 """One evaluator for any triangle mesh over a grid: ours, greedy meshers and 3-D decimators alike.
 
 Decimators move vertices off the grid, choose their heights and do not keep a height field, so
-Eq. (1) on a Delaunay triangulation (:mod:`surfopt.error`) cannot score them. This module
+Eq. (1) on a Delaunay triangulation (:mod:`surfopt.evaluation.eq1`) cannot score them. This module
 measures the vertical error of an arbitrary mesh at every valid grid point, with rules for what
 a height field may lack:
 
@@ -25,7 +25,7 @@ Folds
     ``degenerate``.
 
 For a mesh whose vertices are grid points and whose triangles tile the hull of the valid points
-(every surfopt result), the figures are those of :func:`surfopt.error.evaluate`: same SSE, same
+(every surfopt result), the figures are those of :func:`surfopt.evaluation.eq1.evaluate`: same SSE, same
 max error, no gaps, no folds, no overlaps.
 """
 
@@ -35,9 +35,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _kernels
-from .errors import ParameterError
-from .grid import GridSurface
+from .. import _kernels
+from ..exceptions import ParameterError
+from ..grid import GridSurface
 
 #: Grid units within which a point on a triangle's border counts as covered.
 BORDER_TOL = 1e-9

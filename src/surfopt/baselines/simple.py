@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .problem import Problem, Result
-from .registry import register
+from ..optimize.problem import Problem, Result
+from ..optimize.registry import register
 
 
 def _free_flat(problem: Problem) -> np.ndarray:

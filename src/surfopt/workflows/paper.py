@@ -23,12 +23,12 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
-from .grid import GridSurface
+from ..exceptions import ParameterError
+from ..grid import GridSurface
 
 EXPERIMENTS = ("matching", "function", "face")
 METHODS = ("ega", "fga")
-DATA = Path(__file__).resolve().parent / "data"
+DATA = Path(__file__).resolve().parent.parent / "data"
 LABELS = {"ega": "EGA (2-D OAX)", "fga": "FGA (grid-line crossover + repair)"}
 COLORS = {"ega": "tab:red", "fga": "tab:blue"}
 
@@ -83,8 +83,8 @@ class Experiment:
     error_label: str
 
     def fitness(self):
-        from .optimize.ga import MatchingFitness, SurfaceFitness
-        from .optimize.problem import Problem
+        from ..optimize.ga import MatchingFitness, SurfaceFitness
+        from ..optimize.problem import Problem
 
         if self.opt is not None:
             return MatchingFitness(self.opt)
@@ -138,15 +138,15 @@ def run_one(
     -------
     dict
         ``seed``, ``best_sse`` (mismatches for ``matching``; Eq. (1) re-measured by
-        :func:`surfopt.error.sse` otherwise), ``history`` ``[[evaluations, best], ...]`` one per
+        :func:`surfopt.evaluation.eq1.sse` otherwise), ``history`` ``[[evaluations, best], ...]`` one per
         generation (plus the budget's end), ``generations``, ``best_per_generation``,
         ``evaluations_per_generation``, ``seconds``, ``vertices_rc`` (final best) and
         ``snapshots`` ``{"1": vertices after generation 1}``.
     """
-    from .error import sse
-    from .optimize.ega import EGA
-    from .optimize.fga import FGA
-    from .optimize.problem import Termination
+    from ..evaluation.eq1 import sse
+    from ..optimize.ega import EGA
+    from ..optimize.fga import FGA
+    from ..optimize.problem import Termination
 
     if method not in METHODS:
         raise ParameterError(f"method: must be one of {', '.join(METHODS)}, got {method!r}")
@@ -311,7 +311,7 @@ def summary_markdown(name: str, results: dict) -> str:
 
 def write_outputs(name: str, results: dict, out: Path, *, figures: bool = True):
     """``results.json``, ``summary.md`` and (with ``figures``) the PNGs, each written atomically."""
-    from .export.files import write_atomic
+    from ..export.files import write_atomic
 
     write_atomic(out / "results.json", json.dumps(results, indent=1).encode())
     write_atomic(out / "summary.md", summary_markdown(name, results).encode())
@@ -415,7 +415,7 @@ def points_png(exp: Experiment, results: dict) -> bytes:
     """Figs. 10/14: point locations (and their Delaunay mesh) of the median run per method."""
     from matplotlib.tri import Triangulation
 
-    from .error import delaunay, sse
+    from ..evaluation.eq1 import delaunay, sse
 
     plt = _plt()
     panels = _panels(results)
@@ -459,7 +459,7 @@ def points_png(exp: Experiment, results: dict) -> bytes:
 
 def surface_png(exp: Experiment, results: dict) -> bytes:
     """Figs. 11/15: the original surface and the meshes of the median runs, in 3-D."""
-    from .error import delaunay, sse
+    from ..evaluation.eq1 import delaunay, sse
 
     plt = _plt()
     panels = _panels(results)
@@ -511,7 +511,7 @@ def write_readme_section(root, experiments=EXPERIMENTS, *, rel: str = "docs/pape
     rel : str
         Path of ``root`` relative to the README, for the image links.
     """
-    from .export.files import write_atomic
+    from ..export.files import write_atomic
 
     root = Path(root)
     rows = []

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial import Delaunay, QhullError
 
-from . import _kernels
-from .errors import ParameterError
-from .grid import GridSurface
+from .. import _kernels
+from ..exceptions import ParameterError
+from ..grid import GridSurface
 
 
 @dataclass(frozen=True)

@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..error import evaluate
-from ..errors import ParameterError
-from .problem import Problem, Result
-from .registry import register
+from ..evaluation.eq1 import evaluate
+from ..exceptions import ParameterError
+from ..optimize.problem import Problem, Result
+from ..optimize.registry import register
 
 
 def _filled(surface) -> np.ndarray:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .errors import ParameterError
+from ..exceptions import ParameterError
 
 
 @dataclass
@@ -99,11 +99,11 @@ def convert(
     dict
         The report (also when no report file is written).
     """
-    from .error import evaluate
-    from .export import MESH_WRITERS, build_report, check_writable, report_bytes, write_atomic
-    from .io import read_surface
-    from .mesh import to_mesh
-    from .optimize import DEFAULT_METHOD, optimize
+    from ..evaluation.eq1 import evaluate
+    from ..export import MESH_WRITERS, build_report, check_writable, report_bytes, write_atomic
+    from ..io import read_surface
+    from ..mesh import to_mesh
+    from ..optimize import DEFAULT_METHOD, optimize
 
     t0 = time.perf_counter()
     outs = [output_path] if isinstance(output_path, (str, Path)) else list(output_path)
@@ -124,7 +124,7 @@ def convert(
         **options.method_options,
     )
     if options.has_target:
-        from .optimize.target import smallest_n
+        from ..optimize.target import smallest_n
 
         result = smallest_n(
             surface,
@@ -157,7 +157,7 @@ def convert(
     if report_path is not None:
         write_atomic(report_path, report_bytes(report))
     if picture_path is not None:
-        from .plots import overview_png
+        from ..plots.overview import overview_png
 
         write_atomic(
             picture_path, overview_png(surface, result, ev, title=Path(str(input_path)).name)
