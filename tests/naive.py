@@ -163,3 +163,88 @@ def _barycentric(corners, px, py):
     l1 = ((px - xa) * (yc - ya) - (xc - xa) * (py - ya)) / det
     l2 = ((xb - xa) * (py - ya) - (px - xa) * (yb - ya)) / det
     return 1.0 - l1 - l2, l1, l2
+
+
+def naive_errors(z, valid, vertices_rc, triangles):
+    """Signed errors ``z - mesh`` at the covered valid points, point by point (barycentric).
+
+    Returns
+    -------
+    ndarray of shape (k,)
+        One error per covered valid grid point (in no particular order).
+    """
+    v = np.asarray(vertices_rc, dtype=float)
+    vz = z[vertices_rc[:, 0], vertices_rc[:, 1]]
+    rr, cc = np.nonzero(valid)
+    done = np.zeros(len(rr), dtype=bool)
+    interp = np.zeros(len(rr))
+    for a, b, c in np.asarray(triangles):
+        (ra, ca), (rb, cb), (rc, cc_) = v[a], v[b], v[c]
+        det = (cb - ca) * (rc - ra) - (cc_ - ca) * (rb - ra)
+        if det == 0:
+            continue
+        l1 = ((cc - ca) * (rc - ra) - (cc_ - ca) * (rr - ra)) / det
+        l2 = ((cb - ca) * (rr - ra) - (cc - ca) * (rb - ra)) / det
+        l0 = 1.0 - l1 - l2
+        inside = (l0 >= -1e-12) & (l1 >= -1e-12) & (l2 >= -1e-12) & ~done
+        interp[inside] = l0[inside] * vz[a] + l1[inside] * vz[b] + l2[inside] * vz[c]
+        done |= inside
+    return z[rr, cc][done] - interp[done]
+
+
+def decode_quantized_mesh(data: bytes) -> dict:
+    """A Cesium quantized-mesh 1.0 tile, decoded by the spec (quantized-mesh-encoder has no
+    decoder): header, u/v/height (0..32767, zig-zag delta coded), high-water-mark indices,
+    edge lists, extensions.
+
+    Returns
+    -------
+    dict with ``header`` (dict), ``uvh`` (n, 3) int, ``faces`` (m, 3) int, ``edges`` (dict of
+    4 arrays) and ``extensions`` ({id: bytes})
+    """
+    import struct
+
+    names = ["centerX", "centerY", "centerZ", "minimumHeight", "maximumHeight"]
+    names += ["sphereX", "sphereY", "sphereZ", "sphereRadius", "horizonX", "horizonY", "horizonZ"]
+    header = dict(zip(names, struct.unpack_from("<3d2f4d3d", data, 0), strict=True))
+    pos = 88
+    (n,) = struct.unpack_from("<I", data, pos)
+    pos += 4
+    uvh = []
+    for _ in range(3):
+        zz = np.frombuffer(data, dtype="<u2", count=n, offset=pos).astype(np.int64)
+        pos += 2 * n
+        uvh.append(np.cumsum((zz >> 1) ^ -(zz & 1)))
+    uvh = np.stack(uvh, axis=1)
+    wide = n > 65536
+    size = 4 if wide else 2
+    pos += (-pos) % size
+    (m,) = struct.unpack_from("<I", data, pos)
+    pos += 4
+    codes = np.frombuffer(data, dtype="<u4" if wide else "<u2", count=3 * m, offset=pos)
+    pos += size * 3 * m
+    highest = 0
+    faces = []
+    for code in codes.tolist():
+        faces.append(highest - code)
+        if code == 0:
+            highest += 1
+    edges = {}
+    for side in ("west", "south", "east", "north"):
+        (k,) = struct.unpack_from("<I", data, pos)
+        pos += 4
+        edges[side] = np.frombuffer(data, dtype="<u4" if wide else "<u2", count=k, offset=pos)
+        pos += size * k
+    extensions = {}
+    while pos < len(data):
+        ext_id, length = struct.unpack_from("<BI", data, pos)
+        pos += 5
+        extensions[ext_id] = data[pos : pos + length]
+        pos += length
+    return {
+        "header": header,
+        "uvh": uvh,
+        "faces": np.asarray(faces, dtype=np.int64).reshape(-1, 3),
+        "edges": edges,
+        "extensions": extensions,
+    }

@@ -138,7 +138,7 @@ def bad_cases(tmp_path):
         (["convert", good, "-o", out, "-n", "many"], "not a valid integer"),
         (["convert", good, "-o", out], "exactly one of -n"),
         (["convert", good, "-o", tmp_path / "nowhere" / "out.ply", "-n", 10], "does not exist"),
-        (["convert", good, "-o", tmp_path / "out.stl", "-n", 10], "unsupported output type"),
+        (["convert", good, "-o", tmp_path / "out.xyz", "-n", 10], "unsupported output type"),
         (["convert", good, "-o", out, "-n", 10, "--method", "magic"], "unknown method"),
         (["convert", good, "-o", out, "--fraction", 2.0], "--fraction"),
     ]
@@ -147,7 +147,7 @@ def bad_cases(tmp_path):
 def test_bad_input_one_line_no_output(tmp_path):
     out, cases = bad_cases(tmp_path)
     for args, message in cases:
-        assert_fails_cleanly(run(*args), message, tmp_path, out, tmp_path / "out.stl")
+        assert_fails_cleanly(run(*args), message, tmp_path, out, tmp_path / "out.xyz")
 
 
 def test_unwritable_folder(tmp_path, monkeypatch):

@@ -90,4 +90,4 @@ def test_export_by_extension(small_result, tmp_path):
     surfopt.export(mesh, tmp_path / "m.obj")
     assert len(trimesh.load(tmp_path / "m.ply", process=False).vertices) == 40
     with pytest.raises(surfopt.ParameterError, match="unsupported output type"):
-        surfopt.export(mesh, tmp_path / "m.stl")
+        surfopt.export(mesh, tmp_path / "m.xyz")

@@ -7,7 +7,9 @@ camera intrinsics for range images, and a cylinder frame for unwrapped scans.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from collections.abc import Mapping
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -53,6 +55,49 @@ class CylinderFrame:
     full_turn: bool = False  # True when the columns cover 360° (θ is periodic)
 
 
+@dataclass(frozen=True)
+class CRSInfo:
+    """A coordinate reference system as the report and the ``.prj`` need it.
+
+    Attributes
+    ----------
+    wkt : str
+        WKT2 text of the CRS.
+    epsg : int or None
+        The EPSG code, when the CRS is one.
+    name : str
+    geographic : bool
+        True when x, y are longitude/latitude in degrees.
+    units : str or None
+        Linear unit of x and y (``"metre"``, ``"US survey foot"``, ...; ``"degree"``).
+    """
+
+    wkt: str
+    epsg: int | None = None
+    name: str = ""
+    geographic: bool = False
+    units: str | None = None
+
+    def __post_init__(self):
+        if not isinstance(self.wkt, str) or not self.wkt.strip():
+            raise ParameterError("crs: the WKT text must be a non-empty string")
+
+
+def _check_transform(transform) -> tuple[float, ...]:
+    try:
+        t = tuple(float(v) for v in transform)
+    except (TypeError, ValueError):
+        raise ParameterError(
+            f"transform must be 6 numbers (a, b, c, d, e, f), got {transform!r}"
+        ) from None
+    if len(t) != 6 or not all(np.isfinite(t)):
+        raise ParameterError(f"transform must be 6 finite numbers (a, b, c, d, e, f), got {t!r}")
+    a, b, _, d, e, _ = t
+    if a * e - b * d == 0:
+        raise ParameterError(f"transform {t!r} is degenerate (its pixel area is 0)")
+    return t
+
+
 @dataclass(frozen=True, eq=False)
 class GridSurface:
     """A regular grid of heights.
@@ -73,8 +118,18 @@ class GridSurface:
         For range images: back-project to metric camera coordinates on export.
     cylinder : CylinderFrame, optional
         For cylindrical scans: map (ρ, θ, ζ) back to the scan frame on export.
-    metadata : dict
-        Free-form provenance (source path, units, ...), copied into reports.
+    transform : (a, b, c, d, e, f), optional
+        Georeferenced height fields: the raster's affine transform (GDAL/rasterio order, pixel
+        corners): world ``x = a*col + b*row + c``, ``y = d*col + e*row + f``. Grid point
+        (r, c) is the pixel centre, ``transform * (c + 0.5, r + 0.5)``; rotated transforms
+        work too. When given, it (not ``spacing``/``origin``) places the points.
+    crs : CRSInfo, optional
+        The coordinate reference system of x and y.
+    z_units : str, optional
+        Vertical unit of the heights, when the file names it.
+    metadata : mapping
+        Free-form provenance (source path, dtype, ...), read-only. Export options do not live
+        here: they are arguments of :func:`surfopt.mesh.to_mesh` and the exporters.
 
     Use :meth:`from_array` to build one from raw data; the constructor only validates.
     """
@@ -86,7 +141,10 @@ class GridSurface:
     kind: str = "height"
     intrinsics: Intrinsics | None = None
     cylinder: CylinderFrame | None = None
-    metadata: dict[str, Any] = field(default_factory=dict)
+    transform: tuple[float, ...] | None = None
+    crs: CRSInfo | None = None
+    z_units: str | None = None
+    metadata: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
         z, valid = self.z, self.valid
@@ -105,6 +163,16 @@ class GridSurface:
             raise ParameterError(f"spacing must be two positive numbers, got {self.spacing!r}")
         if not all(np.isfinite(float(v)) for v in self.origin) or len(self.origin) != 2:
             raise ParameterError(f"origin must be two finite numbers, got {self.origin!r}")
+        if self.transform is not None:
+            if self.kind != "height":
+                raise ParameterError("a transform applies to height fields only")
+            object.__setattr__(self, "transform", _check_transform(self.transform))
+        if self.crs is not None and not isinstance(self.crs, CRSInfo):
+            raise ParameterError(f"crs must be a CRSInfo, got {type(self.crs).__name__}")
+        if self.z_units is not None and not isinstance(self.z_units, str):
+            raise ParameterError(f"z_units must be a string, got {self.z_units!r}")
+        # Read-only, so that nothing downstream can use it as a side channel.
+        object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
         n_valid = int(valid.sum())
         if n_valid < 3:
             raise ParameterError(f"the grid has {n_valid} valid points; at least 3 are needed")
@@ -192,17 +260,17 @@ class GridSurface:
         """True when the columns wrap around (a full-turn cylindrical scan)."""
         return self.cylinder is not None and self.cylinder.full_turn
 
+    @property
+    def georeferenced(self) -> bool:
+        """True when an affine transform places the grid in a world frame."""
+        return self.transform is not None
+
     def with_z(self, z: np.ndarray) -> GridSurface:
         """A copy with other heights on the same grid (NaN where invalid)."""
         z = np.array(z, dtype=np.float64)
         z[~self.valid] = np.nan
-        return GridSurface(
-            z,
-            self.valid.copy(),
-            spacing=self.spacing,
-            origin=self.origin,
-            kind=self.kind,
-            intrinsics=self.intrinsics,
-            cylinder=self.cylinder,
-            metadata=dict(self.metadata),
-        )
+        return replace(self, z=z, valid=self.valid.copy(), metadata=dict(self.metadata))
+
+    def with_metadata(self, **items) -> GridSurface:
+        """A copy whose provenance has these items added (the grid arrays are shared)."""
+        return replace(self, metadata={**self.metadata, **items})

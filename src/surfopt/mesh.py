@@ -15,8 +15,11 @@ triangulation minus the triangles that would invent surface:
 A full-turn cylindrical scan is periodic in θ: a strip of triangles zips the selected vertices of
 the last column to those of the first, so the exported mesh has no crack at the seam.
 
-Both options live in ``surface.metadata`` (``read_surface`` puts ``max_nodata`` and
-``max_depth_jump`` there) or are passed to :func:`faces_to_keep` / :func:`to_mesh`.
+Both options are arguments of :func:`faces_to_keep` / :func:`to_mesh` (never read from the
+surface). :func:`to_mesh` can also subtract a world offset (:func:`world_offset`, so that large
+UTM coordinates survive float32 formats), give each vertex the texture coordinate of its pixel
+(``texture=``), and close the surface into a watertight print solid (``solid=``,
+:func:`close_solid`).
 """
 
 from __future__ import annotations
@@ -77,7 +80,8 @@ def world_coordinates(surface: GridSurface, rows, cols, z) -> np.ndarray:
         height: ``(x0 + c*sx, y0 - r*sy, z)``;
         range with intrinsics: OpenCV camera coordinates ``((c-cx) z/fx, (r-cy) z/fy, z)``;
         range without intrinsics: pixel coordinates ``(c, r, z)``;
-        cylinder: ``center + R @ (ρ sin θ, ζ, ρ cos θ)``.
+        cylinder: ``center + R @ (ρ sin θ, ζ, ρ cos θ)``;
+        georeferenced height: the pixel centre ``transform * (c + 0.5, r + 0.5)``.
     """
     r = np.asarray(rows, dtype=np.float64)
     c = np.asarray(cols, dtype=np.float64)
@@ -95,18 +99,68 @@ def world_coordinates(surface: GridSurface, rows, cols, z) -> np.ndarray:
         zeta = f.zeta0 + r * f.dzeta
         local = np.c_[z * np.sin(theta), zeta, z * np.cos(theta)]
         return np.asarray(f.center) + local @ np.asarray(f.rotation).T
+    if surface.transform is not None:
+        a, b, tc, d, e, tf = surface.transform
+        u, w = c + 0.5, r + 0.5
+        return np.c_[a * u + b * w + tc, d * u + e * w + tf, z]
     sy, sx = surface.spacing
     y0, x0 = surface.origin
     return np.c_[x0 + c * sx, y0 - r * sy, z]
 
 
+#: ``--origin`` choices: subtract a point near the data, or write world coordinates as they are.
+ORIGIN_MODES = ("auto", "none")
+
+
+def world_offset(surface: GridSurface, vertices: np.ndarray, mode: str | None = None):
+    """The world offset subtracted from exported vertices (exported + offset = world).
+
+    Parameters
+    ----------
+    surface : GridSurface
+    vertices : ndarray of shape (n, 3), float64
+        World coordinates.
+    mode : {"auto", "none"} or None
+        auto: the centre of the vertices' x, y bounding box rounded to a whole unit (z is
+        left alone, so heights stay heights); none: no offset. None picks auto for
+        georeferenced surfaces (UTM-sized coordinates would lose centimetres in float32)
+        and none otherwise (pixel or spacing units, as before).
+
+    Returns
+    -------
+    ndarray of shape (3,), float64
+    """
+    if mode is None:
+        mode = "auto" if surface.georeferenced else "none"
+    if mode not in ORIGIN_MODES:
+        raise ParameterError(f"--origin must be auto or none, got {mode!r}")
+    if mode == "none" or not len(vertices):
+        return np.zeros(3)
+    lo, hi = vertices[:, :2].min(axis=0), vertices[:, :2].max(axis=0)
+    return np.r_[np.round((lo + hi) / 2), 0.0]
+
+
+def texture_coordinates(shape, rows, cols) -> np.ndarray:
+    """OBJ/glTF-style texture coordinates of grid points: pixel centres of an (H, W) image.
+
+    ``u = (c + 0.5) / W``, ``v = 1 - (r + 0.5) / H`` (v runs up the image, as OBJ and
+    trimesh expect; glTF writers flip it).
+
+    Returns
+    -------
+    ndarray of shape (k, 2), float64
+    """
+    H, W = shape
+    r = np.asarray(rows, dtype=np.float64)
+    c = np.asarray(cols, dtype=np.float64)
+    return np.c_[(c + 0.5) / W, 1.0 - (r + 0.5) / H]
+
+
 def _resolve(surface: GridSurface, max_nodata, max_depth_jump):
-    md = surface.metadata
     if max_nodata is None:
-        max_nodata = md.get("max_nodata", DEFAULT_MAX_NODATA)
+        max_nodata = DEFAULT_MAX_NODATA
     if max_depth_jump is None:
-        default = DEFAULT_MAX_DEPTH_JUMP if surface.kind == "range" else math.inf
-        max_depth_jump = md.get("max_depth_jump", default)
+        max_depth_jump = DEFAULT_MAX_DEPTH_JUMP if surface.kind == "range" else math.inf
     opts = mesh_options(max_nodata, max_depth_jump)
     return opts["max_nodata"], opts["max_depth_jump"]
 
@@ -147,10 +201,10 @@ def faces_to_keep(
     vertices_rc : ndarray of shape (n, 2), int
     triangles : ndarray of shape (m, 3), int
     max_nodata : float, optional
-        Default: ``surface.metadata["max_nodata"]`` or :data:`DEFAULT_MAX_NODATA`.
+        Default :data:`DEFAULT_MAX_NODATA`.
     max_depth_jump : float, optional
-        Default: ``surface.metadata["max_depth_jump"]``, else :data:`DEFAULT_MAX_DEPTH_JUMP`
-        for range images and off (inf) for the other kinds.
+        Default :data:`DEFAULT_MAX_DEPTH_JUMP` for range images and off (inf) for the other
+        kinds.
 
     Returns
     -------
@@ -231,6 +285,9 @@ def to_mesh(
     keep=None,
     max_nodata: float | None = None,
     max_depth_jump: float | None = None,
+    offset=None,
+    texture: np.ndarray | None = None,
+    solid: float | None = None,
 ) -> trimesh.Trimesh:
     """The optimized surface as a mesh in world coordinates, with vertex normals.
 
@@ -243,20 +300,32 @@ def to_mesh(
         Faces to export (default: :func:`faces_to_keep`).
     max_nodata, max_depth_jump : optional
         Passed to :func:`faces_to_keep`.
+    offset : array_like of shape (3,), optional
+        Subtracted from every vertex (:func:`world_offset`); exported + offset = world.
+    texture : ndarray of shape (H, W, 3), uint8, optional
+        An image aligned with the grid: the mesh gets texture visuals whose coordinate for
+        vertex k is the centre of its pixel (:func:`texture_coordinates`).
+    solid : float, optional
+        Close the surface into a watertight solid whose flat base lies this far below the
+        lowest vertex (beyond the farthest one for range images): :func:`close_solid`.
 
     Returns
     -------
     trimesh.Trimesh
-        Vertex k is ``result.vertices_rc[k]``; faces wind so that normals point up (height
+        Vertex k < n is ``result.vertices_rc[k]``; faces wind so that normals point up (height
         fields), towards the camera (range images) or outwards (cylinders). Full-turn cylinders
-        get the seam strip (:func:`seam_triangles`).
+        get the seam strip (:func:`seam_triangles`). Solids append the n base vertices
+        (vertex n + k below vertex k).
     """
-    v = np.asarray(result.vertices_rc, dtype=np.int64)
+    rc = np.asarray(result.vertices_rc, dtype=np.float64).reshape(-1, 2)
+    v = np.rint(rc).astype(np.int64)
     tris = np.asarray(result.triangles, dtype=np.int64).reshape(-1, 3)
     vz = result.vertices_z
     if vz is None:
         vz = surface.z[v[:, 0], v[:, 1]]
-    verts = world_coordinates(surface, v[:, 0], v[:, 1], vz)
+    verts = world_coordinates(surface, rc[:, 0], rc[:, 1], vz)
+    if offset is not None:
+        verts = verts - np.asarray(offset, dtype=np.float64).reshape(3)
     opts = {"max_nodata": max_nodata, "max_depth_jump": max_depth_jump}
     if keep is None:
         keep = faces_to_keep(surface, v, tris, **opts)
@@ -265,13 +334,124 @@ def to_mesh(
     if len(seam):
         faces = np.concatenate([faces, seam[seam_keep(surface, v, seam, **opts)]])
     # Triangles are counter-clockwise in the (col, row) plane, whose normal is d(col) x d(row)
-    # mapped to the world: down for height fields (rows run against world y), away from the
-    # camera for range images, and along dθ·dζ for cylinders (outwards when positive).
+    # mapped to the world: down for height fields (rows run against world y) unless the
+    # transform mirrors them, away from the camera for range images, and along dθ·dζ for
+    # cylinders (outwards when positive).
     flip = surface.kind in ("height", "range")
+    if surface.transform is not None:
+        a, b, _, d, e, _ = surface.transform
+        flip = a * e - b * d < 0
     if surface.kind == "cylinder" and surface.cylinder is not None:
         flip = surface.cylinder.dtheta * surface.cylinder.dzeta < 0
     if flip:
         faces = faces[:, [0, 2, 1]]
+    n = len(verts)
+    if solid is not None:
+        if surface.kind == "cylinder":
+            raise ParameterError("--solid applies to height and range images, not to scans")
+        verts, faces = close_solid(verts, faces, solid, up=-1.0 if surface.kind == "range" else 1.0)
     mesh = trimesh.Trimesh(vertices=verts, faces=faces, process=False, validate=False)
+    if texture is not None:
+        mesh.visual = _texture_visuals(surface, texture, rc, len(verts) // n)
     _ = mesh.vertex_normals  # computed now, so exporters write them
     return mesh
+
+
+def _texture_visuals(surface: GridSurface, texture: np.ndarray, rc: np.ndarray, copies: int):
+    from PIL import Image
+
+    img = np.ascontiguousarray(texture, dtype=np.uint8)
+    if img.ndim != 3 or img.shape[:2] != surface.shape or img.shape[2] != 3:
+        raise ParameterError(
+            f"the colour image must be (H, W, 3) = {(*surface.shape, 3)}, got {img.shape}"
+        )
+    uv = np.tile(texture_coordinates(surface.shape, rc[:, 0], rc[:, 1]), (copies, 1))
+    material = trimesh.visual.material.SimpleMaterial(image=Image.fromarray(img))
+    return trimesh.visual.TextureVisuals(uv=uv, material=material)
+
+
+def close_solid(vertices: np.ndarray, faces: np.ndarray, base: float, *, up: float = 1.0):
+    """Close a height-field mesh into a watertight solid: walls down to a flat base, a bottom.
+
+    The bottom is the top's triangulation again, flattened onto the base plane and wound the
+    other way; each boundary edge of the top gets a wall of two triangles. Vertices where the
+    kept faces only touch at a point (two boundary loops through one vertex) would make a wall
+    edge that four faces share: the smaller fans of faces there are dropped first, so every
+    edge of the solid has exactly two faces.
+
+    Parameters
+    ----------
+    vertices : ndarray of shape (n, 3), float64
+    faces : ndarray of shape (m, 3), int
+        Wound so that normals point along ``up`` (out of the solid's top).
+    base : float
+        Distance (> 0) from the lowest vertex (along ``up``) to the base plane.
+    up : {1.0, -1.0}
+        The world z direction of the top: +1 for height fields, -1 for range images (the top
+        faces the camera, the base lies beyond the farthest point).
+
+    Returns
+    -------
+    vertices : ndarray of shape (2n, 3)
+        The n top vertices unchanged, then their n copies on the base plane.
+    faces : ndarray of shape (k, 3), int64
+    """
+    base = float(base)
+    if not (np.isfinite(base) and base > 0):
+        raise ParameterError(f"--solid: the base must be a positive distance, got {base!r}")
+    vertices = np.asarray(vertices, dtype=np.float64)
+    faces = _drop_pinches(np.asarray(faces, dtype=np.int64).reshape(-1, 3))
+    if not len(faces):
+        raise ParameterError("--solid: no faces are left to close into a solid")
+    n = len(vertices)
+    used = np.unique(faces)
+    lowest = (vertices[used, 2] * up).min() * up
+    bottom = vertices.copy()
+    bottom[:, 2] = lowest - up * base
+    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+    edge_set = set(map(tuple, edges.tolist()))
+    rim = np.array([e for e in edges.tolist() if (e[1], e[0]) not in edge_set], dtype=np.int64)
+    rim = rim.reshape(-1, 2)
+    u, w = rim[:, 0], rim[:, 1]
+    walls = np.concatenate([np.c_[w, u, u + n], np.c_[w, u + n, w + n]])
+    out = np.concatenate([faces, faces[:, [0, 2, 1]] + n, walls])
+    return np.concatenate([vertices, bottom]), out
+
+
+def _drop_pinches(faces: np.ndarray) -> np.ndarray:
+    """Remove the smaller face fans at vertices where boundary loops touch (see close_solid)."""
+    while True:
+        edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
+        edge_set = set(map(tuple, edges.tolist()))
+        rim = [e for e in edges.tolist() if (e[1], e[0]) not in edge_set]
+        counts: dict = {}
+        for a, _ in rim:
+            counts[a] = counts.get(a, 0) + 1
+        pinched = [a for a, k in counts.items() if k > 1]
+        if not pinched:
+            return faces
+        drop = np.zeros(len(faces), dtype=bool)
+        for a in pinched:
+            fans = _fans(faces, a)
+            for fan in sorted(fans, key=len)[:-1]:
+                drop[fan] = True
+        faces = faces[~drop]
+
+
+def _fans(faces: np.ndarray, a: int) -> list:
+    """The faces around vertex ``a`` grouped into fans (joined through edges at ``a``)."""
+    idx = np.flatnonzero((faces == a).any(axis=1))
+    parent = {}
+
+    def find(x):
+        while parent.setdefault(x, x) != x:
+            x = parent[x]
+        return x
+
+    for f in idx:
+        others = [int(x) for x in faces[f] if x != a]
+        parent[find(others[0])] = find(others[1])
+    groups: dict = {}
+    for f in idx:
+        groups.setdefault(find(int(next(x for x in faces[f] if x != a))), []).append(int(f))
+    return list(groups.values())

@@ -5,13 +5,24 @@ from __future__ import annotations
 import click
 
 from ..workflows.convert import convert as run_convert
-from .options import budget_options, convert_options, importer_options, output_options
+from .options import (
+    budget_options,
+    convert_options,
+    export_options,
+    importer_options,
+    output_options,
+)
 from .progress import progress_bar
 
 
 @click.command()
 @click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=True, path_type=str))
-@click.option("-o", "--output", required=True, help="Output mesh: .ply (binary) or .obj.")
+@click.option(
+    "-o",
+    "--output",
+    required=True,
+    help="Output mesh, by extension: .ply (binary) .obj .stl .glb .gltf .terrain.",
+)
 @budget_options
 @click.option("--report", "report_path", default=None, help="Write the JSON error report here.")
 @click.option(
@@ -25,6 +36,7 @@ from .progress import progress_bar
     "same n, and our SSE's ratio to each.",
 )
 @importer_options
+@export_options
 @output_options
 def convert(
     input_path, output, report_path, picture_path, ascii, baselines, quiet, debug, **params
@@ -35,6 +47,8 @@ def convert(
     Examples:
       surfopt convert dem.png -o dem.ply -n 1000 --report dem.json
       surfopt convert depth.png -o depth.obj --fraction 0.01 --kind range --depth-scale 0.001
+      surfopt convert dem.tif -o dem.ply -n 5000 --report dem.json      # GeoTIFF: UTM x, y
+      surfopt convert dem.tif -o dem.stl -n 5000 --solid 10             # a print solid
     """
     options = convert_options(params, ascii=ascii, baselines=baselines)
     with progress_bar("optimizing", quiet) as progress:

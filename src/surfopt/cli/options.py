@@ -123,6 +123,18 @@ def importer_options(fn):
             help="Range images: JSON with fx fy cx cy (or K, or Open3D's intrinsic_matrix).",
         ),
         click.option(
+            "--to-crs",
+            default=None,
+            metavar="CRS",
+            help="Georeferenced rasters: reproject to this CRS first (e.g. EPSG:32633).",
+        ),
+        click.option(
+            "--allow-geographic",
+            is_flag=True,
+            default=None,
+            help="Georeferenced rasters: accept a longitude/latitude CRS (x, y in degrees).",
+        ),
+        click.option(
             "--max-depth-jump",
             type=float,
             default=None,
@@ -162,7 +174,7 @@ def importer_kwargs(params: dict) -> dict:
     """Pull the importer options out of a command's parameters (None = not given)."""
     names = ("z_scale", "spacing", "invalid_value", "key") + tuple(EXTRA_IMPORTER_OPTIONS)
     out = {k: params.pop(k) for k in names if k in params}
-    return {k: v for k, v in out.items() if v is not None}
+    return {k: v for k, v in out.items() if v is not None and v is not False}
 
 
 #: Names of importer options that other modules add to ``importer_options``.
@@ -173,12 +185,50 @@ EXTRA_IMPORTER_OPTIONS: list[str] = [
     "cx",
     "cy",
     "intrinsics",
-    "max_depth_jump",
-    "max_nodata",
+    "to_crs",
+    "allow_geographic",
     "axis",
     "axis_center",
     "grid",
 ]
+
+
+#: Options of the exporter (``ExportOptions``), popped by :func:`convert_options`.
+EXPORT_OPTION_NAMES = ("max_nodata", "max_depth_jump", "origin", "solid", "color", "error_map")
+
+
+def export_options(fn):
+    """--origin, --solid, --color, --error-map (``ExportOptions``)."""
+    return _compose(
+        click.option(
+            "--origin",
+            type=click.Choice(["auto", "none"]),
+            default=None,
+            help="Subtract a point near the data from x, y (report: world_offset; exported + "
+            "offset = world). Default: auto for georeferenced inputs, none otherwise.",
+        ),
+        click.option(
+            "--solid",
+            type=float,
+            default=None,
+            metavar="BASE",
+            help="Watertight print solid: walls down to a flat base BASE below the lowest point.",
+        ),
+        click.option(
+            "--color",
+            default=None,
+            metavar="IMAGE",
+            help="RGB image aligned with the grid (or a georeferenced one): PLY vertex colours, "
+            "OBJ/GLB texture.",
+        ),
+        click.option(
+            "--error-map",
+            default=None,
+            metavar="OUT.tif",
+            help="Also write the signed error per grid point (.tif georeferenced like the "
+            "input, or .npy).",
+        ),
+    )(fn)
 
 
 def output_options(fn):
@@ -196,9 +246,14 @@ def convert_options(params: dict, **extra):
     (``ascii``, ``baselines``, ...).
     """
     from ..exceptions import ParameterError
+    from ..export.bundle import ExportOptions
     from ..workflows.convert import ConvertOptions
 
     importer = importer_kwargs(params)
+    export = ExportOptions(
+        ascii=bool(extra.get("ascii", False)),
+        **{k: params.pop(k) for k in EXPORT_OPTION_NAMES if k in params},
+    )
     method_options = {}
     preset = params.pop("preset", None)
     if preset is not None:
@@ -220,5 +275,6 @@ def convert_options(params: dict, **extra):
         target_rmse=params.pop("target_rmse", None),
         target_max_error=params.pop("target_max_error", None),
         method_options=method_options,
+        export=export,
         **extra,
     )

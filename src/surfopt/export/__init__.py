@@ -6,17 +6,35 @@
 
 from __future__ import annotations
 
+from .bundle import Bundle, ExportOptions, bundle, companion_paths
 from .files import check_writable, export, write_atomic
-from .mesh import MESH_WRITERS, obj_bytes, ply_bytes
-from .report import build_report, report_bytes
+from .mesh import (
+    MESH_WRITERS,
+    glb_bytes,
+    gltf_bytes,
+    obj_bytes,
+    ply_bytes,
+    stl_bytes,
+    terrain_bytes,
+)
+from .report import build_report, error_statistics, report_bytes
 
 __all__ = [
     "MESH_WRITERS",
+    "Bundle",
+    "ExportOptions",
     "build_report",
+    "bundle",
     "check_writable",
+    "companion_paths",
+    "error_statistics",
     "export",
+    "glb_bytes",
+    "gltf_bytes",
     "obj_bytes",
     "ply_bytes",
     "report_bytes",
+    "stl_bytes",
+    "terrain_bytes",
     "write_atomic",
 ]

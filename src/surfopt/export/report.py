@@ -43,6 +43,9 @@ def build_report(surface, result, evaluation, *, input_path=None, extra=None) ->
         "triangles": np.asarray(result.triangles, dtype=int).tolist(),
         "history": [[int(e), float(s), float(b)] for e, s, b in result.history],
     }
+    if evaluation.error_map is not None:
+        rep.update(error_statistics(evaluation.error_map))
+    rep.update(georeferencing(surface))
     if result.vertices_z is not None:
         rep["vertices_z"] = np.asarray(result.vertices_z, dtype=float).tolist()
     if result.info:
@@ -50,6 +53,50 @@ def build_report(surface, result, evaluation, *, input_path=None, extra=None) ->
     if extra:
         rep.update(_jsonable(extra))
     return rep
+
+
+def error_statistics(error_map: np.ndarray) -> dict:
+    """Mean absolute error and the 95th/99th percentiles of |error| over the covered points.
+
+    Parameters
+    ----------
+    error_map : ndarray of shape (H, W)
+        Signed errors, NaN where there is no data or no triangle.
+
+    Returns
+    -------
+    dict with ``mean_abs_error``, ``abs_error_p95``, ``abs_error_p99`` (0 for an empty map)
+    """
+    err = np.abs(np.asarray(error_map, dtype=np.float64))
+    err = err[np.isfinite(err)]
+    if not err.size:
+        return {"mean_abs_error": 0.0, "abs_error_p95": 0.0, "abs_error_p99": 0.0}
+    p95, p99 = np.percentile(err, [95, 99])
+    return {
+        "mean_abs_error": float(err.mean()),
+        "abs_error_p95": float(p95),
+        "abs_error_p99": float(p99),
+    }
+
+
+def georeferencing(surface) -> dict:
+    """``crs`` (wkt, epsg, name, units, geographic), ``transform`` [a, b, c, d, e, f] and
+    ``z_units`` of a georeferenced surface; nothing for the others."""
+    out: dict = {}
+    if surface.transform is not None:
+        out["transform"] = [float(t) for t in surface.transform]
+    if surface.crs is not None:
+        c = surface.crs
+        out["crs"] = {
+            "name": c.name,
+            "epsg": c.epsg,
+            "units": c.units,
+            "geographic": bool(c.geographic),
+            "wkt": c.wkt,
+        }
+    if surface.transform is not None or surface.z_units is not None:
+        out["z_units"] = surface.z_units
+    return out
 
 
 def _jsonable(obj):

@@ -21,7 +21,8 @@ EXTENSIONS: dict = {}
 GUESSERS: list = []
 #: Importer options that only one kind takes: giving one settles ``kind="auto"``.
 OPTION_KINDS: dict = {}
-#: Options read by the exporter (``surfopt.mesh``), kept in ``surface.metadata`` for it.
+#: Options of the exporter (``surfopt.mesh.to_mesh``), not of an importer: refused here, so
+#: that they travel as arguments to the exporter instead of riding on the surface.
 MESH_OPTIONS = ("max_nodata", "max_depth_jump")
 
 
@@ -40,7 +41,7 @@ def _load_builtin():
     # Importing an importer module registers it; done lazily so `import surfopt` stays light.
     import importlib
 
-    for name in ("height", "range", "cylinder"):
+    for name in ("height", "range", "cylinder"):  # height also registers GeoTIFF/GDAL rasters
         importlib.import_module(f"{__name__}.{name}")
 
 
@@ -91,9 +92,12 @@ def read_surface(path, kind: str = "auto", **options) -> GridSurface:
         raise InputError(p, "cannot be read (permission denied)")
     if p.stat().st_size == 0:
         raise InputError(p, "is empty")
-    from ..mesh import mesh_options
-
-    for_mesh = mesh_options(**{k: options.pop(k) for k in MESH_OPTIONS if k in options})
+    for k in MESH_OPTIONS:
+        if options.get(k) is not None:
+            raise ParameterError(
+                f"{k} is an export option: pass it to surfopt.to_mesh, not to read_surface"
+            )
+        options.pop(k, None)
     if kind == "auto":
         hinted = {
             OPTION_KINDS[k] for k, v in options.items() if v is not None and k in OPTION_KINDS
@@ -112,6 +116,6 @@ def read_surface(path, kind: str = "auto", **options) -> GridSurface:
         raise
     except SurfoptError as exc:
         raise InputError(p, str(exc)) from exc
-    surface.metadata.setdefault("source", str(p))
-    surface.metadata.update(for_mesh)
+    if "source" not in surface.metadata:
+        surface = surface.with_metadata(source=str(p))
     return surface

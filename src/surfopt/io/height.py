@@ -1,4 +1,9 @@
-"""Height images: 8/16-bit PNG, integer and float TIFF, NumPy .npy/.npz (NaN = no data)."""
+"""Height images: 8/16-bit PNG, GeoTIFF and other GDAL rasters, NumPy .npy/.npz (NaN = no data).
+
+TIFF and GDAL rasters are read through rasterio (:mod:`surfopt.io.geotiff`): the no-data tag and
+mask are honoured, and a georeferenced raster keeps its transform and CRS. PNG, NumPy files and
+TIFFs without georeferencing map grid point (r, c) to ``(x0 + c*sx, y0 - r*sy)``.
+"""
 
 from __future__ import annotations
 
@@ -9,9 +14,11 @@ import numpy as np
 
 from ..exceptions import InputError, ParameterError
 from ..grid import GridSurface
-from . import register_reader
+from . import OPTION_KINDS, register_reader
+from .geotiff import GDAL_EXTENSIONS, TIFF_EXTENSIONS, Band, UnreadableRaster, read_band
 
-IMAGE_EXTENSIONS = (".png", ".tif", ".tiff")
+IMAGE_EXTENSIONS = (".png",) + TIFF_EXTENSIONS
+RASTER_EXTENSIONS = TIFF_EXTENSIONS + GDAL_EXTENSIONS
 ARRAY_EXTENSIONS = (".npy", ".npz")
 #: npz keys tried, in order, when the archive holds more than one array and no key is given.
 NPZ_KEYS = ("elevation", "z", "height", "heights", "depth", "disparity", "data")
@@ -29,18 +36,22 @@ def load_array(path: Path, key: str | None = None) -> np.ndarray:
     Returns
     -------
     ndarray of shape (H, W)
+        For rasters with no-data (TIFF ``GDAL_NODATA`` tag, mask): float64 with NaN there.
     """
     ext = path.suffix.lower()
+    if ext in RASTER_EXTENSIONS:
+        band = load_band(path, allow_geographic=True)  # the values only: any CRS will do
+        if band.valid.all():
+            return band.data
+        out = band.data.astype(np.float64)
+        out[~band.valid] = np.nan
+        return out
     try:
         if ext == ".npy":
             arr = np.load(path, allow_pickle=False)
         elif ext == ".npz":
             with np.load(path, allow_pickle=False) as npz:
                 arr = _pick_npz(path, npz, key)
-        elif ext in (".tif", ".tiff"):
-            import tifffile
-
-            arr = tifffile.imread(path)
         elif ext == ".png":
             import imageio.v3 as iio
 
@@ -61,6 +72,44 @@ def load_array(path: Path, key: str | None = None) -> np.ndarray:
     if arr.size == 0:
         raise InputError(path, f"cannot be read as a {ext[1:].upper()} file (no image data)")
     return _to_2d(path, arr, image=ext in IMAGE_EXTENSIONS)
+
+
+def load_band(path: Path, **options) -> Band:
+    """A TIFF or GDAL raster's band 1 with its no-data mask and georeferencing.
+
+    A TIFF that GDAL cannot open is tried with tifffile (no georeferencing then).
+
+    Parameters
+    ----------
+    path : Path
+    **options
+        ``to_crs``, ``allow_geographic`` (:func:`surfopt.io.geotiff.read_band`).
+    """
+    ext = path.suffix.lower()
+    try:
+        band = read_band(path, **options)
+    except UnreadableRaster:
+        if ext not in TIFF_EXTENSIONS:
+            raise
+        try:
+            import tifffile
+
+            arr = np.asarray(tifffile.imread(path))
+        except Exception as exc:  # tifffile raises its own types for damaged files
+            raise InputError(
+                path, f"cannot be read as a {ext[1:].upper()} file ({_short(exc)})"
+            ) from exc
+        if arr.size == 0:
+            raise InputError(  # noqa: B904 - the GDAL error says nothing more
+                path, f"cannot be read as a {ext[1:].upper()} file (no image data)"
+            )
+        arr = _to_2d(path, arr, image=True)
+        valid = np.isfinite(arr) if np.issubdtype(arr.dtype, np.floating) else None
+        if valid is None:
+            valid = np.ones(arr.shape, dtype=bool)
+        return Band(arr, valid, None, None, None, None)
+    _to_2d(path, band.data, image=False)
+    return band
 
 
 def _short(exc: Exception) -> str:
@@ -125,7 +174,7 @@ def parse_spacing(spacing) -> tuple[float, float]:
     return (vals[0], vals[1])
 
 
-@register_reader("height", IMAGE_EXTENSIONS + ARRAY_EXTENSIONS)
+@register_reader("height", IMAGE_EXTENSIONS + GDAL_EXTENSIONS + ARRAY_EXTENSIONS)
 def read_height(
     path: Path,
     *,
@@ -134,6 +183,8 @@ def read_height(
     origin=(0.0, 0.0),
     invalid_value: float | None = None,
     key: str | None = None,
+    to_crs=None,
+    allow_geographic: bool | None = None,
     **unused,
 ) -> GridSurface:
     """Read a height image.
@@ -152,29 +203,68 @@ def read_height(
         A stored value meaning no data (NaN and ±inf always do).
     key : str, optional
         Array name inside an ``.npz``.
+    to_crs : str, optional
+        Georeferenced rasters: reproject onto this CRS (``"EPSG:32633"``).
+    allow_geographic : bool, optional
+        Georeferenced rasters: accept longitude/latitude (degrees) for x, y.
 
     Returns
     -------
     GridSurface of kind "height"
     """
     _reject_unknown(path, unused)
-    arr = load_array(path, key)
+    geo: dict = {}
+    if path.suffix.lower() in RASTER_EXTENSIONS:
+        band = load_band(path, to_crs=to_crs, allow_geographic=bool(allow_geographic))
+        arr, valid = band.data, band.valid
+        if band.transform is not None:
+            if spacing is not None or tuple(origin) != (0.0, 0.0):
+                raise ParameterError(
+                    "--spacing and --origin do not apply to a georeferenced raster: its "
+                    "transform places the grid"
+                )
+            geo = _georef(band)
+        elif to_crs is not None:
+            raise InputError(path, "is not georeferenced, so --to-crs cannot reproject it")
+    else:
+        if to_crs is not None:
+            raise InputError(path, "is not georeferenced, so --to-crs cannot reproject it")
+        arr, valid = load_array(path, key), None
     z = arr.astype(np.float64)
+    if valid is not None:
+        z[~valid] = np.nan
     if not np.isfinite(z).any():
-        raise InputError(path, "has no finite values (all NaN or inf)")
-    surface = GridSurface.from_array(
+        raise InputError(path, "has no finite values (all NaN, inf or no data)")
+    if not geo:
+        geo = {"spacing": parse_spacing(spacing), "origin": origin}
+    return GridSurface.from_array(
         z,
-        spacing=parse_spacing(spacing),
-        origin=origin,
         kind="height",
         invalid_value=invalid_value,
         z_scale=z_scale,
         metadata={"source": str(path), "dtype": str(arr.dtype)},
+        **geo,
     )
-    return surface
+
+
+def _georef(band: Band) -> dict:
+    """GridSurface keywords of a georeferenced band; spacing/origin describe its pixel centres
+    (exact for north-up rasters, the pixel size otherwise)."""
+    a, b, c, d, e, f = band.transform
+    x0, y0 = a * 0.5 + b * 0.5 + c, d * 0.5 + e * 0.5 + f
+    return {
+        "transform": band.transform,
+        "crs": band.crs,
+        "z_units": band.z_units,
+        "spacing": (float(np.hypot(b, e)), float(np.hypot(a, d))),
+        "origin": (y0, x0),
+    }
 
 
 def _reject_unknown(path: Path, unused: dict):
     bad = [k for k, v in unused.items() if v is not None]
     if bad:
         raise ParameterError(f"option {bad[0]!r} does not apply to height images")
+
+
+OPTION_KINDS.update(dict.fromkeys(("to_crs", "allow_geographic"), "height"))

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import ParameterError
+from ..export.bundle import ExportOptions
 
 
 @dataclass
@@ -42,6 +43,8 @@ class ConvertOptions:
     #: --fraction, if given, cap n.
     target_rmse: float | None = None
     target_max_error: float | None = None
+    #: How the mesh is exported (origin offset, solid, colour, error map, face cuts).
+    export: ExportOptions = field(default_factory=ExportOptions)
 
     @property
     def has_target(self) -> bool:
@@ -99,10 +102,20 @@ def convert(
     dict
         The report (also when no report file is written).
     """
+    import dataclasses
+
     from ..evaluation.eq1 import evaluate
-    from ..export import MESH_WRITERS, build_report, check_writable, report_bytes, write_atomic
+    from ..export import (
+        MESH_WRITERS,
+        build_report,
+        bundle,
+        check_writable,
+        companion_paths,
+        report_bytes,
+        write_atomic,
+    )
+    from ..export.raster import ERROR_MAP_EXTENSIONS
     from ..io import read_surface
-    from ..mesh import to_mesh
     from ..optimize import DEFAULT_METHOD, optimize
 
     t0 = time.perf_counter()
@@ -112,7 +125,14 @@ def convert(
         check_writable(report_path, (".json",))
     if picture_path is not None:
         check_writable(picture_path, (".png",))
+    export_options = options.export
+    if options.ascii and not export_options.ascii:
+        export_options = dataclasses.replace(export_options, ascii=True)
+    if export_options.error_map is not None:
+        check_writable(export_options.error_map, ERROR_MAP_EXTENSIONS)
     surface = read_surface(input_path, kind=options.kind, **options.importer)
+    for p in companion_paths(surface, outs, export_options):
+        check_writable(p)
     n = options.budget(surface.n_valid)
     run = dict(
         method=options.method or DEFAULT_METHOD,
@@ -140,19 +160,18 @@ def convert(
         result.vertices_rc,
         result.triangles,
         vertices_z=result.vertices_z,
-        error_map=picture_path is not None,
+        error_map=True,  # cheap, and the report's |error| percentiles come from it
     )
-    mesh = to_mesh(surface, result)
-    encoded = [MESH_WRITERS[p.suffix.lower()](mesh, ascii=options.ascii) for p in outs]
+    files = bundle(surface, result, outs, export_options, evaluation=ev)
     report = build_report(surface, result, ev, input_path=input_path)
     report["seconds_total"] = time.perf_counter() - t0
     report["output"] = str(outs[0]) if len(outs) == 1 else [str(p) for p in outs]
-    report["faces_exported"] = int(len(mesh.faces))
+    report.update(files.report)
     if options.baselines:
         from .compare import baselines_section
 
         report["baselines"] = baselines_section(surface, result, seed=options.seed)
-    for p, data in zip(outs, encoded, strict=True):
+    for p, data in files.files.items():
         write_atomic(p, data)
     if report_path is not None:
         write_atomic(report_path, report_bytes(report))

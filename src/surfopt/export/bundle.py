@@ -1,0 +1,197 @@
+"""Every file one conversion writes for its mesh, as bytes: the mesh(es), their companions
+(``.prj``, ``.mtl`` + texture image) and the error map.
+
+:func:`bundle` is pure: it returns ``{path: bytes}`` for the caller to commit (all or none) and
+the report fields the export decided (``world_offset``, ``faces_exported``, ...).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from .mesh import MESH_WRITERS
+from .raster import ERROR_MAP_EXTENSIONS, error_map_bytes, prj_bytes
+
+
+@dataclass(frozen=True)
+class ExportOptions:
+    """How the mesh is exported (the ``convert`` options that do not change the optimization).
+
+    Attributes
+    ----------
+    ascii : bool
+        ASCII PLY / STL.
+    origin : {"auto", "none"} or None
+        World offset (:func:`surfopt.mesh.world_offset`); None: auto for georeferenced inputs,
+        none otherwise.
+    solid : float or None
+        Watertight print solid with its base this far below the lowest point.
+    color : str or None
+        An RGB image aligned with the grid (:func:`surfopt.io.color.read_color`).
+    error_map : str or None
+        Also write the signed error raster here (.tif georeferenced like the input, or .npy).
+    max_nodata, max_depth_jump : float or None
+        Face cuts (:func:`surfopt.mesh.faces_to_keep`).
+    """
+
+    ascii: bool = False
+    origin: str | None = None
+    solid: float | None = None
+    color: str | None = None
+    error_map: str | None = None
+    max_nodata: float | None = None
+    max_depth_jump: float | None = None
+
+    def __post_init__(self):
+        from ..mesh import ORIGIN_MODES, mesh_options
+
+        if self.origin is not None and self.origin not in ORIGIN_MODES:
+            raise ParameterError(f"--origin must be auto or none, got {self.origin!r}")
+        if self.solid is not None:
+            b = float(self.solid)
+            if not (math.isfinite(b) and b > 0):
+                raise ParameterError(f"--solid: the base must be a positive distance, got {b!r}")
+        if self.error_map is not None:
+            ext = Path(os.fspath(self.error_map)).suffix.lower()
+            if ext not in ERROR_MAP_EXTENSIONS:
+                raise ParameterError(
+                    f"--error-map {self.error_map}: unsupported type {ext or '(none)'!r}; use "
+                    f"{' or '.join(ERROR_MAP_EXTENSIONS)}"
+                )
+        mesh_options(self.max_nodata, self.max_depth_jump)
+
+
+@dataclass
+class Bundle:
+    """What :func:`bundle` returns.
+
+    Attributes
+    ----------
+    files : dict of {Path: bytes}
+        Every file to write, the mesh files first.
+    report : dict
+        Report fields: ``world_offset``, ``faces_exported``, ``solid``, ``color``, ``outputs``.
+    """
+
+    files: dict = field(default_factory=dict)
+    report: dict = field(default_factory=dict)
+
+
+def companion_paths(surface, mesh_paths, options: ExportOptions) -> list[Path]:
+    """Every path :func:`bundle` will write for these meshes (to check them before the work)."""
+    out: list[Path] = []
+    for p in map(lambda q: Path(os.fspath(q)), mesh_paths):
+        out.append(p)
+        ext = p.suffix.lower()
+        if surface.crs is not None and ext != ".terrain":
+            out.append(p.with_suffix(".prj"))
+        if options.color is not None and ext == ".obj":
+            out += [p.with_suffix(".mtl"), p.with_suffix(".png")]
+    if options.error_map is not None:
+        out.append(Path(os.fspath(options.error_map)))
+    return out
+
+
+def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=None) -> Bundle:
+    """Encode the mesh of ``result`` for every output path, with its companion files.
+
+    Parameters
+    ----------
+    surface : GridSurface
+    result : Result
+    mesh_paths : list of path
+        The writer of each is chosen by its extension (:data:`MESH_WRITERS`).
+    options : ExportOptions
+    evaluation : Evaluation, optional
+        With an ``error_map``; needed when ``options.error_map`` is set.
+
+    Returns
+    -------
+    Bundle
+        ``files`` maps each path to its bytes. ``.prj`` files sit beside every mesh when the
+        surface's CRS is known (it describes world coordinates: add ``world_offset``). A
+        ``.terrain`` output gets WGS 84 longitude/latitude and no offset.
+    """
+    from ..mesh import to_mesh, world_coordinates, world_offset
+
+    paths = [Path(os.fspath(p)) for p in mesh_paths]
+    for p in paths:
+        if p.suffix.lower() not in MESH_WRITERS:
+            raise ParameterError(
+                f"{p}: unsupported output type {p.suffix or '(none)'!r}; use "
+                f"{' '.join(MESH_WRITERS)}"
+            )
+    texture = None
+    if options.color is not None:
+        from ..io.color import read_color
+
+        texture = read_color(options.color, surface)
+    rc = np.asarray(result.vertices_rc, dtype=np.float64).reshape(-1, 2)
+    vz = result.vertices_z
+    if vz is None:
+        v = np.rint(rc).astype(np.int64)
+        vz = surface.z[v[:, 0], v[:, 1]]
+    world = world_coordinates(surface, rc[:, 0], rc[:, 1], vz)
+    offset = world_offset(surface, world, options.origin)
+    cuts = {"max_nodata": options.max_nodata, "max_depth_jump": options.max_depth_jump}
+    mesh = to_mesh(surface, result, offset=offset, texture=texture, solid=options.solid, **cuts)
+    out = Bundle()
+    for p in paths:
+        ext = p.suffix.lower()
+        m = mesh
+        if ext == ".terrain":
+            m = _lonlat_mesh(surface, to_mesh(surface, result, **cuts), options)
+        data = MESH_WRITERS[ext](m, ascii=options.ascii, name=p.name)
+        if isinstance(data, dict):
+            out.files[p] = data.pop(p.name)
+            out.files.update({p.parent / name: blob for name, blob in data.items()})
+        else:
+            out.files[p] = data
+        if surface.crs is not None and ext != ".terrain":
+            out.files[p.with_suffix(".prj")] = prj_bytes(surface.crs)
+    if options.error_map is not None:
+        if evaluation is None or evaluation.error_map is None:
+            raise ValueError("bundle: --error-map needs an evaluation with its error_map")
+        ep = Path(os.fspath(options.error_map))
+        out.files[ep] = error_map_bytes(surface, evaluation.error_map, ep.suffix)
+    out.report = {
+        "world_offset": [float(x) for x in offset],
+        "faces_exported": int(len(mesh.faces)),
+        "vertices_exported": int(len(mesh.vertices)),
+    }
+    if options.solid is not None:
+        out.report["solid_base"] = float(options.solid)
+    if options.color is not None:
+        out.report["color"] = str(options.color)
+    return out
+
+
+def _lonlat_mesh(surface, mesh, options: ExportOptions):
+    """The same mesh with WGS 84 longitude, latitude (degrees) and height, for quantized-mesh."""
+    import pyproj
+    import trimesh
+
+    if options.solid is not None:
+        raise ParameterError("--solid does not apply to .terrain (a terrain tile is a surface)")
+    if surface.crs is None:
+        raise ParameterError(
+            ".terrain needs a georeferenced input with a CRS (a GeoTIFF), to place the tile "
+            "on the globe"
+        )
+    v = np.asarray(mesh.vertices, dtype=np.float64)
+    if surface.crs.epsg == 4326:
+        lon, lat = v[:, 0], v[:, 1]
+    else:
+        tr = pyproj.Transformer.from_crs(
+            pyproj.CRS.from_wkt(surface.crs.wkt), "EPSG:4326", always_xy=True
+        )
+        lon, lat = tr.transform(v[:, 0], v[:, 1])
+    return trimesh.Trimesh(
+        vertices=np.c_[lon, lat, v[:, 2]], faces=mesh.faces, process=False, validate=False
+    )
