@@ -1,12 +1,14 @@
 """Exporters: bytes that trimesh (and a plain parser) read back to the same mesh."""
 
 import io
+import json
 
 import numpy as np
 import pytest
 import trimesh
 
 import surfopt
+from conftest import assert_fails_cleanly, load_data_gen, run_cli
 from surfopt.export import obj_bytes, ply_bytes, write_atomic
 from surfopt.mesh import to_mesh, world_coordinates
 
@@ -91,3 +93,210 @@ def test_export_by_extension(small_result, tmp_path):
     assert len(trimesh.load(tmp_path / "m.ply", process=False).vertices) == 40
     with pytest.raises(surfopt.ParameterError, match="unsupported output type"):
         surfopt.export(mesh, tmp_path / "m.xyz")
+
+
+# --- every format by extension, through the CLI, against the report's vertices -----------------
+
+G = load_data_gen("geotiff_dem")
+
+
+@pytest.fixture(scope="module")
+def utm_run(tmp_path_factory):
+    """One UTM GeoTIFF converted to every format with the same seed: (folder, report, valid)."""
+    folder = tmp_path_factory.mktemp("formats")
+    z, valid, t = G.dem()
+    G.write(folder / "dem.tif", z, t)
+    outs = [folder / f"m{ext}" for ext in (".ply", ".obj", ".stl", ".glb", ".gltf", ".terrain")]
+    res = run_cli(
+        "convert",
+        folder / "dem.tif",
+        *sum((["-o", p] for p in outs[:1]), []),
+        "-n",
+        150,
+        "--method",
+        "greedy",
+        "--report",
+        folder / "r.json",
+    )
+    assert res.exit_code == 0, res.output
+    for p in outs[1:]:
+        res = run_cli(
+            "convert",
+            folder / "dem.tif",
+            "-o",
+            p,
+            "-n",
+            150,
+            "--method",
+            "greedy",
+            "--report",
+            folder / f"{p.suffix[1:]}.json",
+        )
+        assert res.exit_code == 0, res.output
+    report = json.loads((folder / "r.json").read_text())
+    return folder, report, z, t
+
+
+def _expected(report, z, t):
+    """Report vertices in the exported frame, by the hand formula (pixel centre - offset)."""
+    v = np.asarray(report["vertices_rc"])
+    a, b, xoff, d, e, yoff = t
+    x = a * (v[:, 1] + 0.5) + b * (v[:, 0] + 0.5) + xoff
+    y = d * (v[:, 1] + 0.5) + e * (v[:, 0] + 0.5) + yoff
+    return np.c_[x, y, z[v[:, 0], v[:, 1]]], np.asarray(report["world_offset"])
+
+
+def test_every_format_has_the_same_run(utm_run):
+    folder, report, z, t = utm_run
+    for ext in ("obj", "stl", "glb", "gltf", "terrain"):
+        other = json.loads((folder / f"{ext}.json").read_text())
+        assert other["vertices_rc"] == report["vertices_rc"], ext
+        assert other["faces_exported"] == report["faces_exported"], ext
+
+
+def test_ply_obj_glb_gltf_round_trip_exact_vertices(utm_run):
+    folder, report, z, t = utm_run
+    world, offset = _expected(report, z, t)
+    want = world - offset
+    ply = trimesh.load(folder / "m.ply", process=False)
+    np.testing.assert_allclose(ply.vertices, want, rtol=0, atol=1e-3)
+    assert len(ply.faces) == report["faces_exported"]
+    text = (folder / "m.obj").read_text()
+    vs = np.array([ln.split()[1:4] for ln in text.splitlines() if ln.startswith("v ")], float)
+    np.testing.assert_allclose(vs, want, rtol=0, atol=1e-6)
+    fs = [ln.split()[1:4] for ln in text.splitlines() if ln.startswith("f ")]
+    np.testing.assert_array_equal(
+        np.array([[int(t.split("/")[0]) - 1 for t in f] for f in fs]), ply.faces
+    )
+    for ext in ("glb", "gltf"):
+        scene = trimesh.load(folder / f"m.{ext}", process=False)
+        (g,) = scene.geometry.values()
+        np.testing.assert_allclose(g.vertices, want, rtol=0, atol=1e-3)
+        np.testing.assert_array_equal(g.faces, ply.faces)
+        assert (g.face_normals[:, 2] > 0).all()
+
+
+def test_stl_round_trip_binary(utm_run):
+    folder, report, z, t = utm_run
+    world, offset = _expected(report, z, t)
+    ply = trimesh.load(folder / "m.ply", process=False)
+    data = (folder / "m.stl").read_bytes()
+    assert len(data) == 84 + 50 * len(ply.faces)  # binary STL: header, count, 50 B per facet
+    stl = trimesh.load(folder / "m.stl", process=False)
+    corners = stl.vertices.reshape(-1, 3, 3)
+    np.testing.assert_allclose(corners, (world - offset)[ply.faces], rtol=0, atol=1e-3)
+
+
+def test_terrain_decodes_to_the_report_vertices(utm_run):
+    import pyproj
+
+    from naive import decode_quantized_mesh
+    from surfopt.export.mesh import terrain_order
+
+    folder, report, z, t = utm_run
+    world, _ = _expected(report, z, t)  # no offset in .terrain: it is on the globe
+    tile = decode_quantized_mesh((folder / "m.terrain").read_bytes())
+    lon, lat = pyproj.Transformer.from_crs("EPSG:32633", "EPSG:4326", always_xy=True).transform(
+        world[:, 0], world[:, 1]
+    )
+    ply = trimesh.load(folder / "m.ply", process=False)
+    order = terrain_order(ply.faces, len(world))
+    ll = np.c_[lon, lat, world[:, 2]][order].astype(np.float32).astype(float)
+    lo, hi = ll.min(axis=0), ll.max(axis=0)
+    assert len(tile["uvh"]) == len(world) and tile["uvh"].min() >= 0 and tile["uvh"].max() <= 32767
+    back = lo + tile["uvh"] / 32767 * (hi - lo)
+    # the encoder truncates to 15 bits: within one quantization step of each coordinate
+    assert (np.abs(back - ll) <= (hi - lo) / 32767 + 1e-9).all()
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    np.testing.assert_array_equal(tile["faces"], rank[ply.faces])
+    assert tile["header"]["minimumHeight"] == pytest.approx(world[:, 2].min())
+    assert len(tile["extensions"][1]) == 2 * len(world)  # oct-encoded normals, 2 bytes each
+    assert sum(len(e) for e in tile["edges"].values()) > 0
+
+
+def test_terrain_needs_a_crs(tmp_path, jacksboro_png):
+    out = tmp_path / "j.terrain"
+    res = run_cli("convert", jacksboro_png, "-o", out, "-n", 30, "--method", "greedy")
+    assert_fails_cleanly(res, "georeferenced", tmp_path, out)
+
+
+# --- colour and texture -----------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def rgbd(tmp_path_factory):
+    """A depth + colour pair: 16-bit depth (mm, 0 = no data) and an RGB frame of its size."""
+    import imageio.v3 as iio
+
+    folder = tmp_path_factory.mktemp("rgbd")
+    H, W = 40, 56
+    rr, cc = np.mgrid[0:H, 0:W]
+    depth = (1500 + 8 * rr + 3 * cc + 200 * np.sin(cc / 7.0)).astype(np.uint16)
+    depth[:4, :6] = 0
+    rgb = np.dstack([cc * 4, rr * 6, (rr * cc) % 256]).astype(np.uint8)
+    iio.imwrite(folder / "depth.png", depth)
+    iio.imwrite(folder / "color.png", rgb)
+    return folder, depth, rgb
+
+
+def _run_rgbd(folder, out, *extra):
+    args = ["--kind", "range", "--depth-scale", 0.001, "--fx", 50, "--fy", 50, "--cx", 28]
+    args += ["--cy", 20, "-n", 80, "--method", "greedy", "--color", folder / "color.png"]
+    rep = out.with_suffix(".json")
+    res = run_cli("convert", folder / "depth.png", "-o", out, *args, "--report", rep, *extra)
+    assert res.exit_code == 0, res.output
+    return np.asarray(json.loads(rep.read_text())["vertices_rc"])
+
+
+def test_textured_glb_maps_each_vertex_to_its_pixel(rgbd):
+    folder, depth, rgb = rgbd
+    vrc = _run_rgbd(folder, folder / "t.glb")
+    scene = trimesh.load(folder / "t.glb", process=False)
+    (g,) = scene.geometry.values()
+    assert len(g.vertices) == len(vrc)
+    H, W = depth.shape
+    uv = g.visual.uv
+    np.testing.assert_array_equal(np.floor(uv[:, 0] * W), vrc[:, 1])
+    np.testing.assert_array_equal(np.floor((1 - uv[:, 1]) * H), vrc[:, 0])
+    tex = np.asarray(g.visual.material.baseColorTexture.convert("RGB"))
+    np.testing.assert_array_equal(tex, rgb)
+
+
+def test_textured_obj_has_mtl_and_image_and_ply_vertex_colours(rgbd):
+    import imageio.v3 as iio
+    from trimesh.exchange.ply import load_ply
+
+    folder, depth, rgb = rgbd
+    vrc = _run_rgbd(folder, folder / "t.obj")
+    mtl = (folder / "t.mtl").read_text()
+    assert "map_Kd t.png" in mtl and "mtllib t.mtl" in (folder / "t.obj").read_text()
+    np.testing.assert_array_equal(iio.imread(folder / "t.png")[..., :3], rgb)
+    obj = trimesh.load(folder / "t.obj", process=False, maintain_order=True)
+    assert obj.visual.kind == "texture" and len(obj.visual.uv) == len(vrc)
+    vrc = _run_rgbd(folder, folder / "t.ply")
+    loaded = load_ply(io.BytesIO((folder / "t.ply").read_bytes()))
+    np.testing.assert_array_equal(loaded["vertex_colors"][:, :3], rgb[vrc[:, 0], vrc[:, 1]])
+
+
+def test_colour_of_another_size_fails_cleanly(rgbd, tmp_path):
+    import imageio.v3 as iio
+
+    folder, depth, rgb = rgbd
+    iio.imwrite(tmp_path / "small.png", rgb[:10, :10])
+    out = tmp_path / "x.ply"
+    res = run_cli(
+        "convert",
+        folder / "depth.png",
+        "-o",
+        out,
+        "--kind",
+        "range",
+        "-n",
+        20,
+        "--method",
+        "greedy",
+        "--color",
+        tmp_path / "small.png",
+    )
+    assert_fails_cleanly(res, "10x10 pixels", tmp_path, out)

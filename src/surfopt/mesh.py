@@ -315,7 +315,7 @@ def to_mesh(
         Vertex k < n is ``result.vertices_rc[k]``; faces wind so that normals point up (height
         fields), towards the camera (range images) or outwards (cylinders). Full-turn cylinders
         get the seam strip (:func:`seam_triangles`). Solids append the n base vertices
-        (vertex n + k below vertex k).
+        (vertex n + k below vertex k), then any extra base vertices (:func:`close_solid`).
     """
     rc = np.asarray(result.vertices_rc, dtype=np.float64).reshape(-1, 2)
     v = np.rint(rc).astype(np.int64)
@@ -345,19 +345,20 @@ def to_mesh(
         flip = surface.cylinder.dtheta * surface.cylinder.dzeta < 0
     if flip:
         faces = faces[:, [0, 2, 1]]
-    n = len(verts)
+    source = np.arange(len(verts))
     if solid is not None:
         if surface.kind == "cylinder":
             raise ParameterError("--solid applies to height and range images, not to scans")
-        verts, faces = close_solid(verts, faces, solid, up=-1.0 if surface.kind == "range" else 1.0)
+        up = -1.0 if surface.kind == "range" else 1.0
+        verts, faces, source = close_solid(verts, faces, solid, up=up)
     mesh = trimesh.Trimesh(vertices=verts, faces=faces, process=False, validate=False)
     if texture is not None:
-        mesh.visual = _texture_visuals(surface, texture, rc, len(verts) // n)
+        mesh.visual = _texture_visuals(surface, texture, rc[source])
     _ = mesh.vertex_normals  # computed now, so exporters write them
     return mesh
 
 
-def _texture_visuals(surface: GridSurface, texture: np.ndarray, rc: np.ndarray, copies: int):
+def _texture_visuals(surface: GridSurface, texture: np.ndarray, rc: np.ndarray):
     from PIL import Image
 
     img = np.ascontiguousarray(texture, dtype=np.uint8)
@@ -365,7 +366,7 @@ def _texture_visuals(surface: GridSurface, texture: np.ndarray, rc: np.ndarray, 
         raise ParameterError(
             f"the colour image must be (H, W, 3) = {(*surface.shape, 3)}, got {img.shape}"
         )
-    uv = np.tile(texture_coordinates(surface.shape, rc[:, 0], rc[:, 1]), (copies, 1))
+    uv = texture_coordinates(surface.shape, rc[:, 0], rc[:, 1])
     material = trimesh.visual.material.SimpleMaterial(image=Image.fromarray(img))
     return trimesh.visual.TextureVisuals(uv=uv, material=material)
 
@@ -374,10 +375,10 @@ def close_solid(vertices: np.ndarray, faces: np.ndarray, base: float, *, up: flo
     """Close a height-field mesh into a watertight solid: walls down to a flat base, a bottom.
 
     The bottom is the top's triangulation again, flattened onto the base plane and wound the
-    other way; each boundary edge of the top gets a wall of two triangles. Vertices where the
-    kept faces only touch at a point (two boundary loops through one vertex) would make a wall
-    edge that four faces share: the smaller fans of faces there are dropped first, so every
-    edge of the solid has exactly two faces.
+    other way; each boundary edge of the top gets a wall of two triangles. Where the kept faces
+    only touch at a vertex (two boundary loops through it), each fan of faces there gets its own
+    base vertex, so that every edge of the solid has exactly two faces; the top keeps every
+    face and vertex.
 
     Parameters
     ----------
@@ -392,15 +393,19 @@ def close_solid(vertices: np.ndarray, faces: np.ndarray, base: float, *, up: flo
 
     Returns
     -------
-    vertices : ndarray of shape (2n, 3)
-        The n top vertices unchanged, then their n copies on the base plane.
-    faces : ndarray of shape (k, 3), int64
+    vertices : ndarray of shape (2n + k, 3)
+        The n top vertices unchanged, their n copies on the base plane, then k more base copies
+        of vertices where fans touch.
+    faces : ndarray of shape (2m + 2b, 3), int64
+        The top faces first (unchanged), the bottom, then the walls of the b boundary edges.
+    source : ndarray of shape (2n + k,), int64
+        The top vertex each vertex stands for (itself, or the one it lies under).
     """
     base = float(base)
     if not (np.isfinite(base) and base > 0):
         raise ParameterError(f"--solid: the base must be a positive distance, got {base!r}")
     vertices = np.asarray(vertices, dtype=np.float64)
-    faces = _drop_pinches(np.asarray(faces, dtype=np.int64).reshape(-1, 3))
+    faces = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
     if not len(faces):
         raise ParameterError("--solid: no faces are left to close into a solid")
     n = len(vertices)
@@ -408,40 +413,35 @@ def close_solid(vertices: np.ndarray, faces: np.ndarray, base: float, *, up: flo
     lowest = (vertices[used, 2] * up).min() * up
     bottom = vertices.copy()
     bottom[:, 2] = lowest - up * base
-    edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-    edge_set = set(map(tuple, edges.tolist()))
-    rim = np.array([e for e in edges.tolist() if (e[1], e[0]) not in edge_set], dtype=np.int64)
-    rim = rim.reshape(-1, 2)
-    u, w = rim[:, 0], rim[:, 1]
-    walls = np.concatenate([np.c_[w, u, u + n], np.c_[w, u + n, w + n]])
-    out = np.concatenate([faces, faces[:, [0, 2, 1]] + n, walls])
-    return np.concatenate([vertices, bottom]), out
-
-
-def _drop_pinches(faces: np.ndarray) -> np.ndarray:
-    """Remove the smaller face fans at vertices where boundary loops touch (see close_solid)."""
-    while True:
-        edges = faces[:, [0, 1, 1, 2, 2, 0]].reshape(-1, 2)
-        edge_set = set(map(tuple, edges.tolist()))
-        rim = [e for e in edges.tolist() if (e[1], e[0]) not in edge_set]
-        counts: dict = {}
-        for a, _ in rim:
-            counts[a] = counts.get(a, 0) + 1
-        pinched = [a for a, k in counts.items() if k > 1]
-        if not pinched:
-            return faces
-        drop = np.zeros(len(faces), dtype=bool)
-        for a in pinched:
-            fans = _fans(faces, a)
-            for fan in sorted(fans, key=len)[:-1]:
-                drop[fan] = True
-        faces = faces[~drop]
+    # Directed edges (corner j -> j+1 of face i); a boundary edge has no reverse twin.
+    start, end = faces.reshape(-1), faces[:, [1, 2, 0]].reshape(-1)
+    key, twin = start * n + end, end * n + start
+    rim = np.flatnonzero(~np.isin(key, twin))
+    below = faces + n  # the base vertex of each face corner
+    extra = []
+    out_count = np.bincount(start[rim], minlength=n)
+    for a in np.flatnonzero(out_count > 1):
+        for fan in sorted(_fans(faces, int(a)), key=len)[:-1]:
+            idx = n + n + len(extra)
+            extra.append(int(a))
+            sel = np.asarray(fan)
+            below[sel] = np.where(faces[sel] == a, idx, below[sel])
+    flat_below = below.reshape(-1)
+    u, w = start[rim], end[rim]
+    face_of, corner = rim // 3, rim % 3
+    u_b = flat_below[face_of * 3 + corner]
+    w_b = flat_below[face_of * 3 + (corner + 1) % 3]
+    walls = np.concatenate([np.c_[w, u, u_b], np.c_[w, u_b, w_b]])
+    out = np.concatenate([faces, below[:, [0, 2, 1]], walls])
+    extra = np.asarray(extra, dtype=np.int64)
+    verts = np.concatenate([vertices, bottom, bottom[extra]])
+    return verts, out, np.concatenate([np.arange(n), np.arange(n), extra])
 
 
 def _fans(faces: np.ndarray, a: int) -> list:
     """The faces around vertex ``a`` grouped into fans (joined through edges at ``a``)."""
     idx = np.flatnonzero((faces == a).any(axis=1))
-    parent = {}
+    parent: dict = {}
 
     def find(x):
         while parent.setdefault(x, x) != x:
