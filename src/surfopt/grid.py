@@ -127,6 +127,9 @@ class GridSurface:
         The coordinate reference system of x and y.
     z_units : str, optional
         Vertical unit of the heights, when the file names it.
+    color : ndarray of shape (H, W, 3), uint8, optional
+        The colour of each grid point, when the source has one (a coloured scan unwrapped):
+        the exporters use it as the texture unless ``--color`` gives another.
     metadata : mapping
         Free-form provenance (source path, dtype, ...), read-only. Export options do not live
         here: they are arguments of :func:`surfopt.mesh.to_mesh` and the exporters.
@@ -144,6 +147,7 @@ class GridSurface:
     transform: tuple[float, ...] | None = None
     crs: CRSInfo | None = None
     z_units: str | None = None
+    color: np.ndarray | None = None
     metadata: Mapping[str, Any] = field(default_factory=dict)
 
     def __post_init__(self):
@@ -171,6 +175,11 @@ class GridSurface:
             raise ParameterError(f"crs must be a CRSInfo, got {type(self.crs).__name__}")
         if self.z_units is not None and not isinstance(self.z_units, str):
             raise ParameterError(f"z_units must be a string, got {self.z_units!r}")
+        if self.color is not None:
+            c = self.color
+            if not isinstance(c, np.ndarray) or c.dtype != np.uint8 or c.shape != (*z.shape, 3):
+                raise ParameterError(f"color must be a uint8 array of shape {(*z.shape, 3)}")
+            c.setflags(write=False)
         # Read-only, so that nothing downstream can use it as a side channel.
         object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
         n_valid = int(valid.sum())

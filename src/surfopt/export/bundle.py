@@ -91,7 +91,7 @@ def companion_paths(surface, mesh_paths, options: ExportOptions) -> list[Path]:
         ext = p.suffix.lower()
         if surface.crs is not None and ext != ".terrain":
             out.append(p.with_suffix(".prj"))
-        if options.color is not None and ext == ".obj":
+        if (options.color is not None or surface.color is not None) and ext == ".obj":
             out += [p.with_suffix(".mtl"), p.with_suffix(".png")]
     if options.error_map is not None:
         out.append(Path(os.fspath(options.error_map)))
@@ -127,7 +127,7 @@ def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=No
                 f"{p}: unsupported output type {p.suffix or '(none)'!r}; use "
                 f"{' '.join(MESH_WRITERS)}"
             )
-    texture = None
+    texture = surface.color  # a coloured scan's own colours, unless --color gives others
     if options.color is not None:
         from ..io.color import read_color
 
@@ -169,6 +169,8 @@ def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=No
         out.report["solid_base"] = float(options.solid)
     if options.color is not None:
         out.report["color"] = str(options.color)
+    elif texture is not None:
+        out.report["color"] = "the scan's vertex colours"
     return out
 
 

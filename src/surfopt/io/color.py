@@ -130,3 +130,58 @@ def _resample(ds, bands, surface: GridSurface) -> np.ndarray:
 def _short(exc: Exception) -> str:
     text = str(exc).strip().splitlines()
     return (text[0] if text else type(exc).__name__)[:120]
+
+
+# --- colours of a scan, carried through the cylindrical unwrap ---------------------------------
+
+
+def scan_colors(obj, n: int) -> np.ndarray | None:
+    """(n, 3) uint8 vertex colours of a loaded trimesh mesh or point cloud, None without any
+    (a PLY's ``red green blue``)."""
+    visual = getattr(obj, "visual", None)
+    colors = None
+    if visual is not None and getattr(visual, "kind", None) == "vertex":
+        colors = np.asarray(visual.vertex_colors)
+    elif getattr(obj, "colors", None) is not None and len(obj.colors):  # trimesh.PointCloud
+        colors = np.asarray(obj.colors)
+    if colors is None or colors.shape[0] != n or colors.ndim != 2 or colors.shape[1] < 3:
+        return None
+    return np.ascontiguousarray(colors[:, :3], dtype=np.uint8)
+
+
+def hit_colors(faces, colors, primitive_ids, primitive_uvs, hit) -> np.ndarray:
+    """Colours at ray hits: barycentric blend of the hit triangle's vertex colours.
+
+    Parameters
+    ----------
+    faces : ndarray of shape (m, 3), int
+    colors : ndarray of shape (n, 3), uint8
+    primitive_ids : ndarray of shape (H, W), int
+        The hit triangle (ignored where ``hit`` is False).
+    primitive_uvs : ndarray of shape (H, W, 2)
+        Open3D's (u, v): the hit is ``(1-u-v) p0 + u p1 + v p2``.
+    hit : ndarray of shape (H, W), bool
+
+    Returns
+    -------
+    ndarray of shape (H, W, 3), uint8 (0 where nothing was hit)
+    """
+    out = np.zeros(hit.shape + (3,), dtype=np.float64)
+    tri = np.asarray(faces, dtype=np.int64)[np.where(hit, primitive_ids, 0)]
+    uv = np.asarray(primitive_uvs, dtype=np.float64)
+    w = np.stack([1.0 - uv[..., 0] - uv[..., 1], uv[..., 0], uv[..., 1]], axis=-1)
+    c = np.asarray(colors, dtype=np.float64)[tri]  # (H, W, 3 corners, 3 channels)
+    out = (w[..., None] * c).sum(axis=-2)
+    out[~hit] = 0
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
+def bin_mean_colors(rows, cols, inside, colors, shape) -> np.ndarray:
+    """(H, W, 3) uint8 mean colour of the points falling in each cell (0 in empty cells)."""
+    H, W = shape
+    cell = (rows * W + cols)[inside]
+    c = np.asarray(colors, dtype=np.float64)[inside]
+    counts = np.bincount(cell, minlength=H * W)
+    out = np.stack([np.bincount(cell, c[:, k], minlength=H * W) for k in range(3)], axis=1)
+    out /= np.maximum(counts, 1)[:, None]
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8).reshape(H, W, 3)

@@ -24,6 +24,7 @@ import numpy as np
 from ..exceptions import InputError, ParameterError
 from ..grid import CylinderFrame, GridSurface
 from . import OPTION_KINDS, register_reader
+from .color import bin_mean_colors, hit_colors, scan_colors
 
 SCAN_EXTENSIONS = (".ply", ".obj", ".off", ".stl", ".xyz")
 
@@ -42,10 +43,12 @@ GRID_MAX_SIDE = 4096
 
 @dataclass(frozen=True)
 class Scan:
-    """A loaded scan: points (N, 3) float64 and triangles (M, 3) int64 (M = 0: a point cloud)."""
+    """A loaded scan: points (N, 3) float64, triangles (M, 3) int64 (M = 0: a point cloud) and,
+    when the file has them, vertex colours (N, 3) uint8."""
 
     points: np.ndarray
     faces: np.ndarray
+    colors: np.ndarray | None = None
 
     @property
     def is_mesh(self) -> bool:
@@ -71,6 +74,7 @@ def load_scan(path: Path) -> Scan:
                 path, f"cannot be read as an XYZ file ({str(exc).splitlines()[0][:100]})"
             ) from None
         faces = np.zeros((0, 3), dtype=np.int64)
+        colors = None
     else:
         import trimesh
 
@@ -90,6 +94,7 @@ def load_scan(path: Path) -> Scan:
                 raise InputError(path, "has no points or faces")
         pts = np.asarray(getattr(obj, "vertices", np.zeros((0, 3))), dtype=np.float64)
         faces = np.asarray(getattr(obj, "faces", np.zeros((0, 3))), dtype=np.int64).reshape(-1, 3)
+        colors = scan_colors(obj, len(pts))
     pts = pts.reshape(-1, 3)
     if len(pts) == 0:
         raise InputError(path, "has no points or faces")
@@ -98,11 +103,12 @@ def load_scan(path: Path) -> Scan:
         if len(faces):
             raise InputError(path, f"has {np.count_nonzero(~keep)} vertices that are not finite")
         pts = pts[keep]
+        colors = None if colors is None else colors[keep]
     if len(pts) < 3:
         raise InputError(path, f"has only {len(pts)} points; a scan needs many")
     if len(faces) and (faces.min() < 0 or faces.max() >= len(pts)):
         raise InputError(path, "has faces that index missing vertices")
-    return Scan(pts, faces)
+    return Scan(pts, faces, colors)
 
 
 # ----------------------------------------------------------------------------------------------
@@ -369,8 +375,11 @@ def _cells(theta, zeta, start, span, zmax, dz, shape):
     return r, c, inside
 
 
-def _raycast(local_vertices, faces, thetas, zetas):
-    """ρ of the first hit of rays from the axis, (len(zetas), len(thetas)); inf = miss."""
+def _raycast(local_vertices, faces, thetas, zetas, colors=None):
+    """ρ of the first hit of rays from the axis, (len(zetas), len(thetas)); inf = miss.
+
+    With ``colors`` (N, 3): also the colour at each hit, interpolated from the hit triangle's
+    vertex colours (:func:`surfopt.io.color.hit_colors`)."""
     import open3d as o3d
 
     scene = o3d.t.geometry.RaycastingScene()
@@ -384,7 +393,11 @@ def _raycast(local_vertices, faces, thetas, zetas):
     rays[..., 3] = np.sin(T)
     rays[..., 5] = np.cos(T)
     hits = scene.cast_rays(o3d.core.Tensor(rays), nthreads=2)
-    return hits["t_hit"].numpy().astype(np.float64)
+    t_hit = hits["t_hit"].numpy().astype(np.float64)
+    if colors is None:
+        return t_hit
+    ids = hits["primitive_ids"].numpy().astype(np.int64)
+    return t_hit, hit_colors(faces, colors, ids, hits["primitive_uvs"].numpy(), np.isfinite(t_hit))
 
 
 def unwrap(scan: Scan, center, rotation, grid=None, *, path: Path | None = None):
@@ -405,7 +418,8 @@ def unwrap(scan: Scan, center, rotation, grid=None, *, path: Path | None = None)
         Radii; NaN where there is no data.
     frame : CylinderFrame
     info : dict
-        How the grid was chosen (for the metadata).
+        How the grid was chosen (for the metadata); ``info["color"]`` is the (H, W, 3) uint8
+        colour of each cell when the scan has vertex colours.
     """
     where = path if path is not None else "scan"
     q, theta, rho_pts = _to_local(scan.points, center, rotation)
@@ -444,17 +458,25 @@ def unwrap(scan: Scan, center, rotation, grid=None, *, path: Path | None = None)
     H, W = grid
     dtheta, dzeta = span / W, -dz / H
     frame_theta0, frame_zeta0 = start + 0.5 * dtheta, zmax + 0.5 * dzeta
+    color = None
     if scan.is_mesh:
         rho = _raycast(
             q,
             scan.faces,
             frame_theta0 + np.arange(W) * dtheta,
             frame_zeta0 + np.arange(H) * dzeta,
+            colors=scan.colors,
         )
+        if scan.colors is not None:
+            rho, color = rho
         rho[~np.isfinite(rho)] = np.nan
     else:
         rho = _bin_median(theta, zeta, rho_pts, start, span, zmax, dz, (H, W))
         _check_dense(where, rho, len(rho_pts), (H, W), theta, zeta, start, span, zmax, dz)
+        if scan.colors is not None:
+            color = bin_mean_colors(
+                *_cells(theta, zeta, start, span, zmax, dz, (H, W)), scan.colors, (H, W)
+            )
     n_valid = int(np.count_nonzero(np.isfinite(rho)))
     if n_valid < 3:
         raise InputError(
@@ -478,6 +500,8 @@ def unwrap(scan: Scan, center, rotation, grid=None, *, path: Path | None = None)
         "scan_points": int(len(scan.points)),
         "scan_faces": int(len(scan.faces)),
     }
+    if color is not None:
+        info["color"] = color
     return rho, frame, info
 
 
@@ -573,12 +597,14 @@ def read_cylinder(
             f"({lo[0]:.4g}, {lo[1]:.4g}, {lo[2]:.4g}) to ({hi[0]:.4g}, {hi[1]:.4g}, {hi[2]:.4g}))"
         )
     rho, frame, info = unwrap(scan, center, rotation, shape, path=path)
+    color = info.pop("color", None)
     sy, sx = abs(frame.dzeta), frame.dtheta * info["median_radius"]
     return GridSurface.from_array(
         rho,
         spacing=(sy, sx if sx > 0 else 1.0),
         kind="cylinder",
         cylinder=frame,
+        color=color,
         metadata={"source": str(path), "axis": desc, **info},
     )
 
