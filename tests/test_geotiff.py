@@ -219,3 +219,20 @@ def test_georeferenced_colour_is_resampled_onto_the_grid(utm_dem, tmp_path):
 
     loaded = load_ply(io.BytesIO(out.read_bytes()))
     assert "vertex_colors" in loaded
+
+
+def test_vrt_reads_like_its_source(utm_dem, tmp_path):
+    path, z, valid, t = utm_dem
+    H, W = z.shape
+    gt = ", ".join(repr(v) for v in (t[2], t[0], t[1], t[5], t[3], t[4]))  # GDAL order
+    vrt = tmp_path / "dem.vrt"
+    vrt.write_text(
+        f'<VRTDataset rasterXSize="{W}" rasterYSize="{H}"><SRS>EPSG:32633</SRS>'
+        f"<GeoTransform>{gt}</GeoTransform>"
+        '<VRTRasterBand dataType="Int16" band="1"><NoDataValue>-32768</NoDataValue>'
+        f'<SimpleSource><SourceFilename relativeToVRT="0">{path}</SourceFilename>'
+        "<SourceBand>1</SourceBand></SimpleSource></VRTRasterBand></VRTDataset>"
+    )
+    s = read_surface(vrt)
+    assert s.transform == t and s.crs.epsg == 32633
+    np.testing.assert_array_equal(s.valid, valid)

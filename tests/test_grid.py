@@ -90,3 +90,58 @@ def test_termination_budgets():
     assert not Termination().bounded and not Termination().done(10**9, 10**9)
     with pytest.raises(ParameterError, match="time_limit"):
         Termination(time_limit=-1)
+
+
+def test_metadata_is_read_only_and_pickles():
+    import pickle
+
+    s = GridSurface.from_array(np.zeros((3, 3)), metadata={"source": "a"})
+    with pytest.raises(TypeError, match="read-only"):
+        s.metadata["max_nodata"] = 0.0
+    with pytest.raises(TypeError, match="read-only"):
+        s.metadata.update(x=1)
+    t = s.with_metadata(units="m")
+    assert dict(t.metadata) == {"source": "a", "units": "m"} and dict(s.metadata) == {"source": "a"}
+    back = pickle.loads(pickle.dumps(t))
+    assert dict(back.metadata) == dict(t.metadata) and np.array_equal(back.z, t.z)
+
+
+def test_export_options_travel_as_arguments(tmp_path):
+    """Issue 11: read_surface no longer hides export options in the surface for the mesh to
+    read back; they are arguments of to_mesh."""
+    from surfopt import read_surface
+    from surfopt.exceptions import ParameterError
+    from surfopt.mesh import faces_to_keep
+
+    z = np.arange(36.0).reshape(6, 6)
+    z[2, 2:4] = np.nan
+    np.save(tmp_path / "z.npy", z)
+    with pytest.raises(ParameterError, match="export option"):
+        read_surface(tmp_path / "z.npy", max_nodata=0.0)
+    s = read_surface(tmp_path / "z.npy")
+    v = np.array([[0, 0], [0, 5], [5, 0], [5, 5]])
+    t = np.array([[0, 2, 1], [1, 2, 3]])
+    assert faces_to_keep(s, v, t).all()  # 2 of 36 points: under the default 10 %
+    assert not faces_to_keep(s, v, t, max_nodata=0.0).any()
+
+
+def test_transform_crs_and_colour_are_validated():
+    from surfopt.exceptions import ParameterError
+    from surfopt.grid import CRSInfo
+
+    z = np.zeros((3, 4))
+    with pytest.raises(ParameterError, match="degenerate"):
+        GridSurface.from_array(z, transform=(1, 2, 0, 2, 4, 0))
+    with pytest.raises(ParameterError, match="6 finite"):
+        GridSurface.from_array(z, transform=(1, 0, 0, 0, 1))
+    with pytest.raises(ParameterError, match="height fields"):
+        GridSurface.from_array(z, transform=(1, 0, 0, 0, -1, 0), kind="range")
+    with pytest.raises(ParameterError, match="CRSInfo"):
+        GridSurface.from_array(z, crs="EPSG:4326")
+    with pytest.raises(ParameterError, match="WKT"):
+        CRSInfo(wkt="")
+    with pytest.raises(ParameterError, match="color"):
+        GridSurface.from_array(z, color=np.zeros((3, 4, 3)))
+    s = GridSurface.from_array(z, transform=(30, 0, 5e5, 0, -30, 5e6))
+    assert s.georeferenced and s.transform == (30.0, 0.0, 5e5, 0.0, -30.0, 5e6)
+    assert s.with_z(np.ones((3, 4))).transform == s.transform

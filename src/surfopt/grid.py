@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
-from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -17,6 +16,19 @@ import numpy as np
 from .exceptions import ParameterError
 
 KINDS = ("height", "range", "cylinder")
+
+
+class ReadOnlyDict(dict):
+    """A dict that refuses changes (and still pickles, unlike ``MappingProxyType``)."""
+
+    def _refuse(self, *args, **kwargs):
+        raise TypeError("GridSurface.metadata is read-only; use GridSurface.with_metadata")
+
+    __setitem__ = __delitem__ = clear = pop = popitem = setdefault = update = _refuse
+    __ior__ = _refuse
+
+    def __reduce__(self):
+        return (type(self), (dict(self),))
 
 
 @dataclass(frozen=True)
@@ -181,7 +193,7 @@ class GridSurface:
                 raise ParameterError(f"color must be a uint8 array of shape {(*z.shape, 3)}")
             c.setflags(write=False)
         # Read-only, so that nothing downstream can use it as a side channel.
-        object.__setattr__(self, "metadata", MappingProxyType(dict(self.metadata)))
+        object.__setattr__(self, "metadata", ReadOnlyDict(self.metadata))
         n_valid = int(valid.sum())
         if n_valid < 3:
             raise ParameterError(f"the grid has {n_valid} valid points; at least 3 are needed")

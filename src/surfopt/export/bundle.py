@@ -84,9 +84,37 @@ class Bundle:
 
 
 def companion_paths(surface, mesh_paths, options: ExportOptions) -> list[Path]:
-    """Every path :func:`bundle` will write for these meshes (to check them before the work)."""
+    """Every path :func:`bundle` will write for these meshes, after checking, before the work,
+    what can be checked: ``.terrain`` needs a CRS and no solid; float32 formats (STL, glTF)
+    need a world offset for coordinates float32 would round; the colour image must read and
+    fit the grid.
+
+    Raises
+    ------
+    ParameterError, InputError
+    """
+    from ..mesh import world_coordinates, world_offset
+    from .mesh import FLOAT32_FORMATS, needs_float64
+
+    paths = [Path(os.fspath(q)) for q in mesh_paths]
+    exts = {p.suffix.lower() for p in paths}
+    if ".terrain" in exts:
+        _check_terrain(surface, options)
+    if options.color is not None:
+        from ..io.color import read_color
+
+        read_color(options.color, surface)
+    if exts & set(FLOAT32_FORMATS):
+        rr, cc = np.nonzero(surface.valid)
+        world = world_coordinates(surface, rr, cc, surface.z[rr, cc])
+        if needs_float64(world - world_offset(surface, world, options.origin)):
+            fmt = sorted(exts & set(FLOAT32_FORMATS))[0]
+            raise ParameterError(
+                f"{fmt} stores float32 coordinates, which would round these world coordinates; "
+                "subtract a world offset (--origin auto) or write PLY"
+            )
     out: list[Path] = []
-    for p in map(lambda q: Path(os.fspath(q)), mesh_paths):
+    for p in paths:
         out.append(p)
         ext = p.suffix.lower()
         if surface.crs is not None and ext != ".terrain":
@@ -96,6 +124,16 @@ def companion_paths(surface, mesh_paths, options: ExportOptions) -> list[Path]:
     if options.error_map is not None:
         out.append(Path(os.fspath(options.error_map)))
     return out
+
+
+def _check_terrain(surface, options: ExportOptions) -> None:
+    if options.solid is not None:
+        raise ParameterError("--solid does not apply to .terrain (a terrain tile is a surface)")
+    if surface.crs is None:
+        raise ParameterError(
+            ".terrain needs a georeferenced input with a CRS (a GeoTIFF), to place the tile "
+            "on the globe"
+        )
 
 
 def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=None) -> Bundle:
@@ -179,13 +217,7 @@ def _lonlat_mesh(surface, mesh, options: ExportOptions):
     import pyproj
     import trimesh
 
-    if options.solid is not None:
-        raise ParameterError("--solid does not apply to .terrain (a terrain tile is a surface)")
-    if surface.crs is None:
-        raise ParameterError(
-            ".terrain needs a georeferenced input with a CRS (a GeoTIFF), to place the tile "
-            "on the globe"
-        )
+    _check_terrain(surface, options)
     v = np.asarray(mesh.vertices, dtype=np.float64)
     if surface.crs.epsg == 4326:
         lon, lat = v[:, 0], v[:, 1]

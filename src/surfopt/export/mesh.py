@@ -239,6 +239,9 @@ def terrain_order(faces: np.ndarray, n: int) -> np.ndarray:
     return np.concatenate([used, unused]).astype(np.int64)
 
 
+#: Extensions whose coordinates are float32 only.
+FLOAT32_FORMATS = (".stl", ".glb", ".gltf")
+
 #: extension -> writer(mesh, ascii=..., name=...) -> bytes or {file name: bytes}
 MESH_WRITERS = {
     ".ply": ply_bytes,
