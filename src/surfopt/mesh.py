@@ -420,8 +420,14 @@ def close_solid(vertices: np.ndarray, faces: np.ndarray, base: float, *, up: flo
     below = faces + n  # the base vertex of each face corner
     extra = []
     out_count = np.bincount(start[rim], minlength=n)
-    for a in np.flatnonzero(out_count > 1):
-        for fan in sorted(_fans(faces, int(a)), key=len)[:-1]:
+    pinched = np.flatnonzero(out_count > 1)
+    # faces around each vertex, once: corner k of the flattened faces belongs to face k // 3
+    by_vertex = np.argsort(start, kind="stable")
+    first = np.searchsorted(start[by_vertex], pinched)
+    last = np.searchsorted(start[by_vertex], pinched, side="right")
+    for a, i, j in zip(pinched.tolist(), first.tolist(), last.tolist(), strict=True):
+        around = by_vertex[i:j] // 3
+        for fan in sorted(_fans(faces, a, around), key=len)[:-1]:
             idx = n + n + len(extra)
             extra.append(int(a))
             sel = np.asarray(fan)
@@ -438,9 +444,8 @@ def close_solid(vertices: np.ndarray, faces: np.ndarray, base: float, *, up: flo
     return verts, out, np.concatenate([np.arange(n), np.arange(n), extra])
 
 
-def _fans(faces: np.ndarray, a: int) -> list:
-    """The faces around vertex ``a`` grouped into fans (joined through edges at ``a``)."""
-    idx = np.flatnonzero((faces == a).any(axis=1))
+def _fans(faces: np.ndarray, a: int, idx: np.ndarray) -> list:
+    """The faces ``idx`` around vertex ``a`` grouped into fans (joined through edges at ``a``)."""
     parent: dict = {}
 
     def find(x):

@@ -105,7 +105,10 @@ def companion_paths(surface, mesh_paths, options: ExportOptions) -> list[Path]:
 
         read_color(options.color, surface)
     if exts & set(FLOAT32_FORMATS):
-        rr, cc = np.nonzero(surface.valid)
+        # A sample of the valid points (every one up to 10^5) stands for the mesh's extent.
+        flat = np.flatnonzero(surface.valid)
+        flat = flat[:: max(1, len(flat) // 100_000)]
+        rr, cc = np.divmod(flat, surface.shape[1])
         world = world_coordinates(surface, rr, cc, surface.z[rr, cc])
         if needs_float64(world - world_offset(surface, world, options.origin)):
             fmt = sorted(exts & set(FLOAT32_FORMATS))[0]
