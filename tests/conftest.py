@@ -71,3 +71,16 @@ def assert_fails_cleanly(res, message, folder, *never):
     assert "Traceback" not in res.output
     assert not any(p.exists() for p in never)
     assert not list(folder.glob(".*.part"))
+
+
+def crashy(task):
+    """A batch task function for the worker-crash test: kills its worker process for an input
+    named ``bad`` (like a segfaulting decoder), succeeds otherwise. Module-level, so spawned
+    workers unpickle it by name."""
+    import os
+    import time
+
+    if "bad" in task["input"]:
+        os._exit(3)
+    time.sleep(0.05)
+    return {"ok": True, "result": {"input": task["input"]}, "pid": os.getpid()}

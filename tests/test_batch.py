@@ -354,7 +354,7 @@ def test_run_batch_python_api_with_pattern_format_and_options(tmp_path):
 
 
 def test_a_worker_crash_fails_only_its_input():
-    from batch_helpers import crashy
+    from conftest import crashy
 
     tasks = [{"input": name} for name in ("a", "bad", "c", "d")]
     got = {}

@@ -12,19 +12,16 @@ calibrated to within 1 % of n vertices (:mod:`surfopt.baselines.decimators`).
 
 from __future__ import annotations
 
-import csv
-import io
 import math
 import time
 from dataclasses import dataclass, field
-from pathlib import Path
 
 import numpy as np
 
-from ..baselines import decimators as external
-from ..evaluation.meshscore import MeshScore, grid_vertices, score_mesh
-from ..exceptions import InputError, ParameterError
-from ..grid import GridSurface
+from ...baselines import decimators as external
+from ...evaluation.meshscore import MeshScore, grid_vertices, score_mesh
+from ...exceptions import ParameterError
+from ...grid import GridSurface
 
 EXTERNAL = tuple(external.DECIMATORS)
 DEFAULT_METHODS = (
@@ -119,7 +116,7 @@ class Run:
 
 def parse_methods(methods) -> list[str]:
     """``"a,b"`` or an iterable -> validated list of names (unknown names are an error)."""
-    from ..optimize import registry
+    from ...optimize import registry
 
     names = [m.strip() for m in methods.split(",")] if isinstance(methods, str) else list(methods)
     names = [m for m in names if m]
@@ -132,7 +129,7 @@ def parse_methods(methods) -> list[str]:
     known |= set(EXTERNAL) | {"greedy", "pydelatin", "uniform", "random"}
     for m in names:
         if "+" in m:  # a registry method with modifiers beyond the paper's model: greedy+ddt+lsq
-            from ..optimize.refine import parse_spec
+            from ...optimize.refine import parse_spec
 
             base, _ = parse_spec(m)
             if base in EXTERNAL or base not in known:
@@ -220,8 +217,8 @@ def run_method(
                 return Run(method, n, "failed", msg, info=info)
             score = score_mesh(surface, d.vertices, d.triangles, error_map=error_map)
             return Run(method, n, "ok", "", score, d.seconds, d.vertices, d.triangles, info)
-        from ..optimize import optimize, registry
-        from ..optimize.refine import parse_spec
+        from ...optimize import optimize, registry
+        from ...optimize.refine import parse_spec
 
         base, model = parse_spec(method)  # "greedy+ddt+lsq" -> greedy with the richer model
         if base not in registry.names():
@@ -256,8 +253,8 @@ def _warm_up(method: str) -> None:
     if method in _WARM:
         return
     _WARM.add(method)
-    from ..optimize import optimize
-    from ..optimize.refine import parse_spec
+    from ...optimize import optimize
+    from ...optimize.refine import parse_spec
 
     rng = np.random.default_rng(0)
     tiny = GridSurface.from_array(rng.normal(size=(12, 12)).cumsum(0))
@@ -303,7 +300,7 @@ def compare(
     list of Run
         In the order of ``methods``.
     """
-    from ..optimize.problem import Problem
+    from ...optimize.problem import Problem
 
     names = parse_methods(methods)
     Problem(surface, n)  # the budget is valid for every method, or none
@@ -357,7 +354,7 @@ def sweep(
     list of dict
         Table rows (:data:`COLUMNS` plus ``fraction``), without error maps.
     """
-    from ..optimize.problem import Problem
+    from ...optimize.problem import Problem
 
     names = parse_methods(methods)
     fracs = parse_fractions(fractions)
@@ -382,288 +379,6 @@ def sweep(
         )
         rows.extend({"fraction": f, **run.row()} for run in runs)
     return rows
-
-
-def table_rows(runs) -> list[dict]:
-    """Rows of :data:`COLUMNS`, with ``sse_vs_best`` = SSE / the best SSE among the runs."""
-    rows = [r.row() for r in runs]
-    best = min((r["sse"] for r in rows if r["sse"] is not None), default=None)
-    for r in rows:
-        if r["sse"] is not None and best is not None:
-            r["sse_vs_best"] = (r["sse"] / best) if best > 0 else (1.0 if r["sse"] == 0 else None)
-    return rows
-
-
-def csv_text(rows, columns=COLUMNS) -> str:
-    """CSV of table rows (empty cells where not measured; full precision)."""
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(columns), extrasaction="ignore", lineterminator="\n")
-    w.writeheader()
-    for r in rows:
-        w.writerow({k: ("" if r.get(k) is None else r.get(k)) for k in columns})
-    return buf.getvalue()
-
-
-def _fmt(v, kind="g"):
-    if v is None:
-        return "–"
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    if kind == "s":
-        return f"{v:.2f}"
-    if kind == "r":
-        return f"{v:.3f}"
-    return f"{v:.4g}"
-
-
-def markdown_table(rows) -> str:
-    """The Markdown table: one line per method, skipped and failed methods included."""
-    head = (
-        "| method | SSE | SSE of gaps | RMSE | max error | vertices | gaps | folds | overlaps "
-        "| seconds | SSE / best |"
-    )
-    lines = [head, "|" + "---|" * 11]
-    for r in rows:
-        if r["status"] != "ok":
-            lines.append(f"| {r['method']} | {r['status']} |" + " |" * 9)
-            continue
-        secs = _fmt(r["seconds"], "s")
-        if r.get("calibration_seconds") is not None:
-            secs += f" (+{r['calibration_seconds'] - r['seconds']:.1f} calibration)"
-        lines.append(
-            f"| {r['method']} | {_fmt(r['sse'])} | {_fmt(r['gap_sse'])} | {_fmt(r['rmse'])} | "
-            f"{_fmt(r['max_error'])} | "
-            f"{r['vertices']} | {r['gaps']} | {r['folds']} | {r['overlaps']} | {secs} | "
-            f"{_fmt(r['sse_vs_best'], 'r')} |"
-        )
-    return "\n".join(lines) + "\n"
-
-
-SCORING_NOTE = """\
-Scoring (`surfopt.evaluation.meshscore`, the same for every method): vertical error `z - mesh` at every
-valid grid point, where a point takes the height of the triangle whose (x, y) projection covers
-it. *gaps*: valid grid points no triangle covers; each is penalised with the mesh height of the
-nearest covered grid point (its squared error is in the SSE). *folds*: triangles oriented against
-the mesh's net (x, y) orientation; *overlaps*: valid points covered by more than one triangle
-(scored with the worst of them). *seconds*: the method's own run, after a warm-up on a tiny
-grid (no JIT compilation); a decimator's target face count is calibrated until its vertex count
-is within 1 % of n, and the calibration runs are shown apart."""
-
-
-def markdown_report(
-    surface: GridSurface,
-    runs,
-    *,
-    input_name: str = "",
-    command: str | None = None,
-    settings: dict | None = None,
-    pictures=(),
-) -> str:
-    """``compare.md``: what was compared, the table, notes on skipped methods, the pictures."""
-    rows = table_rows(runs)
-    n = runs[0].n_requested if runs else 0
-    H, W = surface.shape
-    out = [f"# surfopt compare: {input_name or 'surface'}", ""]
-    out.append(
-        f"{H}×{W} grid, {surface.n_valid} valid points, n = {n} vertices "
-        f"({100.0 * n / surface.n_valid:.2g} % of the valid points)."
-    )
-    if settings:
-        out.append("Settings: " + ", ".join(f"{k} = {v}" for k, v in settings.items()) + ".")
-    if command:
-        out += ["", "```", command, "```"]
-    out += ["", markdown_table(rows)]
-    notes = [f"- **{r.method}** ({r.status}): {r.message}" for r in runs if r.message]
-    if notes:
-        out += ["Notes:", *notes, ""]
-    out += [SCORING_NOTE, ""]
-    for p in pictures:
-        out.append(f"![{Path(p).stem}]({Path(p).name})")
-    return "\n".join(out).rstrip() + "\n"
-
-
-# ---------------------------------------------------------------------------------------------
-# Pictures
-
-
-def _plt():
-    import matplotlib
-
-    matplotlib.use("Agg", force=False)
-    import matplotlib.pyplot as plt
-
-    return plt
-
-
-def _png(fig) -> bytes:
-    """PNG bytes, quantised to a 256-colour palette: error maps of a few hundred thousand
-    points otherwise make multi-megabyte files for the docs."""
-    from PIL import Image
-
-    buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=fig.dpi)
-    _plt().close(fig)
-    buf.seek(0)
-    img = Image.open(buf).convert("RGB").quantize(colors=256)
-    out = io.BytesIO()
-    img.save(out, format="PNG", optimize=True)
-    return out.getvalue()
-
-
-def _panels(k: int, aspect: float, width: float = 4.2):
-    plt = _plt()
-    cols = min(4, max(1, k))
-    rows = int(math.ceil(k / cols))
-    fig, axes = plt.subplots(
-        rows,
-        cols,
-        figsize=(width * cols, width * aspect * rows + 0.9),
-        squeeze=False,
-        constrained_layout=True,
-        dpi=90,
-    )
-    for ax in axes.ravel()[k:]:
-        ax.axis("off")
-    return fig, axes.ravel()[:k]
-
-
-def meshes_png(surface: GridSurface, runs, *, title: str = "") -> bytes:
-    """The meshes side by side: the height image with each mesh's (x, y) edges over it."""
-    from matplotlib.tri import Triangulation
-
-    ok = [r for r in runs if r.ok]
-    H, W = surface.shape
-    fig, axes = _panels(max(1, len(ok)), H / W)
-    zimg = np.ma.masked_invalid(surface.z)
-    for ax, r in zip(axes, ok):
-        ax.imshow(zimg, cmap="terrain", interpolation="nearest")
-        v = r.vertices
-        tri = Triangulation(v[:, 0], v[:, 1], r.triangles)
-        lw = float(np.clip(25.0 / np.sqrt(max(len(v), 1)), 0.1, 0.6))
-        ax.triplot(tri, color="k", lw=lw, alpha=0.8)
-        ax.set_xlim(-0.5, W - 0.5)
-        ax.set_ylim(H - 0.5, -0.5)
-        ax.set_title(f"{r.method}: {r.score.n_vertices} vertices", fontsize=10)
-        ax.set_xticks([])
-        ax.set_yticks([])
-    if title:
-        fig.suptitle(title)
-    return _png(fig)
-
-
-def errors_png(surface: GridSurface, runs, *, title: str = "") -> bytes:
-    """Error maps ``z - mesh`` on one colour scale; gap points in magenta."""
-    from matplotlib.colors import ListedColormap
-
-    ok = [r for r in runs if r.ok and r.score.error_map is not None]
-    H, W = surface.shape
-    fig, axes = _panels(max(1, len(ok)), H / W)
-    lims = [np.nanpercentile(np.abs(r.score.error_map), 99.5) for r in ok]
-    lim = float(max([v for v in lims if np.isfinite(v)] or [1.0])) or 1.0
-    im = None
-    for ax, r in zip(axes, ok):
-        s = r.score
-        im = ax.imshow(s.error_map, cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest")
-        if s.gaps:
-            ax.imshow(
-                np.ma.masked_where(~s.gap_mask, np.ones((H, W))),
-                cmap=ListedColormap(["magenta"]),
-                interpolation="nearest",
-            )
-        ax.set_title(
-            f"{r.method}: SSE {s.sse:.3g}, max {s.max_error:.3g}\n{s.gaps} gaps, {s.folds} folds",
-            fontsize=9,
-        )
-        ax.set_xticks([])
-        ax.set_yticks([])
-    if im is not None:
-        fig.colorbar(im, ax=list(axes), shrink=0.7, label="z - mesh (gaps magenta)")
-    if title:
-        fig.suptitle(title)
-    return _png(fig)
-
-
-def sweep_png(rows, *, title: str = "") -> bytes:
-    """SSE against n, log-log, one line per method."""
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(7, 5), constrained_layout=True, dpi=110)
-    for m in dict.fromkeys(r["method"] for r in rows):
-        pts = sorted(
-            (r["vertices"], r["sse"]) for r in rows if r["method"] == m and r["status"] == "ok"
-        )
-        pts = [(k, e) for k, e in pts if e and e > 0]
-        if pts:
-            k, e = zip(*pts)
-            ax.loglog(k, e, "o-", label=m, ms=4)
-    ax.set_xlabel("vertices")
-    ax.set_ylabel("SSE (gaps penalised)")
-    ax.grid(True, which="both", alpha=0.3)
-    ax.legend(fontsize=8)
-    if title:
-        ax.set_title(title)
-    return _png(fig)
-
-
-# ---------------------------------------------------------------------------------------------
-# Files
-
-
-def prepare_output_dir(path) -> Path:
-    """Check (before any work) that ``path`` is or can become a writable folder."""
-    import os
-
-    p = Path(os.fspath(path))
-    if p.exists() and not p.is_dir():
-        raise InputError(p, "exists and is not a folder")
-    parent = p if p.exists() else (p.parent if str(p.parent) else Path("."))
-    if not parent.is_dir():
-        raise InputError(p, f"cannot be created: folder {parent} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise InputError(p, f"cannot be written: folder {parent} is not writable")
-    return p
-
-
-def write_outputs(
-    out_dir,
-    surface: GridSurface,
-    runs,
-    *,
-    sweep_rows=None,
-    input_name: str = "",
-    command: str | None = None,
-    settings: dict | None = None,
-    pictures: bool = True,
-) -> list[Path]:
-    """Write ``compare.md``, ``compare.csv`` and the pictures into ``out_dir``, atomically each.
-
-    Returns
-    -------
-    list of Path
-        The files written.
-    """
-    from ..export import write_atomic
-
-    out = prepare_output_dir(out_dir)
-    out.mkdir(exist_ok=True)
-    files: dict[str, bytes] = {}
-    label = input_name or "surface"
-    if pictures:
-        files["meshes.png"] = meshes_png(surface, runs, title=f"{label}: meshes")
-        files["errors.png"] = errors_png(surface, runs, title=f"{label}: error maps")
-        if sweep_rows:
-            files["sweep.png"] = sweep_png(sweep_rows, title=f"{label}: error against n")
-    if sweep_rows:
-        files["sweep.csv"] = csv_text(sweep_rows, ("fraction", *COLUMNS)).encode()
-    files["compare.csv"] = csv_text(table_rows(runs)).encode()
-    pics = [name for name in files if name.endswith(".png")]
-    files["compare.md"] = markdown_report(
-        surface, runs, input_name=input_name, command=command, settings=settings, pictures=pics
-    ).encode()
-    return [write_atomic(out / name, data) for name, data in files.items()]
-
-
-# ---------------------------------------------------------------------------------------------
-# The report section of ``convert --baselines``
 
 
 def baselines_section(
@@ -691,7 +406,7 @@ def baselines_section(
         vertices, gaps, folds, overlaps, seconds, ours_over_theirs_sse, message}}}``; every
         value JSON-ready (None where not measured).
     """
-    from ..evaluation.meshscore import score_result
+    from ...evaluation.meshscore import score_result
 
     n = int(result.n_vertices)
     ours = score_result(surface, result)

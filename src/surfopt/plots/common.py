@@ -1,0 +1,35 @@
+"""What every figure module shares: a headless pyplot and PNG encoding."""
+
+from __future__ import annotations
+
+import io
+
+
+def pyplot():
+    """matplotlib.pyplot on the Agg backend (no display needed)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def png(fig, dpi=None) -> bytes:
+    """PNG bytes of ``fig``; the figure is closed."""
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=fig.dpi if dpi is None else dpi)
+    pyplot().close(fig)
+    return buf.getvalue()
+
+
+def palette_png(fig) -> bytes:
+    """PNG bytes, quantised to a 256-colour palette: error maps of a few hundred thousand
+    points otherwise make multi-megabyte files for the docs."""
+    from PIL import Image
+
+    buf = io.BytesIO(png(fig))
+    img = Image.open(buf).convert("RGB").quantize(colors=256)
+    out = io.BytesIO()
+    img.save(out, format="PNG", optimize=True)
+    return out.getvalue()

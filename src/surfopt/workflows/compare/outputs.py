@@ -1,0 +1,65 @@
+"""The comparison's files: ``compare.md``, ``compare.csv``, the pictures, committed together."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from ...exceptions import InputError
+from ...grid import GridSurface
+from ...plots.compare import errors_png, meshes_png, sweep_png
+from .runs import COLUMNS
+from .tables import csv_text, markdown_report, table_rows
+
+
+def prepare_output_dir(path) -> Path:
+    """Check (before any work) that ``path`` is or can become a writable folder."""
+    import os
+
+    p = Path(os.fspath(path))
+    if p.exists() and not p.is_dir():
+        raise InputError(p, "exists and is not a folder")
+    parent = p if p.exists() else (p.parent if str(p.parent) else Path("."))
+    if not parent.is_dir():
+        raise InputError(p, f"cannot be created: folder {parent} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise InputError(p, f"cannot be written: folder {parent} is not writable")
+    return p
+
+
+def write_outputs(
+    out_dir,
+    surface: GridSurface,
+    runs,
+    *,
+    sweep_rows=None,
+    input_name: str = "",
+    command: str | None = None,
+    settings: dict | None = None,
+    pictures: bool = True,
+) -> list[Path]:
+    """Write ``compare.md``, ``compare.csv`` and the pictures into ``out_dir``, atomically each.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    from ...export import write_atomic
+
+    out = prepare_output_dir(out_dir)
+    out.mkdir(exist_ok=True)
+    files: dict[str, bytes] = {}
+    label = input_name or "surface"
+    if pictures:
+        files["meshes.png"] = meshes_png(surface, runs, title=f"{label}: meshes")
+        files["errors.png"] = errors_png(surface, runs, title=f"{label}: error maps")
+        if sweep_rows:
+            files["sweep.png"] = sweep_png(sweep_rows, title=f"{label}: error against n")
+    if sweep_rows:
+        files["sweep.csv"] = csv_text(sweep_rows, ("fraction", *COLUMNS)).encode()
+    files["compare.csv"] = csv_text(table_rows(runs)).encode()
+    pics = [name for name in files if name.endswith(".png")]
+    files["compare.md"] = markdown_report(
+        surface, runs, input_name=input_name, command=command, settings=settings, pictures=pics
+    ).encode()
+    return [write_atomic(out / name, data) for name, data in files.items()]
