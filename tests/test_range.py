@@ -249,10 +249,26 @@ def depth_scene(tmp_path_factory):
     return mod, png, js, labels
 
 
-def test_depth_png_guessed_as_range(depth_scene, jacksboro_png):
-    _, png, _, _ = depth_scene
-    assert guess_kind(png) == "range"
+def test_auto_takes_png_for_a_height_image_unless_told(depth_scene, jacksboro_png, tmp_path):
+    # issue 10 item 6: a 16-bit DEM with a 0 no-data collar (2 % zeros) was taken for a range
+    # image (mirrored in y, faces dropped as depth jumps). Under auto a PNG is a height image;
+    # --kind range or a range-only option says otherwise.
+    import imageio.v3 as iio
+
+    _, png, js, _ = depth_scene
+    assert guess_kind(png) == "height"
     assert guess_kind(jacksboro_png) == "height"
+    dem = iio.imread(jacksboro_png).astype(np.uint16)
+    dem[:2, :] = 0
+    dem[:, :2] = 0
+    assert 0.01 < np.mean(dem == 0) < 0.03
+    collar = tmp_path / "collar.png"
+    iio.imwrite(collar, dem)
+    s = read_surface(collar)
+    assert s.kind == "height"
+    np.testing.assert_array_equal(s.z[5], dem[5].astype(float))  # not mirrored
+    assert read_surface(png, kind="range").kind == "range"
+    assert read_surface(png, intrinsics=str(js)).kind == "range"
 
 
 def _box_distance(p, lo, hi):
@@ -360,7 +376,6 @@ def test_bad_range_input_one_line(tmp_path, depth_scene):
     out = tmp_path / "out.ply"
     cases = [
         ([zero, "--kind", "range"], "all zero"),
-        ([zero], "all zero"),
         ([png, "--fx", 100, "--fy", 100, "--cx", 50], "cy missing"),
         ([png, "--intrinsics", partial], "cy missing"),
         ([png, "--intrinsics", tmp_path / "none.json"], "no such intrinsics file"),

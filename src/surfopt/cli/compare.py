@@ -64,8 +64,9 @@ def compare(
     """Compare methods at the same vertex count, all scored by one evaluator.
 
     Writes OUTPUT_DIR/compare.md and compare.csv (SSE, RMSE, max error, vertices, gaps, folds,
-    seconds) and meshes.png, errors.png (and sweep.png, sweep.csv with --sweep). A method that
-    is not registered, or a decimator whose package fails, is skipped with a note.
+    seconds) and meshes.png, errors.png (and sweep.png, sweep.csv with --sweep). An unknown
+    method name is an error before any work; a decimator whose package is missing or fails is
+    skipped with a note in the table.
 
     \b
     Examples:
@@ -90,10 +91,19 @@ def compare(
     z_scale = "auto" if decimator_z_scale == "auto" else _z_number(decimator_z_scale)
     if z_scale != "auto":
         resolve_z_scale(z_scale)  # rejects 0, negatives, inf before any work
+    from ..export import check_not_inputs
+    from ..workflows.compare import output_files
+    from ..workflows.convert import checked_budget, input_files
+
     prepare_output_dir(output_dir)
     importer = importer_kwargs(params)
-    surface = read_surface(input_path, kind=params.pop("kind"), **importer)
-    budget = ConvertOptions(n=n, fraction=fraction).budget(surface.n_valid)
+    kind = params.pop("kind")
+    inputs = input_files(input_path, ConvertOptions(importer=importer))
+    check_not_inputs(
+        output_files(output_dir, pictures=not no_pictures, sweep=bool(fractions)), inputs
+    )
+    surface = read_surface(input_path, kind=kind, **importer)
+    budget = checked_budget(input_path, surface, ConvertOptions(n=n, fraction=fraction))
 
     def log(message):
         if not quiet:
@@ -135,6 +145,7 @@ def compare(
         else None,
         settings=settings,
         pictures=not no_pictures,
+        inputs=inputs,
     )
     if not quiet:
         click.echo(f"wrote {', '.join(str(p) for p in written)}", err=True)

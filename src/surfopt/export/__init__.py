@@ -6,7 +6,7 @@
 
 from __future__ import annotations
 
-from .files import check_writable, export, write_atomic
+from .files import check_not_inputs, check_writable, export, write_atomic, write_outputs
 from .mesh import MESH_WRITERS, obj_bytes, ply_bytes
 from .report import build_report, report_bytes
 
@@ -19,4 +19,6 @@ __all__ = [
     "ply_bytes",
     "report_bytes",
     "write_atomic",
+    "write_outputs",
+    "check_not_inputs",
 ]

@@ -1,4 +1,17 @@
-"""The one place that writes files: atomically, so a reader never sees a partial file."""
+"""The one place that writes files.
+
+Two guarantees, for every command:
+
+- **No output is an input.** :func:`check_not_inputs` compares each output with each input by
+  resolved path, by inode/device (hard links, bind mounts) and by case-folded name in the same
+  folder (case-insensitive file systems), before any work.
+- **All of a conversion's outputs or none.** :func:`write_outputs` takes every file of one
+  result as ``{path: bytes}``, checks every name first, writes each to a temporary name beside
+  its target, syncs, and only then renames them all; when anything fails the temporaries are
+  removed and the files already renamed are put back as they were.
+
+A reader never sees a partial file: a killed run leaves at most ``.NAME.*.part`` temporaries.
+"""
 
 from __future__ import annotations
 
@@ -8,9 +21,24 @@ from pathlib import Path
 
 from ..exceptions import InputError, ParameterError
 
+#: Suffix of the temporary files (batch removes the ones a killed run left).
+PART_SUFFIX = ".part"
+
+
+def name_max(folder: Path) -> int:
+    """Longest file name (bytes) ``folder``'s file system allows (255 when it does not say)."""
+    try:
+        return int(os.pathconf(folder, "PC_NAME_MAX"))
+    except (AttributeError, OSError, ValueError):
+        return 255
+
 
 def check_writable(path, extensions=None) -> Path:
     """Fail early, before any work, if ``path`` cannot be written.
+
+    Checks the extension, that ``path`` is not a folder, that its folder exists and is
+    writable, and that the name (and the temporary name it is first written under) fits the
+    file system's limit.
 
     Parameters
     ----------
@@ -34,11 +62,191 @@ def check_writable(path, extensions=None) -> Path:
         raise InputError(p, f"cannot be written: folder {parent} does not exist")
     if not os.access(parent, os.W_OK):
         raise InputError(p, f"cannot be written: folder {parent} is not writable")
+    limit = name_max(parent)
+    # the temporary name adds a dot, 8 random characters and ".part"
+    if len(os.fsencode(_part_prefix(p.name))) + 8 + len(PART_SUFFIX) > limit:
+        raise InputError(
+            p,
+            f"cannot be written: file name longer than this file system allows ({limit} bytes, less room for the temporary name)",
+        )
     return p
 
 
+def _part_prefix(name: str) -> str:
+    return f".{name}."
+
+
+def same_file(a, b) -> bool:
+    """Whether paths ``a`` and ``b`` name the same file.
+
+    True when they resolve to the same path, when both exist and share inode and device (hard
+    links), or when they lie in the same folder under names equal after case folding (what a
+    case-insensitive file system makes of ``face.ply`` and ``face.PLY``).
+    """
+    pa, pb = Path(os.fspath(a)), Path(os.fspath(b))
+    ra, rb = pa.resolve(), pb.resolve()
+    if ra == rb:
+        return True
+    try:
+        if os.path.samefile(ra, rb):
+            return True
+    except OSError:  # one of them does not exist (yet)
+        pass
+    if ra.name.casefold() == rb.name.casefold():
+        try:
+            return ra.parent == rb.parent or os.path.samefile(ra.parent, rb.parent)
+        except OSError:
+            return False
+    return False
+
+
+def check_not_inputs(outputs, inputs) -> None:
+    """Raise when any output is one of the inputs (or two outputs are one file).
+
+    Parameters
+    ----------
+    outputs : iterable of path-like
+    inputs : iterable of path-like
+        Every file the command reads (the input, an intrinsics file, ...).
+
+    Raises
+    ------
+    ParameterError
+        One line naming both.
+    """
+    outputs = [Path(os.fspath(o)) for o in outputs if o is not None]
+    inputs = [Path(os.fspath(i)) for i in inputs if i is not None]
+    for o in outputs:
+        for i in inputs:
+            if same_file(o, i):
+                raise ParameterError(
+                    f"{o}: this output would overwrite the input {i}; choose another name"
+                )
+    for k, o in enumerate(outputs):
+        for other in outputs[:k]:
+            if same_file(o, other):
+                raise ParameterError(f"{o}: given twice as an output (also as {other})")
+
+
+def _write_part(p: Path, data: bytes) -> str:
+    fd, tmp = tempfile.mkstemp(prefix=_part_prefix(p.name), suffix=PART_SUFFIX, dir=p.parent)
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)
+    except BaseException:
+        _unlink(tmp)
+        raise
+    return tmp
+
+
+def _unlink(path) -> None:
+    try:
+        os.unlink(path)
+    except OSError:
+        pass
+
+
+def _fsync_dir(folder: Path) -> None:
+    try:
+        fd = os.open(folder, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:  # some file systems cannot sync a folder
+        pass
+    finally:
+        os.close(fd)
+
+
+def write_outputs(files: dict, *, inputs=()) -> list[Path]:
+    """Write every file of one result, all or none.
+
+    Parameters
+    ----------
+    files : dict
+        ``{path: bytes}``: every output of the result (mesh files, report, picture, sidecars).
+    inputs : iterable of path-like
+        Files the result was made from; no output may be one of them.
+
+    Returns
+    -------
+    list of Path
+        The files written, in the order given.
+
+    Raises
+    ------
+    InputError
+        Naming the file that could not be written; then no output was changed.
+    ParameterError
+        When an output is an input or a name is given twice.
+    """
+    items = [(Path(os.fspath(p)), bytes(d)) for p, d in files.items()]
+    for p, _ in items:
+        check_writable(p)
+    check_not_inputs([p for p, _ in items], inputs)
+    parts: dict[Path, str] = {}
+    backups: dict[Path, str | None] = {}
+    done: list[Path] = []
+    current = None
+    try:
+        for p, data in items:
+            current = p
+            parts[p] = _write_part(p, data)
+        for p, _ in items:
+            current = p
+            backups[p] = _backup(p)
+            os.replace(parts.pop(p), p)
+            done.append(p)
+    except BaseException as exc:
+        for tmp in parts.values():
+            _unlink(tmp)
+        for p in done:
+            old = backups.get(p)
+            if old is not None:
+                try:
+                    os.replace(old, p)
+                    backups[p] = None
+                except OSError:
+                    pass
+            else:
+                _unlink(p)
+        for old in backups.values():
+            if old is not None:
+                _unlink(old)
+        if isinstance(exc, OSError):
+            why = exc.strerror or str(exc)
+            raise InputError(current, f"cannot be written ({why}); no output was written") from exc
+        raise
+    for old in backups.values():
+        if old is not None:
+            _unlink(old)
+    for folder in {p.parent for p, _ in items}:
+        _fsync_dir(folder)
+    return [p for p, _ in items]
+
+
+def _backup(p: Path) -> str | None:
+    """A hard link to the file now at ``p`` (to put back if a later rename fails), or None."""
+    if not p.is_file():
+        return None
+    fd, tmp = tempfile.mkstemp(
+        prefix=_part_prefix(p.name), suffix=".old" + PART_SUFFIX, dir=p.parent
+    )
+    os.close(fd)
+    os.unlink(tmp)
+    try:
+        os.link(p, tmp)
+    except OSError:  # no hard links here: the old file cannot be restored, only replaced
+        return None
+    return tmp
+
+
 def write_atomic(path, data: bytes) -> Path:
-    """Write ``data`` to a temporary file beside ``path``, then rename it over ``path``.
+    """Write one file through :func:`write_outputs` (temporary name, sync, rename).
 
     Parameters
     ----------
@@ -49,22 +257,7 @@ def write_atomic(path, data: bytes) -> Path:
     -------
     Path
     """
-    p = check_writable(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".part", dir=p.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, p)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except FileNotFoundError:
-            pass
-        raise
-    return p
+    return write_outputs({Path(os.fspath(path)): data})[0]
 
 
 def export(mesh, path, *, ascii: bool = False) -> Path:

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import os
+import stat
 from pathlib import Path
 
 from ..exceptions import InputError, ParameterError, SurfoptError
@@ -87,6 +88,9 @@ def read_surface(path, kind: str = "auto", **options) -> GridSurface:
         raise InputError(p, "no such file")
     if p.is_dir():
         raise InputError(p, "is a folder, not a file")
+    if not stat.S_ISREG(p.stat().st_mode):
+        # a FIFO or a link to /dev/zero would block or never end: never open one
+        raise InputError(p, "is not a regular file (a pipe, device or socket); give a file")
     if not os.access(p, os.R_OK):
         raise InputError(p, "cannot be read (permission denied)")
     if p.stat().st_size == 0:
@@ -106,12 +110,42 @@ def read_surface(path, kind: str = "auto", **options) -> GridSurface:
         raise ParameterError(
             f"kind must be auto or one of {', '.join(sorted(READERS))}, got {kind!r}"
         )
+    ext = p.suffix.lower()
+    if ext not in EXTENSIONS.get(kind, ()):
+        others = [k for k in ("height", "range", "cylinder") if ext in EXTENSIONS.get(k, ())]
+        hint = f"; it is read as {' or '.join(others)}" if others else ""
+        raise InputError(
+            p,
+            f"kind {kind} reads {' '.join(EXTENSIONS[kind])} files, not {ext or '(no extension)'}"
+            + hint,
+        )
     try:
         surface = READERS[kind](p, **options)
     except InputError:
         raise
     except SurfoptError as exc:
         raise InputError(p, str(exc)) from exc
+    from ..limits import surface_problem
+
+    why = surface_problem(surface) or _shape_problem(surface)
+    if why:
+        raise InputError(p, why)
     surface.metadata.setdefault("source", str(p))
     surface.metadata.update(for_mesh)
     return surface
+
+
+def _shape_problem(surface: GridSurface) -> str | None:
+    """Why the valid points cannot carry a triangle mesh (fewer than 3, or all on one line)."""
+    import numpy as np
+
+    r, c = np.nonzero(surface.valid)
+    if len(r) < 3:
+        return f"has {len(r)} valid points; a mesh needs at least 3 that are not on one line"
+    p = np.c_[r, c].astype(np.int64) - np.array([r[0], c[0]], dtype=np.int64)
+    far = p[np.argmax(np.abs(p).sum(axis=1))]
+    if not np.any(p[:, 0] * far[1] - p[:, 1] * far[0]):
+        return (
+            f"its {len(r)} valid points all lie on one line; a mesh needs points that span an area"
+        )
+    return None

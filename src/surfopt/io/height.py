@@ -31,6 +31,11 @@ def load_array(path: Path, key: str | None = None) -> np.ndarray:
     ndarray of shape (H, W)
     """
     ext = path.suffix.lower()
+    if key is not None and ext != ".npz":
+        raise InputError(
+            path,
+            f"--key {key!r} names an array of an .npz archive; this is a {ext or 'file without extension'}",
+        )
     try:
         if ext == ".npy":
             arr = np.load(path, allow_pickle=False)

@@ -25,13 +25,6 @@ from .height import ARRAY_EXTENSIONS, IMAGE_EXTENSIONS, load_array
 
 RANGE_EXTENSIONS = (".pfm",) + IMAGE_EXTENSIONS + ARRAY_EXTENSIONS
 
-#: ``kind="auto"`` calls a 16-bit image a range image when at least this share of its pixels
-#: is 0 ...
-AUTO_MIN_ZERO_SHARE = 0.01
-#: ... and its smallest non-zero value is at least this share of its largest: depth images have
-#: a gap between "no data" (0) and the nearest surface, height maps run continuously down to 0.
-AUTO_MIN_NEAR_SHARE = 0.05
-
 _INTRINSIC_NAMES = ("fx", "fy", "cx", "cy")
 
 
@@ -39,6 +32,11 @@ def load_range_array(path: Path, key: str | None = None) -> np.ndarray:
     """The raw 2-D array of a range file (PFM, PNG, TIFF, NPY, NPZ), no scaling or masking."""
     if path.suffix.lower() == ".pfm":
         from .pfm import read_pfm
+
+        if key is not None:
+            raise InputError(
+                path, f"--key {key!r} names an array of an .npz archive; this is a .pfm"
+            )
 
         arr = read_pfm(path)
         if arr.ndim == 3:
@@ -214,33 +212,14 @@ def read_range(
 
 
 def guess_range(path: Path) -> str | None:
-    """``kind="auto"``: "range" for a PFM, or a 16-bit image that looks like a depth image.
+    """``kind="auto"``: "range" for a PFM, the one format that is always a range image.
 
-    A 16-bit PNG or TIFF is a depth image when at least ``AUTO_MIN_ZERO_SHARE`` of its pixels
-    are 0 (no data) and its smallest non-zero value is at least ``AUTO_MIN_NEAR_SHARE`` of its
-    largest (nothing lies between the camera and the nearest surface). Anything else is left
-    to the other guessers (a height image, usually); ``kind="range"`` always forces it.
+    Nothing else is guessed to be a range image: a 16-bit PNG or TIFF with zeros may be a depth
+    image or a DEM with a no-data collar, and taking a DEM for a range image mirrors it and
+    drops faces as depth jumps. Such files are height images unless ``kind="range"`` is given
+    or a range-only option (``depth_scale``, ``fx`` ..., ``intrinsics``) says so.
     """
-    ext = path.suffix.lower()
-    if ext == ".pfm":
-        return "range"
-    if ext not in IMAGE_EXTENSIONS:
-        return None
-    try:
-        arr = load_array(path)
-    except InputError:
-        return None  # let the height reader report the problem
-    if arr.dtype != np.uint16:
-        return None
-    zeros = np.count_nonzero(arr == 0)
-    if zeros == arr.size:
-        return "range"  # an all-zero 16-bit image is a failed depth capture, not a landscape
-    if zeros < AUTO_MIN_ZERO_SHARE * arr.size:
-        return None
-    nonzero = arr[arr > 0]
-    if nonzero.min() >= AUTO_MIN_NEAR_SHARE * nonzero.max():
-        return "range"
-    return None
+    return "range" if path.suffix.lower() == ".pfm" else None
 
 
 GUESSERS.append(guess_range)

@@ -73,6 +73,11 @@ class Problem:
             raise ParameterError(f"n must be at least 3, got {self.n}")
         if self.n > s.n_valid:
             raise ParameterError(f"n = {self.n} exceeds the {s.n_valid} valid grid points")
+        from ..limits import height_problem
+
+        why = height_problem(s)  # infinite squared errors would stall every optimizer
+        if why:
+            raise ParameterError(f"surface: {why}")
         if self.fixed is None:
             self.fixed = hull_points(s.valid)
         self.fixed = np.asarray(self.fixed, dtype=np.int64).reshape(-1, 2)

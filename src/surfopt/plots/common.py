@@ -33,3 +33,16 @@ def palette_png(fig) -> bytes:
     out = io.BytesIO()
     img.save(out, format="PNG", optimize=True)
     return out.getvalue()
+
+
+#: A figure panel is at most this many times taller than wide (or wider than tall): a 3000 x 2
+#: grid drawn to scale would make a picture tens of thousands of pixels tall.
+MAX_ASPECT = 2.0
+
+
+def bounded_aspect(H: int, W: int) -> tuple[float, str]:
+    """Panel height / width for an (H, W) grid, clipped to ``[1/MAX_ASPECT, MAX_ASPECT]``, and
+    the ``imshow`` aspect to draw it with: "equal" when not clipped, "auto" (stretched) when."""
+    a = H / W
+    clipped = min(max(a, 1.0 / MAX_ASPECT), MAX_ASPECT)
+    return clipped, ("equal" if clipped == a else "auto")

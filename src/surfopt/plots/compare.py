@@ -7,6 +7,7 @@ import math
 import numpy as np
 
 from ..grid import GridSurface
+from .common import bounded_aspect
 from .common import palette_png as _png
 from .common import pyplot as _plt
 
@@ -34,10 +35,11 @@ def meshes_png(surface: GridSurface, runs, *, title: str = "") -> bytes:
 
     ok = [r for r in runs if r.ok]
     H, W = surface.shape
-    fig, axes = _panels(max(1, len(ok)), H / W)
+    aspect, img_aspect = bounded_aspect(H, W)
+    fig, axes = _panels(max(1, len(ok)), aspect)
     zimg = np.ma.masked_invalid(surface.z)
     for ax, r in zip(axes, ok):
-        ax.imshow(zimg, cmap="terrain", interpolation="nearest")
+        ax.imshow(zimg, cmap="terrain", interpolation="nearest", aspect=img_aspect)
         v = r.vertices
         tri = Triangulation(v[:, 0], v[:, 1], r.triangles)
         lw = float(np.clip(25.0 / np.sqrt(max(len(v), 1)), 0.1, 0.6))
@@ -58,18 +60,27 @@ def errors_png(surface: GridSurface, runs, *, title: str = "") -> bytes:
 
     ok = [r for r in runs if r.ok and r.score.error_map is not None]
     H, W = surface.shape
-    fig, axes = _panels(max(1, len(ok)), H / W)
+    aspect, img_aspect = bounded_aspect(H, W)
+    fig, axes = _panels(max(1, len(ok)), aspect)
     lims = [np.nanpercentile(np.abs(r.score.error_map), 99.5) for r in ok]
     lim = float(max([v for v in lims if np.isfinite(v)] or [1.0])) or 1.0
     im = None
     for ax, r in zip(axes, ok):
         s = r.score
-        im = ax.imshow(s.error_map, cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest")
+        im = ax.imshow(
+            s.error_map,
+            cmap="RdBu_r",
+            vmin=-lim,
+            vmax=lim,
+            interpolation="nearest",
+            aspect=img_aspect,
+        )
         if s.gaps:
             ax.imshow(
                 np.ma.masked_where(~s.gap_mask, np.ones((H, W))),
                 cmap=ListedColormap(["magenta"]),
                 interpolation="nearest",
+                aspect=img_aspect,
             )
         ax.set_title(
             f"{r.method}: SSE {s.sse:.3g}, max {s.max_error:.3g}\n{s.gaps} gaps, {s.folds} folds",

@@ -6,6 +6,8 @@ import io
 
 import numpy as np
 
+from .common import bounded_aspect
+
 
 def overview_png(surface, result, evaluation, *, title: str | None = None, dpi: int = 110) -> bytes:
     """PNG bytes: left, the grid with the mesh's edges; right, the signed error map.
@@ -26,12 +28,12 @@ def overview_png(surface, result, evaluation, *, title: str | None = None, dpi: 
 
     H, W = surface.shape
     v = np.asarray(result.vertices_rc)
-    aspect = H / W
-    fig, axes = plt.subplots(
-        1, 2, figsize=(12, max(3.0, 6 * aspect) + 0.8), constrained_layout=True
-    )
+    aspect, img_aspect = bounded_aspect(H, W)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 6 * aspect + 0.8), constrained_layout=True)
     ax = axes[0]
-    im = ax.imshow(np.ma.masked_invalid(surface.z), cmap="terrain", interpolation="nearest")
+    im = ax.imshow(
+        np.ma.masked_invalid(surface.z), cmap="terrain", interpolation="nearest", aspect=img_aspect
+    )
     tri = Triangulation(v[:, 1], v[:, 0], np.asarray(result.triangles))
     lw = float(np.clip(40.0 / np.sqrt(max(len(v), 1)), 0.15, 0.8))
     ax.triplot(tri, color="k", lw=lw, alpha=0.7)
@@ -43,7 +45,9 @@ def overview_png(surface, result, evaluation, *, title: str | None = None, dpi: 
     ax = axes[1]
     err = evaluation.error_map
     lim = float(np.nanmax(np.abs(err))) if err is not None and np.isfinite(err).any() else 1.0
-    im = ax.imshow(err, cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest")
+    im = ax.imshow(
+        err, cmap="RdBu_r", vmin=-lim, vmax=lim, interpolation="nearest", aspect=img_aspect
+    )
     ax.set_title(
         f"error z - mesh: SSE {evaluation.sse:.4g}, RMSE {evaluation.rmse:.3g}, max {evaluation.max_error:.3g}"
     )

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..exceptions import InputError, ParameterError
 
 
 @dataclass
@@ -70,6 +71,60 @@ class ConvertOptions:
         return max(3, int(round(f * n_valid)))
 
 
+def input_files(input_path, options: ConvertOptions) -> list[Path]:
+    """Every file a conversion reads: the input and any importer option naming a file
+    (``intrinsics``, and whatever the importers add)."""
+    out = [Path(str(input_path))]
+    for v in options.importer.values():
+        if isinstance(v, (str, os.PathLike)) and os.path.isfile(v):
+            out.append(Path(os.fspath(v)))
+    return out
+
+
+def output_paths(output_path, *, report_path=None, picture_path=None) -> dict:
+    """The checked output names of one conversion, by role.
+
+    Returns
+    -------
+    dict
+        ``{"mesh": [Path, ...], "report": Path or None, "picture": Path or None}``.
+    """
+    from ..export import MESH_WRITERS, check_writable
+
+    outs = [output_path] if isinstance(output_path, (str, os.PathLike)) else list(output_path)
+    return {
+        "mesh": [check_writable(p, tuple(MESH_WRITERS)) for p in outs],
+        "report": None if report_path is None else check_writable(report_path, (".json",)),
+        "picture": None if picture_path is None else check_writable(picture_path, (".png",)),
+    }
+
+
+def checked_budget(input_path, surface, options: ConvertOptions) -> int:
+    """The vertex count for ``surface``, checked against it; errors name the file.
+
+    Raises
+    ------
+    InputError
+        When -n / --fraction cannot be met on this surface (too many, or fewer than its hull).
+    """
+    from ..optimize.problem import Problem
+
+    try:
+        n = options.budget(surface.n_valid)
+        Problem(surface, n)
+    except ParameterError as exc:
+        if options.n is None and options.fraction is None:
+            raise
+        msg = str(exc)
+        if options.fraction is not None:
+            msg = (
+                f"--fraction {options.fraction:g} of its {surface.n_valid} valid points gives "
+                + msg.replace(" is below", ", below")
+            )
+        raise InputError(input_path, msg) from None
+    return n
+
+
 def convert(
     input_path,
     output_path,
@@ -79,7 +134,11 @@ def convert(
     picture_path=None,
     progress=None,
 ) -> dict:
-    """Read, optimize, export. Outputs are checked writable first and written atomically.
+    """Read, optimize, export: all outputs or none, and none of them an input.
+
+    Every output name is checked before the work (folder writable, name length, not an input);
+    every output is then encoded to bytes and the whole set committed by
+    :func:`surfopt.export.files.write_outputs`.
 
     Parameters
     ----------
@@ -99,21 +158,30 @@ def convert(
     dict
         The report (also when no report file is written).
     """
-    from ..evaluation.eq1 import evaluate
-    from ..export import MESH_WRITERS, build_report, check_writable, report_bytes, write_atomic
+    from ..export import write_outputs
+    from ..export.files import check_not_inputs
     from ..io import read_surface
-    from ..mesh import to_mesh
-    from ..optimize import DEFAULT_METHOD, optimize
 
     t0 = time.perf_counter()
-    outs = [output_path] if isinstance(output_path, (str, Path)) else list(output_path)
-    outs = [check_writable(p, tuple(MESH_WRITERS)) for p in outs]
-    if report_path is not None:
-        check_writable(report_path, (".json",))
-    if picture_path is not None:
-        check_writable(picture_path, (".png",))
+    paths = output_paths(output_path, report_path=report_path, picture_path=picture_path)
+    inputs = input_files(input_path, options)
+    check_not_inputs(_all_outputs(paths), inputs)
     surface = read_surface(input_path, kind=options.kind, **options.importer)
-    n = options.budget(surface.n_valid)
+    n = checked_budget(input_path, surface, options)
+    result = run_method(surface, n, options, progress=progress)
+    report, files = encode_outputs(surface, result, options, paths, input_path=input_path, t0=t0)
+    write_outputs(files, inputs=inputs)
+    return report
+
+
+def _all_outputs(paths: dict) -> list[Path]:
+    return [*paths["mesh"], *(p for p in (paths["report"], paths["picture"]) if p is not None)]
+
+
+def run_method(surface, n: int, options: ConvertOptions, *, progress=None):
+    """The optimizer (or the smallest-n search of a target) on ``surface``: a ``Result``."""
+    from ..optimize import DEFAULT_METHOD, optimize
+
     run = dict(
         method=options.method or DEFAULT_METHOD,
         seed=options.seed,
@@ -126,40 +194,74 @@ def convert(
     if options.has_target:
         from ..optimize.target import smallest_n
 
-        result = smallest_n(
+        return smallest_n(
             surface,
             target_rmse=options.target_rmse,
             target_max_error=options.target_max_error,
             n_max=n,
             **run,
         )
-    else:
-        result = optimize(surface, n, **run)
+    return optimize(surface, n, **run)
+
+
+def encode_outputs(surface, result, options, paths: dict, *, input_path, t0=None):
+    """Every output of one conversion as bytes, and the report.
+
+    The Result's ``sse`` and ``triangles`` are used as they are; the selection is evaluated
+    once, for the report's max error (and the picture's error map when one is asked for).
+
+    Parameters
+    ----------
+    surface : GridSurface
+    result : Result
+    options : ConvertOptions
+    paths : dict
+        From :func:`output_paths`.
+    input_path : str or Path
+
+    Returns
+    -------
+    report : dict
+    files : dict
+        ``{Path: bytes}``, for :func:`surfopt.export.files.write_outputs`. Writers of further
+        outputs (sidecars) add their entries here.
+    """
+    from ..evaluation.eq1 import evaluate
+    from ..export import MESH_WRITERS, build_report, report_bytes
+    from ..limits import F32_MAX
+    from ..mesh import to_mesh
+
+    picture = paths.get("picture")
     ev = evaluate(
         surface,
         result.vertices_rc,
         result.triangles,
         vertices_z=result.vertices_z,
-        error_map=picture_path is not None,
+        error_map=picture is not None,
     )
     mesh = to_mesh(surface, result)
-    encoded = [MESH_WRITERS[p.suffix.lower()](mesh, ascii=options.ascii) for p in outs]
+    verts = np.asarray(mesh.vertices)
+    if not (np.isfinite(verts).all() and np.abs(verts).max(initial=0.0) <= F32_MAX):
+        raise InputError(
+            input_path, "mesh coordinates do not fit the float32 of a mesh file; nothing written"
+        )
+    files: dict = {}
+    for p in paths["mesh"]:
+        files[p] = MESH_WRITERS[p.suffix.lower()](mesh, ascii=options.ascii)
     report = build_report(surface, result, ev, input_path=input_path)
-    report["seconds_total"] = time.perf_counter() - t0
+    report["sse"] = float(result.sse)
+    outs = paths["mesh"]
     report["output"] = str(outs[0]) if len(outs) == 1 else [str(p) for p in outs]
     report["faces_exported"] = int(len(mesh.faces))
     if options.baselines:
         from .compare import baselines_section
 
         report["baselines"] = baselines_section(surface, result, seed=options.seed)
-    for p, data in zip(outs, encoded, strict=True):
-        write_atomic(p, data)
-    if report_path is not None:
-        write_atomic(report_path, report_bytes(report))
-    if picture_path is not None:
+    if picture is not None:
         from ..plots.overview import overview_png
 
-        write_atomic(
-            picture_path, overview_png(surface, result, ev, title=Path(str(input_path)).name)
-        )
-    return report
+        files[picture] = overview_png(surface, result, ev, title=Path(str(input_path)).name)
+    report["seconds_total"] = 0.0 if t0 is None else time.perf_counter() - t0
+    if paths.get("report") is not None:
+        files[paths["report"]] = report_bytes(report)
+    return report, files

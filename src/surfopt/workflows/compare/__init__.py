@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from ...plots.compare import errors_png, meshes_png, sweep_png
-from .outputs import prepare_output_dir, write_outputs
+from .outputs import output_files, prepare_output_dir, write_outputs
 from .runs import (
     COLUMNS,
     DEFAULT_METHODS,
@@ -39,6 +39,7 @@ __all__ = [
     "markdown_report",
     "markdown_table",
     "meshes_png",
+    "output_files",
     "parse_fractions",
     "parse_methods",
     "prepare_output_dir",

@@ -36,17 +36,21 @@ def write_outputs(
     command: str | None = None,
     settings: dict | None = None,
     pictures: bool = True,
+    inputs=(),
 ) -> list[Path]:
-    """Write ``compare.md``, ``compare.csv`` and the pictures into ``out_dir``, atomically each.
+    """Write ``compare.md``, ``compare.csv`` and the pictures into ``out_dir``, all or none.
+
+    ``inputs``: the files the comparison read; none of the outputs may be one of them.
 
     Returns
     -------
     list of Path
         The files written.
     """
-    from ...export import write_atomic
+    from ...export import check_not_inputs, write_outputs
 
     out = prepare_output_dir(out_dir)
+    check_not_inputs(output_files(out, pictures=pictures, sweep=bool(sweep_rows)), inputs)
     out.mkdir(exist_ok=True)
     files: dict[str, bytes] = {}
     label = input_name or "surface"
@@ -62,4 +66,14 @@ def write_outputs(
     files["compare.md"] = markdown_report(
         surface, runs, input_name=input_name, command=command, settings=settings, pictures=pics
     ).encode()
-    return [write_atomic(out / name, data) for name, data in files.items()]
+    return write_outputs({out / name: data for name, data in files.items()}, inputs=inputs)
+
+
+def output_files(out_dir, *, pictures: bool = True, sweep: bool = False) -> list[Path]:
+    """The files :func:`write_outputs` writes into ``out_dir``."""
+    names = ["compare.csv", "compare.md"]
+    if pictures:
+        names += ["meshes.png", "errors.png"] + (["sweep.png"] if sweep else [])
+    if sweep:
+        names.append("sweep.csv")
+    return [Path(out_dir) / n for n in names]

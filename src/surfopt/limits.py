@@ -1,0 +1,107 @@
+"""How large heights and coordinates may be: what every stage can represent.
+
+A surface is refused, with one line saying why, when its heights, the squares of its errors or
+its world coordinates would not be finite in float64, or would not fit the float32 of a PLY
+file. The float32 bound (about 3.4e38) is the binding one for heights; the squared-error bound
+is stated anyway, since it is what keeps the optimizers' sums finite (a sum of infinities never
+improves, and an insertion loop that waits for an improvement never ends).
+
+>>> import numpy as np
+>>> from surfopt.grid import GridSurface
+>>> height_problem(GridSurface.from_array(np.full((3, 3), 1e39)))
+'heights up to 1e+39 do not fit the float32 of a mesh file (at most 3.4e+38)'
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+#: Largest float32: PLY vertex coordinates are stored as float32.
+F32_MAX = float(np.finfo(np.float32).max)
+#: Largest float64.
+F64_MAX = float(np.finfo(np.float64).max)
+
+
+def height_problem(surface) -> str | None:
+    """Why the valid heights of ``surface`` cannot be meshed, or None when they can.
+
+    Parameters
+    ----------
+    surface : GridSurface
+
+    Returns
+    -------
+    str or None
+        A few words (no file name), e.g. ``"heights up to 1e+39 do not fit ..."``.
+    """
+    z = np.asarray(surface.z)[np.asarray(surface.valid, dtype=bool)]
+    if z.size == 0:
+        return None
+    if not np.isfinite(z).all():
+        return "heights overflow float64 (infinite after scaling; lower --z-scale / --depth-scale)"
+    big = float(np.max(np.abs(z)))
+    if big > F32_MAX:
+        return (
+            f"heights up to {big:.3g} do not fit the float32 of a mesh file (at most {F32_MAX:.2g})"
+        )
+    span = float(np.max(z)) - float(np.min(z))
+    with np.errstate(over="ignore"):
+        worst = span * span * z.size
+    if not (np.isfinite(span) and np.isfinite(worst) and worst < F64_MAX / 64):
+        return f"heights span {span:.3g}: their squared errors would overflow float64"
+    return None
+
+
+def world_extent(surface) -> float:
+    """An upper bound of ``|coordinate|`` over the world coordinates of the valid grid points.
+
+    Height grids: exact (the corners). Range images: ``max|c - cx| * max z / fx`` (and for y),
+    an upper bound. Cylinders: ``|centre| + max radius + max |zeta|``, an upper bound.
+
+    Returns
+    -------
+    float
+        ``inf`` when a coordinate overflows float64.
+    """
+    H, W = surface.shape
+    z = np.asarray(surface.z)[np.asarray(surface.valid, dtype=bool)]
+    zmax = float(np.max(np.abs(z))) if z.size else 0.0
+    with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
+        if surface.kind == "range":
+            k = surface.intrinsics
+            if k is None:
+                return max(float(W), float(H), zmax)
+            dx = max(abs(0 - k.cx), abs(W - 1 - k.cx))
+            dy = max(abs(0 - k.cy), abs(H - 1 - k.cy))
+            x = np.float64(dx) * np.float64(zmax) / np.float64(k.fx)
+            y = np.float64(dy) * np.float64(zmax) / np.float64(k.fy)
+            out = max(float(x), float(y), zmax)
+        elif surface.kind == "cylinder" and surface.cylinder is not None:
+            f = surface.cylinder
+            zeta = max(abs(f.zeta0), abs(np.float64(f.zeta0) + np.float64(H - 1) * f.dzeta))
+            out = float(np.max(np.abs(f.center))) + zmax + float(zeta)
+        else:
+            sy, sx = surface.spacing
+            y0, x0 = surface.origin
+            xs = [np.float64(x0), np.float64(x0) + np.float64(W - 1) * np.float64(sx)]
+            ys = [np.float64(y0), np.float64(y0) - np.float64(H - 1) * np.float64(sy)]
+            out = max(max(abs(float(v)) for v in xs + ys), zmax)
+    return out if np.isfinite(out) else float("inf")
+
+
+def coordinate_problem(surface) -> str | None:
+    """Why the world coordinates of ``surface`` cannot be written, or None when they can."""
+    ext = world_extent(surface)
+    if not np.isfinite(ext):
+        return "world coordinates overflow float64 (check --spacing, --fx/--fy, the axis)"
+    if ext > F32_MAX:
+        return (
+            f"world coordinates up to {ext:.3g} do not fit the float32 of a mesh file "
+            f"(at most {F32_MAX:.2g}; check --spacing, --fx/--fy)"
+        )
+    return None
+
+
+def surface_problem(surface) -> str | None:
+    """:func:`height_problem`, then :func:`coordinate_problem`."""
+    return height_problem(surface) or coordinate_problem(surface)
