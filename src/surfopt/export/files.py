@@ -21,6 +21,11 @@ from pathlib import Path
 
 from ..exceptions import InputError, ParameterError
 
+
+class WriteError(InputError):
+    """An output could not be written (disk full, folder gone, name too long); nothing was."""
+
+
 #: Suffix of the temporary files (batch removes the ones a killed run left).
 PART_SUFFIX = ".part"
 
@@ -100,8 +105,26 @@ def same_file(a, b) -> bool:
     return False
 
 
+def _keys(path: Path) -> list:
+    """What identifies the file at ``path``: its resolved path, its folder and case-folded
+    name, and (when it exists) its device and inode."""
+    r = path.resolve()
+    keys = [("path", str(r)), ("name", str(r.parent), r.name.casefold())]
+    try:
+        parent = r.parent.stat()
+        keys.append(("dirname", parent.st_dev, parent.st_ino, r.name.casefold()))
+        st = r.stat()
+        keys.append(("inode", st.st_dev, st.st_ino))
+    except OSError:
+        pass
+    return keys
+
+
 def check_not_inputs(outputs, inputs) -> None:
     """Raise when any output is one of the inputs (or two outputs are one file).
+
+    Compares resolved paths, inode and device (hard links, bind mounts) and case-folded names
+    in the same folder (case-insensitive file systems), in time linear in the number of paths.
 
     Parameters
     ----------
@@ -114,18 +137,26 @@ def check_not_inputs(outputs, inputs) -> None:
     ParameterError
         One line naming both.
     """
-    outputs = [Path(os.fspath(o)) for o in outputs if o is not None]
-    inputs = [Path(os.fspath(i)) for i in inputs if i is not None]
+    seen: dict = {}
+    for i in inputs:
+        if i is not None:
+            for k in _keys(Path(os.fspath(i))):
+                seen.setdefault(k, ("input", Path(os.fspath(i))))
     for o in outputs:
-        for i in inputs:
-            if same_file(o, i):
-                raise ParameterError(
-                    f"{o}: this output would overwrite the input {i}; choose another name"
-                )
-    for k, o in enumerate(outputs):
-        for other in outputs[:k]:
-            if same_file(o, other):
+        if o is None:
+            continue
+        o = Path(os.fspath(o))
+        keys = _keys(o)
+        for k in keys:
+            if k in seen:
+                role, other = seen[k]
+                if role == "input":
+                    raise ParameterError(
+                        f"{o}: this output would overwrite the input {other}; choose another name"
+                    )
                 raise ParameterError(f"{o}: given twice as an output (also as {other})")
+        for k in keys:
+            seen.setdefault(k, ("output", o))
 
 
 def _write_part(p: Path, data: bytes) -> str:
@@ -219,7 +250,7 @@ def write_outputs(files: dict, *, inputs=()) -> list[Path]:
                 _unlink(old)
         if isinstance(exc, OSError):
             why = exc.strerror or str(exc)
-            raise InputError(current, f"cannot be written ({why}); no output was written") from exc
+            raise WriteError(current, f"cannot be written ({why}); no output was written") from exc
         raise
     for old in backups.values():
         if old is not None:

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import os
+import signal
 import socket
+import sys
 import threading
 import time
 import traceback
@@ -11,6 +13,8 @@ from collections import deque
 from pathlib import Path
 
 from ...exceptions import ParameterError, SurfoptError
+from ...export.files import WriteError
+from .manifest import output_record
 
 # pyplot is not thread-safe; a Dask worker with several threads draws one picture at a time.
 _PICTURE_LOCK = threading.Lock()
@@ -45,6 +49,9 @@ def convert_task(task: dict) -> dict:
                 report = convert(task["input"], task["mesh"], task["options"], **kwargs)
         else:
             report = convert(task["input"], task["mesh"], task["options"], **kwargs)
+    except WriteError as exc:  # disk full, a folder gone: may work next time
+        out.update(ok=False, message=_one_line(str(exc)), deterministic=False)
+        return out
     except SurfoptError as exc:
         out.update(ok=False, message=_one_line(str(exc)), deterministic=True)
         return out
@@ -61,6 +68,11 @@ def convert_task(task: dict) -> dict:
         )
         return out
     shape = report["grid_shape"]
+    written = [task[k] for k in ("mesh", "report", "picture") if task.get(k)]
+    try:
+        out["outputs"] = {p: output_record(p) for p in written}
+    except OSError:  # read back failed: the parent re-reads (or does not vouch)
+        out["outputs"] = {}
     out.update(
         ok=True,
         result={
@@ -98,6 +110,44 @@ def default_workers() -> int:
         return os.cpu_count() or 1
 
 
+def _die_with_parent(parent: int) -> None:
+    """Worker initializer: end this worker when the batch process ends, however it ends.
+
+    On Linux the kernel sends SIGKILL when the parent dies (``PR_SET_PDEATHSIG``, asked for
+    through ``prctl``); everywhere a daemon thread also watches the parent's pid and leaves
+    (``os._exit``) within half a second of it changing. A worker outliving its batch would
+    write outputs after the batch stopped vouching for them.
+    """
+    if sys.platform.startswith("linux"):
+        try:
+            import ctypes
+
+            libc = ctypes.CDLL(None, use_errno=True)
+            PR_SET_PDEATHSIG = 1
+            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
+        except (OSError, AttributeError):
+            pass
+    if os.getppid() != parent:  # the parent died before prctl took effect
+        os._exit(1)
+
+    def watch():
+        while True:
+            time.sleep(0.5)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="surfopt-parent-watch", daemon=True).start()
+
+
+def _kill_workers(pool) -> None:
+    """Terminate the processes of a ``ProcessPoolExecutor`` (on interrupt or error)."""
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        try:
+            proc.kill()
+        except (OSError, AttributeError, ValueError):
+            pass
+
+
 def run_local(tasks, workers: int, on_result, fn=convert_task) -> None:
     """Run ``fn(task)`` for each task in a pool of ``workers`` spawned processes.
 
@@ -125,7 +175,16 @@ def run_local(tasks, workers: int, on_result, fn=convert_task) -> None:
     # numba's threads and OpenBLAS are not fork-safe: start workers fresh.
     ctx = multiprocessing.get_context("spawn")
     suspects: deque = deque()
-    pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+
+    def new_pool():
+        return ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=ctx,
+            initializer=_die_with_parent,
+            initargs=(os.getpid(),),
+        )
+
+    pool = new_pool()
     inflight: dict = {}
     try:
         while pending or suspects or inflight:
@@ -162,8 +221,9 @@ def run_local(tasks, workers: int, on_result, fn=convert_task) -> None:
                     except Exception:
                         suspects.append(t)
                 pool.shutdown(wait=True)
-                pool = ProcessPoolExecutor(max_workers=workers, mp_context=ctx)
+                pool = new_pool()
     except BaseException:
+        _kill_workers(pool)  # an interrupted batch leaves no worker writing behind it
         pool.shutdown(wait=False, cancel_futures=True)
         raise
     pool.shutdown(wait=True)

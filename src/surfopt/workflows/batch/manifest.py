@@ -14,7 +14,8 @@ from ..convert import ConvertOptions
 from .plan import LOCK_NAME, MANIFEST_NAME, Job
 
 MANIFEST_FORMAT = "surfopt-batch-manifest"
-MANIFEST_VERSION = 1
+#: 2: entries record each output's size and SHA-256 (version-1 entries are redone).
+MANIFEST_VERSION = 2
 
 
 def file_sha256(path) -> str:
@@ -44,8 +45,12 @@ def options_sha256(record: dict) -> str:
 class Manifest:
     """What earlier runs finished, kept in ``OUT_DIR/surfopt-manifest.json``.
 
-    The file is rewritten whole through :func:`~surfopt.export.files.write_atomic` after each
-    finished input, so a kill at any moment leaves either the old or the new version.
+    It can only under-claim: the entries of the inputs about to be converted are dropped (and
+    the file rewritten) before any of their outputs is touched; an entry is written only after
+    all of an input's outputs are in place, with each output's size and SHA-256; a later run
+    trusts an output only when its bytes still hash to what was recorded. The file is rewritten
+    whole through :func:`~surfopt.export.files.write_atomic`, so a kill at any moment leaves
+    either the old or the new version. A damaged file is treated as missing (with a note).
     """
 
     def __init__(self, out_dir: Path, in_dir: Path, warn=None):
@@ -53,43 +58,67 @@ class Manifest:
         self.in_dir = Path(in_dir)
         self.entries: dict[str, dict] = {}
         self.options: dict[str, dict] = {}
-        if self.path.exists():
-            try:
-                data = json.loads(self.path.read_text())
-                if data.get("format") != MANIFEST_FORMAT or not isinstance(
-                    data.get("entries"), dict
-                ):
-                    raise ValueError("not a surfopt batch manifest")
-                if data.get("version", 0) > MANIFEST_VERSION:
-                    raise ValueError(f"written by a newer surfopt (version {data['version']})")
-                self.entries = dict(data["entries"])
-                self.options = dict(data.get("options", {}))
-            except (OSError, ValueError) as exc:
-                if warn is not None:
-                    warn(f"{self.path}: ignored ({exc}); every input will be converted")
+        if not self.path.exists():
+            return
+        try:
+            data = json.loads(self.path.read_text())
+            if not isinstance(data, dict) or data.get("format") != MANIFEST_FORMAT:
+                raise ValueError("not a surfopt batch manifest")
+            if not isinstance(data.get("entries"), dict):
+                raise ValueError("its entries are not a JSON object")
+            version = data.get("version", 0)
+            if not isinstance(version, int) or version > MANIFEST_VERSION:
+                raise ValueError(f"written by a newer surfopt (version {version!r})")
+            entries = {k: e for k, e in data["entries"].items() if isinstance(e, dict)}
+            bad = len(data["entries"]) - len(entries)
+            options = data.get("options", {})
+            self.entries = entries
+            self.options = dict(options) if isinstance(options, dict) else {}
+            if bad and warn is not None:
+                warn(f"{self.path}: {bad} damaged entries ignored; those inputs will be converted")
+        except (OSError, ValueError, UnicodeDecodeError) as exc:
+            self.entries, self.options = {}, {}
+            if warn is not None:
+                warn(f"{self.path}: ignored ({_short(exc)}); every input will be converted")
 
     def current(self, job: Job, digest: str, out_dir: Path) -> dict | None:
-        """The entry of ``job`` if it is still valid: same input bytes, same options, outputs
-        present (for a finished input). None means: convert it."""
+        """The entry of ``job`` if it is still valid: same input bytes, same options and, for a
+        finished input, every output present with the size and hash recorded. None means:
+        convert it."""
         e = self.entries.get(job.rel)
         if e is None or job.input_sha256 is None:
             return None
         if e.get("input_sha256") != job.input_sha256 or e.get("options_sha256") != digest:
             return None
         if e.get("status") == "done":
-            if sorted(e.get("outputs", [])) != sorted(job.output_list()):
+            recorded = e.get("output_files")
+            if not isinstance(recorded, dict) or sorted(recorded) != sorted(job.output_list()):
                 return None
-            if not all((out_dir / o).is_file() for o in job.output_list()):
-                return None
+            for rel, want in recorded.items():
+                if not isinstance(want, dict) or not outputs_match(out_dir / rel, want):
+                    return None
+        elif e.get("status") != "failed":
+            return None
         return e
+
+    def invalidate(self, rels) -> None:
+        """Drop the entries of ``rels`` and rewrite the file (before their outputs change)."""
+        rels = [r for r in rels if r in self.entries]
+        if rels:
+            for r in rels:
+                del self.entries[r]
+            self._write()
 
     def record(self, rel: str, entry: dict, options: dict, digest: str) -> None:
         """Store ``entry`` for ``rel`` and rewrite the manifest atomically."""
+        self.entries[rel] = entry
+        self.options[digest] = options
+        self._write()
+
+    def _write(self) -> None:
         from ... import __version__
         from ...export.files import write_atomic
 
-        self.entries[rel] = entry
-        self.options[digest] = options
         used = {e.get("options_sha256") for e in self.entries.values()}
         data = {
             "format": MANIFEST_FORMAT,
@@ -101,6 +130,26 @@ class Manifest:
             "entries": {k: self.entries[k] for k in sorted(self.entries)},
         }
         write_atomic(self.path, (json.dumps(data, indent=1) + "\n").encode())
+
+
+def output_record(path) -> dict:
+    """``{"size", "sha256"}`` of a written output, for the manifest."""
+    return {"size": os.stat(path).st_size, "sha256": file_sha256(path)}
+
+
+def outputs_match(path: Path, want: dict) -> bool:
+    """Whether the file at ``path`` still holds the bytes :func:`output_record` described."""
+    try:
+        if os.stat(path).st_size != want.get("size"):
+            return False
+        return file_sha256(path) == want.get("sha256")
+    except OSError:
+        return False
+
+
+def _short(exc: Exception) -> str:
+    text = str(exc).strip().splitlines()
+    return (text[0] if text else type(exc).__name__)[:120]
 
 
 def clean_stale_parts(out_dir) -> list[Path]:

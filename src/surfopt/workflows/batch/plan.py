@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import fnmatch
 import os
+import stat
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
 
@@ -43,7 +44,7 @@ def default_extensions() -> tuple[str, ...]:
     return tuple(sorted({e for exts in surf_io.EXTENSIONS.values() for e in exts}))
 
 
-def find_inputs(in_dir, pattern: str | None = None, exclude=()) -> list[Path]:
+def find_inputs(in_dir, pattern: str | None = None, exclude=(), notes=None) -> list[Path]:
     """Files under ``in_dir`` (recursively) to convert, sorted by their relative path.
 
     Parameters
@@ -55,6 +56,10 @@ def find_inputs(in_dir, pattern: str | None = None, exclude=()) -> list[Path]:
         extension an importer reads.
     exclude : iterable of Path
         Folders to leave out (the output folder, when it lies inside ``in_dir``).
+    notes : list, optional
+        Receives one line per candidate left out for safety: anything but a regular file (a
+        FIFO, a link to a device, a socket, a broken link; never opened) and every surfopt
+        output folder (a folder holding a surfopt manifest).
 
     Returns
     -------
@@ -64,9 +69,15 @@ def find_inputs(in_dir, pattern: str | None = None, exclude=()) -> list[Path]:
     root = Path(in_dir).resolve()
     excluded = {Path(e).resolve() for e in exclude}
     extensions = None if pattern else set(default_extensions())
+    notes = [] if notes is None else notes
     found = []
     for dirpath, dirnames, filenames in os.walk(root):
         here = Path(dirpath)
+        if MANIFEST_NAME in filenames and here != root:
+            # another batch's OUT_DIR: its meshes and pictures are not new inputs
+            notes.append(f"{here}: skipped, a surfopt output folder (holds {MANIFEST_NAME})")
+            dirnames[:] = []
+            continue
         dirnames[:] = sorted(
             d for d in dirnames if not d.startswith(".") and (here / d).resolve() not in excluded
         )
@@ -79,6 +90,15 @@ def find_inputs(in_dir, pattern: str | None = None, exclude=()) -> list[Path]:
                 if path.suffix.lower() not in extensions:
                     continue
             elif not (PurePosixPath(rel).match(pattern) or fnmatch.fnmatchcase(rel, pattern)):
+                continue
+            try:
+                regular = stat.S_ISREG(os.stat(path).st_mode)  # follows links, opens nothing
+            except OSError:
+                regular = False
+            if not regular:
+                notes.append(
+                    f"{path}: skipped, not a regular file (pipe, device, socket or broken link)"
+                )
                 continue
             found.append(path)
     return sorted(found, key=lambda p: p.relative_to(root).as_posix())

@@ -7,6 +7,7 @@ import time
 from pathlib import Path
 
 from ...exceptions import InputError, ParameterError
+from ...export.files import check_not_inputs
 from ...plots.batch import overview_png
 from ..convert import ConvertOptions
 from .executors import connect, default_workers, run_dask, run_local
@@ -18,6 +19,7 @@ from .manifest import (
     file_sha256,
     options_record,
     options_sha256,
+    output_record,
 )
 from .plan import (
     MANIFEST_NAME,
@@ -100,7 +102,15 @@ def run_batch(
     if out_root == in_root:
         raise ParameterError(f"-o: the output folder must differ from the input folder {in_root}")
 
-    paths = find_inputs(in_root, pattern, exclude=[out_root])
+    if (in_root / MANIFEST_NAME).exists():
+        raise InputError(
+            in_root, f"is a surfopt output folder (holds {MANIFEST_NAME}); give the inputs' folder"
+        )
+    notes: list = []
+    paths = find_inputs(in_root, pattern, exclude=[out_root], notes=notes)
+    if warn is not None:
+        for note in notes:
+            warn(note)
     if not paths:
         exts = " ".join(default_extensions())
         what = f"matches {pattern!r}" if pattern else f"has a known extension ({exts})"
@@ -114,11 +124,8 @@ def run_batch(
     rels = [p.relative_to(in_root).as_posix() for p in paths]
     names = output_names(rels, fmt, pictures)
     jobs = [Job(rel, p, names[rel]) for rel, p in zip(rels, paths, strict=True)]
-    inputs = {str(p) for p in paths}
-    for job in jobs:
-        for o in job.output_list():
-            if str(out_root / o) in inputs:
-                raise ParameterError(f"-o: output {out_root / o} would overwrite an input")
+    reserved = [out_root / n for n in (MANIFEST_NAME, SUMMARY_NAME, OVERVIEW_NAME)]
+    check_not_inputs([out_root / o for job in jobs for o in job.output_list()] + reserved, paths)
 
     record = options_record(options, fmt, pictures)
     digest = options_sha256(record)
@@ -144,6 +151,8 @@ def run_batch(
             else:
                 rows[job.rel] = _row(job, "failed", {}, entry.get("message", ""))
 
+        # Under-claim: no entry may vouch for outputs about to be rewritten.
+        manifest.invalidate([job.rel for job in todo])
         if progress is not None:
             progress.start(len(todo), [rows[r] for r in sorted(rows)])
         by_input = {str(job.input): job for job in todo}
@@ -161,6 +170,7 @@ def run_batch(
             }
             if outcome["ok"]:
                 entry["result"] = outcome["result"]
+                entry["output_files"] = _recorded(job, outcome, out_root)
                 row = _row(job, "done", outcome["result"], "")
                 unseen = [o for o in job.output_list() if not (out_root / o).is_file()]
                 if unseen and warn is not None and not warned:
@@ -170,9 +180,13 @@ def run_batch(
                         "visible here: is OUT_DIR on a filesystem all machines share?"
                     )
             else:
-                entry["message"] = outcome["message"]
+                message = outcome["message"]
+                stale = remove_outputs(job, out_root)
+                if stale:
+                    message += f" (its earlier outputs were removed: {', '.join(stale)})"
+                entry["message"] = message
                 entry["deterministic"] = bool(outcome.get("deterministic"))
-                row = _row(job, "failed", {}, outcome["message"])
+                row = _row(job, "failed", {}, message)
                 row["traceback"] = outcome.get("traceback")
             if job.input_sha256 is not None:
                 manifest.record(job.rel, entry, record, digest)
@@ -228,3 +242,34 @@ def _check_options(options: ConvertOptions) -> None:
     if options.n is not None and options.n < 3:
         raise ParameterError(f"-n must be at least 3, got {options.n}")
     registry.get(options.method or DEFAULT_METHOD)
+
+
+def _recorded(job: Job, outcome: dict, out_root: Path) -> dict:
+    """``{rel: {"size", "sha256"}}`` of a finished job's outputs: as the worker reported them
+    (the bytes it committed), else as read here."""
+    told = outcome.get("outputs") or {}
+    out = {}
+    for rel in job.output_list():
+        rec = told.get(str(out_root / rel))
+        if rec is None:
+            try:
+                rec = output_record(out_root / rel)
+            except OSError:
+                continue  # not visible here: the entry will not vouch for it
+        out[rel] = rec
+    return out
+
+
+def remove_outputs(job: Job, out_root: Path) -> list[str]:
+    """Delete the outputs an earlier run wrote for ``job`` (whose input now fails), so OUT_DIR
+    never holds a mesh of an input that no longer converts. Returns their relative paths."""
+    gone = []
+    for rel in job.output_list():
+        try:
+            (out_root / rel).unlink()
+            gone.append(rel)
+        except FileNotFoundError:
+            pass
+        except OSError:
+            pass
+    return gone
