@@ -91,3 +91,79 @@ def test_export_by_extension(small_result, tmp_path):
     assert len(trimesh.load(tmp_path / "m.ply", process=False).vertices) == 40
     with pytest.raises(surfopt.ParameterError, match="unsupported output type"):
         surfopt.export(mesh, tmp_path / "m.stl")
+
+
+# ----------------------------------------------------------------------------------------------
+# One commit for all of a result's files (issue 10, items 1 and 4)
+
+
+def test_write_outputs_is_all_or_none(tmp_path, monkeypatch):
+    """A rename failing half-way puts back what was there and leaves no new file behind."""
+    import os
+
+    from surfopt.export.files import WriteError, write_outputs
+
+    a, b, c = tmp_path / "a.ply", tmp_path / "b.json", tmp_path / "c.png"
+    a.write_bytes(b"old mesh")
+    real = os.replace
+    calls = []
+
+    def flaky(src, dst):
+        calls.append(dst)
+        if str(dst) == str(c):
+            raise OSError(28, "No space left on device")
+        return real(src, dst)
+
+    monkeypatch.setattr(os, "replace", flaky)
+    with pytest.raises(WriteError, match=r"c\.png: cannot be written \(No space left"):
+        write_outputs({a: b"new mesh", b: b"{}", c: b"png"})
+    monkeypatch.setattr(os, "replace", real)
+    assert str(c) in map(str, calls)  # the failure came after a and b were renamed
+    assert a.read_bytes() == b"old mesh"
+    assert not b.exists() and not c.exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.ply"]  # no temporaries
+    assert write_outputs({a: b"new", b: b"{}"}) == [a, b]
+    assert a.read_bytes() == b"new" and b.read_bytes() == b"{}"
+
+
+def test_every_name_is_checked_before_anything_is_written(tmp_path):
+    import os
+
+    from surfopt.exceptions import InputError
+    from surfopt.export.files import name_max, write_outputs
+
+    long = tmp_path / ("r" * (name_max(tmp_path) - 8) + ".json")
+    with pytest.raises(InputError, match="longer than this file system allows"):
+        write_outputs({tmp_path / "m.ply": b"mesh", long: b"{}"})
+    with pytest.raises(InputError, match="does not exist"):
+        write_outputs({tmp_path / "m.ply": b"mesh", tmp_path / "no" / "r.json": b"{}"})
+    assert os.listdir(tmp_path) == []
+
+
+def test_an_output_is_never_an_input(tmp_path):
+    import os
+
+    from surfopt.exceptions import ParameterError
+    from surfopt.export.files import check_not_inputs, write_outputs
+
+    face = tmp_path / "face.ply"
+    face.write_bytes(b"scan")
+    os.link(face, tmp_path / "hard.ply")
+    os.symlink(face, tmp_path / "soft.ply")
+    (tmp_path / "d").mkdir()
+    same = [
+        face,
+        tmp_path / "d" / ".." / "face.ply",
+        tmp_path / "face.PLY",  # a case-insensitive file system makes these one file
+        tmp_path / "hard.ply",
+        tmp_path / "soft.ply",
+    ]
+    for out in same:
+        with pytest.raises(ParameterError, match="would overwrite the input"):
+            check_not_inputs([tmp_path / "ok.json", out], [face])
+        with pytest.raises(ParameterError, match="would overwrite the input"):
+            write_outputs({out: b"mesh"}, inputs=[face])
+    with pytest.raises(ParameterError, match="given twice"):
+        check_not_inputs([tmp_path / "m.ply", tmp_path / "M.ply"], [face])
+    check_not_inputs([tmp_path / "m.ply", tmp_path / "d" / "face.ply"], [face])
+    assert face.read_bytes() == b"scan"

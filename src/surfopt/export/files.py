@@ -230,7 +230,8 @@ def write_outputs(files: dict, *, inputs=()) -> list[Path]:
         for p, _ in items:
             current = p
             backups[p] = _backup(p)
-            os.replace(parts.pop(p), p)
+            os.replace(parts[p], p)
+            del parts[p]
             done.append(p)
     except BaseException as exc:
         for tmp in parts.values():

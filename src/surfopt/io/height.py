@@ -167,6 +167,13 @@ def read_height(
     z = arr.astype(np.float64)
     if not np.isfinite(z).any():
         raise InputError(path, "has no finite values (all NaN or inf)")
+    keep = np.isfinite(z) if invalid_value is None else np.isfinite(z) & (z != invalid_value)
+    with np.errstate(over="ignore", invalid="ignore"):
+        top = float(np.max(np.abs(z[keep]), initial=0.0)) * abs(float(z_scale))
+    if np.isfinite(float(z_scale)) and not np.isfinite(top):
+        raise InputError(
+            path, f"heights overflow float64 once multiplied by --z-scale {float(z_scale):g}"
+        )
     surface = GridSurface.from_array(
         z,
         spacing=parse_spacing(spacing),
