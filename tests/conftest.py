@@ -84,3 +84,24 @@ def crashy(task):
         os._exit(3)
     time.sleep(0.05)
     return {"ok": True, "result": {"input": task["input"]}, "pid": os.getpid()}
+
+
+def batch_cli(*args, timeout=240):
+    """``surfopt batch ARGS`` as a separate process (the console script of this interpreter)."""
+    import subprocess
+    import sys
+
+    exe = str(Path(sys.executable).parent / "surfopt")
+    return subprocess.run(
+        [exe, "batch", *map(str, args)], capture_output=True, text=True, timeout=timeout
+    )
+
+
+def small_inputs(folder: Path, names, seed: int = 1, shape=(40, 50)) -> Path:
+    """``.npy`` random surfaces at ``folder/name`` for each name (folders created)."""
+    rng = np.random.default_rng(seed)
+    for name in names:
+        p = folder / name
+        p.parent.mkdir(parents=True, exist_ok=True)
+        np.save(p, rng.normal(size=shape).cumsum(0).cumsum(1) / 10 + rng.normal(size=shape))
+    return folder

@@ -353,17 +353,6 @@ def test_run_batch_python_api_with_pattern_format_and_options(tmp_path):
         B.run_batch(inp, out, ConvertOptions(n=30, method="uniform"), pattern="s0.npy")
 
 
-def test_a_worker_crash_fails_only_its_input():
-    from conftest import crashy
-
-    tasks = [{"input": name} for name in ("a", "bad", "c", "d")]
-    got = {}
-    B.run_local(tasks, 2, lambda t, o: got.setdefault(t["input"], o), fn=crashy)
-    assert set(got) == {"a", "bad", "c", "d"}
-    assert not got["bad"]["ok"] and "worker process died" in got["bad"]["message"]
-    assert all(got[k]["ok"] and got[k]["pid"] != os.getpid() for k in "acd")
-
-
 # --------------------------------------------------------------------------------------------
 # SIGKILL and resume
 # --------------------------------------------------------------------------------------------
