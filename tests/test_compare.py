@@ -193,3 +193,38 @@ def test_jacksboro_crop_smoke(jacksboro, tmp_path):
     assert by["greedy"].score.sse < by["uniform"].score.sse
     paths = cmp.write_outputs(tmp_path / "j", s, runs, input_name="jacksboro crop")
     assert {p.name for p in paths} == {"compare.md", "compare.csv", "meshes.png", "errors.png"}
+
+
+def test_help_and_behaviour_agree_on_unknown_methods(tmp_path):
+    # issue 10: the help promised unknown methods were skipped while they aborted the run
+    help_text = " ".join(run("compare", "--help").output.split())
+    assert "An unknown method name is an error before any work" in help_text
+    np.save(tmp_path / "s.npy", smooth(12, 12))
+    out = tmp_path / "cmp"
+    res = run("compare", tmp_path / "s.npy", "-o", out, "-n", 10, "--methods", "uniform,nosuch")
+    assert res.exit_code != 0 and res.stderr.count("\n") == 1
+    assert "unknown method 'nosuch'" in res.stderr and "compare: uniform" not in res.stderr
+    assert not out.exists()
+
+
+def test_compare_never_overwrites_its_input(tmp_path):
+    import imageio.v3 as iio
+
+    z = (smooth(16, 16) * 1000 + 30000).astype(np.uint16)
+    iio.imwrite(tmp_path / "errors.png", z)  # the name of one of compare's pictures
+    before = (tmp_path / "errors.png").read_bytes()
+    res = run("compare", tmp_path / "errors.png", "-o", tmp_path, "-n", 10, "--methods", "uniform")
+    assert res.exit_code != 0 and res.stderr.count("\n") == 1
+    assert "would overwrite the input" in res.stderr
+    assert (tmp_path / "errors.png").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["errors.png"]
+
+
+def test_compare_budget_errors_name_the_file(tmp_path):
+    np.save(tmp_path / "s.npy", smooth(12, 12))
+    res = run(
+        "compare", tmp_path / "s.npy", "-o", tmp_path / "c", "-n", 1000, "--methods", "uniform"
+    )
+    assert res.stderr.strip() == (
+        f"surfopt: error: {tmp_path / 's.npy'}: n = 1000 exceeds the 144 valid grid points"
+    )

@@ -122,3 +122,28 @@ def test_bad_grids_name_the_file(tmp_path):
     np.save(tmp_path / "ok.npy", np.zeros((3, 3)))
     with pytest.raises(InputError, match="spacing"):
         read_surface(tmp_path / "ok.npy", spacing="a,b")
+
+
+def test_only_regular_files_are_read(tmp_path):
+    """A FIFO or a link to /dev/zero is refused by name and never opened (issue 10 item 9)."""
+    import os
+
+    from surfopt.exceptions import InputError
+    from surfopt.io import read_surface
+
+    os.mkfifo(tmp_path / "pipe.npy")
+    os.symlink("/dev/zero", tmp_path / "zero.png")
+    for name in ("pipe.npy", "zero.png"):
+        with pytest.raises(InputError, match=f"{name}: is not a regular file"):
+            read_surface(tmp_path / name)
+
+
+def test_key_applies_to_npz_only(tmp_path):
+    from surfopt.exceptions import InputError
+    from surfopt.io import read_surface
+
+    np.save(tmp_path / "a.npy", np.zeros((4, 4)))
+    with pytest.raises(InputError, match=r"a\.npy: --key 'z' names an array of an \.npz"):
+        read_surface(tmp_path / "a.npy", key="z")
+    np.savez(tmp_path / "b.npz", z=np.arange(16.0).reshape(4, 4), w=np.zeros((4, 4)))
+    assert read_surface(tmp_path / "b.npz", key="z").z[3, 3] == 15.0
