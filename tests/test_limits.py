@@ -56,7 +56,7 @@ def test_coordinate_limits():
     z = np.ones((4, 4))
     assert coordinate_problem(GridSurface.from_array(z, spacing=(1e30, 1e30))) is None
     assert "float32" in coordinate_problem(GridSurface.from_array(z, spacing=(2e38, 2e38)))
-    assert "float64" in coordinate_problem(GridSurface.from_array(z, spacing=(1e307, 1e307)))
+    assert "float64" in coordinate_problem(GridSurface.from_array(z, spacing=(1e308, 1e308)))
     tiny = GridSurface.from_array(z, kind="range", intrinsics=Intrinsics(1e-320, 1.0, 1.0, 1.0))
     assert coordinate_problem(tiny) is not None
     assert np.abs(_all_world(GridSurface.from_array(z, spacing=(1e37, 1)))).max() < F32_MAX
