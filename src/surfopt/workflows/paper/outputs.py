@@ -44,20 +44,22 @@ def summary_markdown(name: str, results: dict) -> str:
 
 
 def write_outputs(name: str, results: dict, out: Path, *, figures: bool = True):
-    """``results.json``, ``summary.md`` and (with ``figures``) the PNGs, each written atomically."""
-    from ...export.files import write_atomic
+    """``results.json``, ``summary.md`` and (with ``figures``) the PNGs, all or none."""
+    from ...export.files import write_outputs as commit
 
-    write_atomic(out / "results.json", json.dumps(results, indent=1).encode())
-    write_atomic(out / "summary.md", summary_markdown(name, results).encode())
-    if not figures:
-        return
-    from ...plots.paper import convergence_png, points_png, surface_png
+    files = {
+        out / "results.json": json.dumps(results, indent=1).encode(),
+        out / "summary.md": summary_markdown(name, results).encode(),
+    }
+    if figures:
+        from ...plots.paper import convergence_png, points_png, surface_png
 
-    exp = experiment(name)
-    write_atomic(out / "convergence.png", convergence_png(exp, results))
-    write_atomic(out / "points.png", points_png(exp, results))
-    if exp.surface is not None:
-        write_atomic(out / "surface.png", surface_png(exp, results))
+        exp = experiment(name)
+        files[out / "convergence.png"] = convergence_png(exp, results)
+        files[out / "points.png"] = points_png(exp, results)
+        if exp.surface is not None:
+            files[out / "surface.png"] = surface_png(exp, results)
+    return commit(files)
 
 
 def write_readme_section(root, experiments=EXPERIMENTS, *, rel: str = "docs/paper") -> Path:
