@@ -132,7 +132,7 @@ def test_every_name_is_checked_before_anything_is_written(tmp_path):
     from surfopt.exceptions import InputError
     from surfopt.export.files import name_max, write_outputs
 
-    long = tmp_path / ("r" * (name_max(tmp_path) - 8) + ".json")
+    long = tmp_path / ("r" * (name_max(tmp_path) - 12) + ".json")
     with pytest.raises(InputError, match="longer than this file system allows"):
         write_outputs({tmp_path / "m.ply": b"mesh", long: b"{}"})
     with pytest.raises(InputError, match="does not exist"):

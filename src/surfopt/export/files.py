@@ -60,6 +60,15 @@ def check_writable(path, extensions=None) -> Path:
         raise ParameterError(
             f"{p}: unsupported output type {p.suffix or '(none)'!r}; use {' or '.join(extensions)}"
         )
+    parent = p.parent if str(p.parent) else Path(".")
+    limit = name_max(parent if parent.is_dir() else Path("."))
+    # the temporary names add a dot, 8 random characters and ".part" (".old.part": a backup)
+    if len(os.fsencode(_part_prefix(p.name))) + 8 + len(".old" + PART_SUFFIX) > limit:
+        raise InputError(
+            p,
+            "cannot be written: file name longer than this file system allows "
+            f"({limit} bytes, less room for the temporary name)",
+        )
     if p.is_dir():
         raise InputError(p, "is a folder; give a file name")
     parent = p.parent if str(p.parent) else Path(".")
@@ -67,13 +76,6 @@ def check_writable(path, extensions=None) -> Path:
         raise InputError(p, f"cannot be written: folder {parent} does not exist")
     if not os.access(parent, os.W_OK):
         raise InputError(p, f"cannot be written: folder {parent} is not writable")
-    limit = name_max(parent)
-    # the temporary name adds a dot, 8 random characters and ".part"
-    if len(os.fsencode(_part_prefix(p.name))) + 8 + len(PART_SUFFIX) > limit:
-        raise InputError(
-            p,
-            f"cannot be written: file name longer than this file system allows ({limit} bytes, less room for the temporary name)",
-        )
     return p
 
 
