@@ -109,3 +109,14 @@ def test_budget_errors_in_the_summary_name_the_file(tmp_path):
     msg = rows["small.npy"]["message"]
     assert rows["small.npy"]["status"] == "failed"
     assert msg == f"{inp / 'small.npy'}: n = 30 exceeds the 20 valid grid points"
+
+
+def test_a_failing_input_loses_the_picture_of_an_earlier_run_too(tmp_path):
+    inp = small_inputs(tmp_path / "in", ["a.npy"], shape=(12, 14))
+    out = tmp_path / "out"
+    B.run_batch(inp, out, OPTS, workers=1, pictures=True)
+    assert (out / "a.png").is_file()
+    (inp / "a.npy").write_bytes(b"not numpy")
+    rows, _ = _run(inp, out)  # without --pictures now
+    assert "a.ply, a.json, a.png" in rows["a.npy"]["message"]
+    assert not any((out / n).exists() for n in ("a.ply", "a.json", "a.png"))

@@ -101,6 +101,12 @@ class Manifest:
             return None
         return e
 
+    def recorded_outputs(self, rel: str) -> list[str]:
+        """The output paths (relative to OUT_DIR) the entry of ``rel`` lists, if any."""
+        e = self.entries.get(rel)
+        outs = e.get("outputs") if isinstance(e, dict) else None
+        return [o for o in outs if isinstance(o, str)] if isinstance(outs, list) else []
+
     def invalidate(self, rels) -> None:
         """Drop the entries of ``rels`` and rewrite the file (before their outputs change)."""
         rels = [r for r in rels if r in self.entries]

@@ -24,6 +24,7 @@ from .manifest import (
 from .plan import (
     MANIFEST_NAME,
     OVERVIEW_NAME,
+    RESERVED,
     SUMMARY_NAME,
     Job,
     default_extensions,
@@ -152,6 +153,7 @@ def run_batch(
                 rows[job.rel] = _row(job, "failed", {}, entry.get("message", ""))
 
         # Under-claim: no entry may vouch for outputs about to be rewritten.
+        previous = {job.rel: manifest.recorded_outputs(job.rel) for job in todo}
         manifest.invalidate([job.rel for job in todo])
         if progress is not None:
             progress.start(len(todo), [rows[r] for r in sorted(rows)])
@@ -181,7 +183,7 @@ def run_batch(
                     )
             else:
                 message = outcome["message"]
-                stale = remove_outputs(job, out_root)
+                stale = remove_outputs(job, out_root, previous.get(job.rel, ()))
                 if stale:
                     message += f" (its earlier outputs were removed: {', '.join(stale)})"
                 entry["message"] = message
@@ -260,16 +262,25 @@ def _recorded(job: Job, outcome: dict, out_root: Path) -> dict:
     return out
 
 
-def remove_outputs(job: Job, out_root: Path) -> list[str]:
-    """Delete the outputs an earlier run wrote for ``job`` (whose input now fails), so OUT_DIR
-    never holds a mesh of an input that no longer converts. Returns their relative paths."""
+def remove_outputs(job: Job, out_root: Path, earlier=()) -> list[str]:
+    """Delete the outputs an earlier run wrote for ``job`` (whose input now fails): those at its
+    output names now, and those its old manifest entry listed (a picture of a run with
+    ``--pictures``), so OUT_DIR never holds a mesh of an input that no longer converts.
+
+    Returns
+    -------
+    list of str
+        The relative paths removed.
+    """
+    root = out_root.resolve()
     gone = []
-    for rel in job.output_list():
+    for rel in dict.fromkeys([*job.output_list(), *earlier]):
+        p = (out_root / rel).resolve()
+        if root not in p.parents or p.name in RESERVED:
+            continue  # a hand-edited manifest must not delete anything outside OUT_DIR
         try:
-            (out_root / rel).unlink()
+            p.unlink()
             gone.append(rel)
-        except FileNotFoundError:
-            pass
         except OSError:
             pass
     return gone
