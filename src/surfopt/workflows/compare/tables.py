@@ -67,15 +67,8 @@ def markdown_table(rows) -> str:
     return "\n".join(lines) + "\n"
 
 
-SCORING_NOTE = """\
-Scoring (`surfopt.evaluation.meshscore`, the same for every method): vertical error `z - mesh` at every
-valid grid point, where a point takes the height of the triangle whose (x, y) projection covers
-it. *gaps*: valid grid points no triangle covers; each is penalised with the mesh height of the
-nearest covered grid point (its squared error is in the SSE). *folds*: triangles oriented against
-the mesh's net (x, y) orientation; *overlaps*: valid points covered by more than one triangle
-(scored with the worst of them). *seconds*: the method's own run, after a warm-up on a tiny
-grid (no JIT compilation); a decimator's target face count is calibrated until its vertex count
-is within 1 % of n, and the calibration runs are shown apart."""
+#: How every method is scored, for ``compare.md`` (the prose lives in ``scoring_note.md``).
+SCORING_NOTE = (Path(__file__).parent / "scoring_note.md").read_text(encoding="utf-8").rstrip("\n")
 
 
 def markdown_report(
