@@ -34,22 +34,33 @@ def height_problem(surface) -> str | None:
     str or None
         A few words (no file name), e.g. ``"heights up to 1e+39 do not fit ..."``.
     """
-    z = np.asarray(surface.z)[np.asarray(surface.valid, dtype=bool)]
-    if z.size == 0:
+    lo, hi, count = _valid_range(surface)
+    if count == 0:
         return None
-    if not np.isfinite(z).all():
+    if not (np.isfinite(lo) and np.isfinite(hi)):
         return "heights overflow float64 (infinite after scaling; lower --z-scale / --depth-scale)"
-    big = float(np.max(np.abs(z)))
+    big = max(abs(lo), abs(hi))
     if big > F32_MAX:
         return (
             f"heights up to {big:.3g} do not fit the float32 of a mesh file (at most {F32_MAX:.2g})"
         )
-    span = float(np.max(z)) - float(np.min(z))
+    span = hi - lo
     with np.errstate(over="ignore"):
-        worst = span * span * z.size
+        worst = span * span * count
     if not (np.isfinite(span) and np.isfinite(worst) and worst < F64_MAX / 64):
         return f"heights span {span:.3g}: their squared errors would overflow float64"
     return None
+
+
+def _valid_range(surface) -> tuple[float, float, int]:
+    """Smallest and largest valid height and the valid count, without copying the grid
+    (invalid cells hold NaN; a valid ±inf shows as an infinite bound)."""
+    count = int(np.count_nonzero(surface.valid))
+    if count == 0:
+        return 0.0, 0.0, 0
+    z = np.asarray(surface.z)
+    with np.errstate(invalid="ignore"):
+        return float(np.nanmin(z)), float(np.nanmax(z)), count
 
 
 def world_extent(surface) -> float:
@@ -64,8 +75,8 @@ def world_extent(surface) -> float:
         ``inf`` when a coordinate overflows float64.
     """
     H, W = surface.shape
-    z = np.asarray(surface.z)[np.asarray(surface.valid, dtype=bool)]
-    zmax = float(np.max(np.abs(z))) if z.size else 0.0
+    lo, hi, count = _valid_range(surface)
+    zmax = max(abs(lo), abs(hi)) if count else 0.0
     with np.errstate(over="ignore", invalid="ignore", divide="ignore"):
         if surface.kind == "range":
             k = surface.intrinsics

@@ -139,6 +139,8 @@ def _shape_problem(surface: GridSurface) -> str | None:
     """Why the valid points cannot carry a triangle mesh (fewer than 3, or all on one line)."""
     import numpy as np
 
+    if np.count_nonzero(surface.valid) > max(surface.shape):
+        return None  # a line meets at most max(H, W) grid points
     r, c = np.nonzero(surface.valid)
     if len(r) < 3:
         return f"has {len(r)} valid points; a mesh needs at least 3 that are not on one line"
