@@ -7,7 +7,7 @@
 from __future__ import annotations
 
 from .bundle import Bundle, ExportOptions, bundle, companion_paths
-from .files import check_writable, export, write_atomic
+from .files import check_not_inputs, check_writable, export, write_atomic, write_outputs
 from .mesh import (
     MESH_WRITERS,
     glb_bytes,
@@ -37,4 +37,6 @@ __all__ = [
     "stl_bytes",
     "terrain_bytes",
     "write_atomic",
+    "write_outputs",
+    "check_not_inputs",
 ]

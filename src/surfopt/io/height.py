@@ -39,6 +39,11 @@ def load_array(path: Path, key: str | None = None) -> np.ndarray:
         For rasters with no-data (TIFF ``GDAL_NODATA`` tag, mask): float64 with NaN there.
     """
     ext = path.suffix.lower()
+    if key is not None and ext != ".npz":
+        raise InputError(
+            path,
+            f"--key {key!r} names an array of an .npz archive; this is a {ext or 'file without extension'}",
+        )
     if ext in RASTER_EXTENSIONS:
         band = load_band(path, allow_geographic=True)  # the values only: any CRS will do
         if band.valid.all():
@@ -235,9 +240,16 @@ def read_height(
         z[~valid] = np.nan
     if not np.isfinite(z).any():
         raise InputError(path, "has no finite values (all NaN, inf or no data)")
+    keep = np.isfinite(z) if invalid_value is None else np.isfinite(z) & (z != invalid_value)
+    with np.errstate(over="ignore", invalid="ignore"):
+        top = float(np.max(np.abs(z[keep]), initial=0.0)) * abs(float(z_scale))
+    if np.isfinite(float(z_scale)) and not np.isfinite(top):
+        raise InputError(
+            path, f"heights overflow float64 once multiplied by --z-scale {float(z_scale):g}"
+        )
     if not geo:
         geo = {"spacing": parse_spacing(spacing), "origin": origin}
-    return GridSurface.from_array(
+    surface = GridSurface.from_array(
         z,
         kind="height",
         invalid_value=invalid_value,
@@ -245,6 +257,7 @@ def read_height(
         metadata={"source": str(path), "dtype": str(arr.dtype)},
         **geo,
     )
+    return surface
 
 
 def _georef(band: Band) -> dict:
