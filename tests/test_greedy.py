@@ -145,8 +145,8 @@ def test_optimize_method_returns_exactly_n_with_its_own_triangles():
     rng = np.random.default_rng(13)
     s = GridSurface.from_array(random_surface(rng, 30, 35))
     v, tris, e = greedy_insert(s, 80)
-    r = surfopt.optimize(s, 80, method="greedy", time_limit=1e-6)  # budget ignored: exactly n
-    assert r.n_vertices == 80
+    r = surfopt.optimize(s, 80, method="greedy")
+    assert r.n_vertices == 80 and r.info["stopped_by"] == "completed"
     assert r.sse == pytest.approx(e, rel=1e-9)
     # finalize re-indexed the same triangles
     ours = {tuple(sorted(map(tuple, v[t]))) for t in tris}
@@ -156,7 +156,51 @@ def test_optimize_method_returns_exactly_n_with_its_own_triangles():
     assert 5 <= len(h) <= 30
     assert np.all(np.diff(h[:, 0]) >= 0) and h[0, 0] == 0 and h[-1, 0] == 80 - 4
     assert r.evaluations == 76
-    assert surfopt.optimize(s, 80, method="greedy").vertices_rc.tolist() == r.vertices_rc.tolist()
+    # A budget that does not bind changes nothing.
+    same = surfopt.optimize(s, 80, method="greedy", max_evaluations=76, time_limit=60)
+    assert same.vertices_rc.tolist() == r.vertices_rc.tolist()
+    assert same.info["stopped_by"] == "completed"
+
+
+def _top_up_naive(s, v, n):
+    """The documented rule by brute force: the valid non-vertices of largest abs error on the
+    Delaunay mesh of ``v`` (ties: row-major), appended until n points."""
+    from scipy.interpolate import LinearNDInterpolator
+
+    H, W = s.shape
+    f = LinearNDInterpolator(v[:, ::-1].astype(float), s.z[v[:, 0], v[:, 1]])
+    rr, cc = np.mgrid[0:H, 0:W]
+    err = np.abs(f(cc.ravel().astype(float), rr.ravel().astype(float)) - s.z.ravel())
+    err[~s.valid.ravel()] = -1
+    err[v[:, 0] * W + v[:, 1]] = -np.inf
+    order = sorted(range(H * W), key=lambda i: (-err[i], i))
+    extra = np.array(order[: n - len(v)])
+    return np.r_[v, np.c_[extra // W, extra % W]]
+
+
+def test_an_evaluation_budget_cuts_greedy_short_and_tops_up_to_n():
+    rng = np.random.default_rng(14)
+    s = GridSurface.from_array(random_surface(rng, 30, 35))
+    n, budget = 90, 30
+    r = surfopt.optimize(s, n, method="greedy", max_evaluations=budget)
+    assert r.info["stopped_by"] == "max_evaluations" and r.info["topped_up"] == n - 4 - budget
+    assert r.n_vertices == n and len(np.unique(r.vertices_rc, axis=0)) == n
+    assert r.evaluations == budget
+    # The first 4 + budget points are greedy's prefix; the rest follow the top-up rule.
+    prefix, _, _ = greedy_insert(s, 4 + budget)
+    want = _top_up_naive(s, prefix, n)
+    assert {tuple(p) for p in r.vertices_rc} == {tuple(p) for p in want}
+    assert r.sse == pytest.approx(surfopt.sse(s, r.vertices_rc), rel=1e-12)
+
+
+def test_a_time_limit_cuts_greedy_short_and_still_gives_n_valid_points():
+    rng = np.random.default_rng(16)
+    z = random_surface(rng, 60, 70, holes=True)
+    s = GridSurface.from_array(z)
+    r = surfopt.optimize(s, 600, method="greedy", time_limit=1e-9)
+    assert r.info["stopped_by"] == "time_limit" and r.info["topped_up"] > 0
+    assert r.n_vertices == 600 and len(np.unique(r.vertices_rc, axis=0)) == 600
+    assert s.valid[r.vertices_rc[:, 0], r.vertices_rc[:, 1]].all()
 
 
 def test_max_error_threshold_stops_at_the_first_mesh_below_it():

@@ -13,8 +13,11 @@ from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize.greedy import greedy_insert
 from surfopt.optimize.oax import OAX, orthogonal_array
-from surfopt.optimize.practical import Individual, Practical, _Budget
-from surfopt.optimize.problem import Problem, Termination, hull_points
+from surfopt.optimize.budget import Termination
+from surfopt.optimize.ega.crossover import IncrementalChildren, cross
+from surfopt.optimize.ega.individual import Individual
+from surfopt.optimize.ega.practical import Practical
+from surfopt.optimize.problem import Problem, hull_points
 from test_engine import assert_regular
 from test_tin import assert_delaunay
 
@@ -110,7 +113,8 @@ def test_oax_children_are_the_paper_assembly_built_incrementally():
     n = 60
     p = Problem(s, n)
     rng = np.random.default_rng(0)
-    opt = Practical(p, rng, _Budget(Termination(max_evaluations=10**9)), population=2)
+    budget = Termination(max_evaluations=10**9)
+    opt = Practical(p, rng, budget, population=2)
     seeds = opt.seeds()
     a, b = seeds[0], seeds[1]
     m1, m2 = a.mask(), b.mask()
@@ -118,9 +122,11 @@ def test_oax_children_are_the_paper_assembly_built_incrementally():
     segs = op.segments(m1, m2)
     assert len(segs) >= 2
     L = orthogonal_array(len(segs))
-    bstart = np.array([q for q, _ in segs])
+    build = IncrementalChildren(op, a, m1, m2, segs, budget)
+    spent = budget.evaluations
     for row in L[1:]:
-        child = opt._child(a, m1, m2, segs, row, bstart)
+        child, y = build(row)
+        assert y == child.sse
         want = op.assemble(m1, m2, segs, row)
         np.testing.assert_array_equal(child.mask(), want)
         assert child.mask().sum() == n
@@ -130,9 +136,35 @@ def test_oax_children_are_the_paper_assembly_built_incrementally():
         ref = Tin(s, pts, canonical=True)
         assert child.sse == pytest.approx(ref.sse(), rel=1e-9)
         assert_regular(child.tin.vertices_rc(), child.tin.triangles())
+    assert budget.evaluations == spent + len(L) - 1  # one evaluation per child built
     # The parents are untouched by building children from them.
     np.testing.assert_array_equal(a.mask(), m1)
     assert isinstance(a, Individual) and a.sse == pytest.approx(a.tin.sse(), rel=1e-12)
+
+
+def test_incremental_oax_picks_the_children_the_mask_operator_picks():
+    """The practical optimizer's OAX is the shared operator: same experiments, fitness,
+    children as the paper's mask-based OAX scoring each assembled mask afresh."""
+    s = smooth_surface(48, 24, 24)
+    p = Problem(s, 60)
+    opt = Practical(p, np.random.default_rng(1), Termination(max_evaluations=10**9), population=2)
+    a, b = sorted(opt.seeds(), key=lambda i: i.sse)
+    m1, m2 = a.mask(), b.mask()
+    op = OAX(s.shape, 2)
+    W = s.shape[1]
+
+    def fresh(mask):
+        idx = np.flatnonzero(mask)
+        return Tin(s, np.c_[idx // W, idx % W], canonical=True).sse()
+
+    ref = op(m1, m2, fresh, a.sse, b.sse)
+    kids, best_exp = cross(op, a, b, Termination(max_evaluations=10**9))
+    assert ref is not None and len(kids) == len(ref.children)
+    for kid, (mask, y) in zip(kids, ref.children):
+        np.testing.assert_array_equal(kid.mask(), mask)
+        assert kid.sse == pytest.approx(y, rel=1e-9)
+    t = int(np.argmin(ref.y))
+    np.testing.assert_array_equal(best_exp.mask(), ref.experiments[t])
 
 
 def test_ega_is_the_default_and_its_presets_dispatch():

@@ -12,7 +12,8 @@ from surfopt.evaluation.eq1 import evaluate
 from surfopt.evaluation.meshscore import score_result
 from surfopt.exceptions import ParameterError
 from surfopt.optimize import optimize
-from surfopt.optimize.refine import check_options, parse_spec
+from surfopt.optimize.refine import check_options
+from surfopt.optimize.spec import parse_spec
 
 
 @pytest.fixture(scope="module")

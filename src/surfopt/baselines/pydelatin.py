@@ -13,19 +13,23 @@ exactly ``n`` valid points, deterministically:
    its first ``m`` points hold ``n`` valid ones.
 3. Points on no-data cells are dropped; the fixed points (the hull of the valid points) are put
    first; the others follow in pydelatin's insertion order, cut at ``n``.
-4. If fewer than ``n`` remain (pydelatin's mesh became exact earlier, as on a plane), the missing
-   ones are the valid points of largest absolute error on the Delaunay triangulation of the kept
-   ones (ties: row-major order), in one batch.
+4. If fewer than ``n`` remain (pydelatin's mesh became exact earlier, as on a plane, or the
+   budget cut it short), the missing ones are the valid points of largest absolute error on the
+   Delaunay triangulation of the kept ones (ties: row-major order), in one batch
+   (:func:`surfopt.optimize.fill.top_up`).
 
-``Result.info`` records how many points each step dropped or added.
+The budget: each point pydelatin inserts is one evaluation, so ``max_evaluations`` caps ``m``;
+one pydelatin call cannot be interrupted, so a time limit is checked before each call (step 2
+makes a second call only when the first fell short on no-data cells). ``Result.info`` records
+how many points each step dropped or added, and ``stopped_by``.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..evaluation.eq1 import evaluate
 from ..exceptions import ParameterError
+from ..optimize.fill import top_up
 from ..optimize.problem import Problem, Result
 from ..optimize.registry import register
 
@@ -78,7 +82,7 @@ def pydelatin_points(surface, m: int) -> np.ndarray:
     return np.c_[rows, cols]
 
 
-def _valid_points(surface, n: int, max_runs: int = 8):
+def _valid_points(surface, n: int, termination=None, max_runs: int = 8):
     """pydelatin's points on valid cells, from a run long enough to hold ``n`` of them.
 
     Returns
@@ -89,43 +93,48 @@ def _valid_points(surface, n: int, max_runs: int = 8):
         Points of the last run (valid or not).
     runs : int
     """
-    m = n
+    cap = None if termination is None else termination.max_evaluations
+    m = n if cap is None else max(min(n, cap), 3)
     total = surface.n_points
     run = 0
+    pts = np.zeros((0, 2), np.int64)
+    ok = pts
     while run < max_runs:
+        if run and termination is not None and termination.done():
+            break
         run += 1
         pts = pydelatin_points(surface, m)
         ok = pts[surface.valid[pts[:, 0], pts[:, 1]]]
         if len(ok) >= n or len(pts) < m or m >= total:
             break
-        m = min(total, int(np.ceil(m * 1.05 * n / max(len(ok), 1))))
+        grown = int(np.ceil(m * 1.05 * n / max(len(ok), 1)))
+        m = min(total, grown if cap is None else min(grown, cap))
+        if m <= len(pts):
+            break  # the evaluation budget allows no longer run
+    if termination is not None:
+        termination.spend(len(pts))
     return ok, len(pts), run
 
 
 @register(
     "pydelatin", "pydelatin (hmm/delatin greedy insertion), trimmed or topped up to exactly n"
 )
-def pydelatin(problem: Problem, *, rng, termination, progress=None, **_) -> Result:
-    """Registered method ``pydelatin``; deterministic (``rng`` and budgets are unused)."""
+def pydelatin(problem: Problem, *, rng, termination, progress=None) -> Result:
+    """Registered method ``pydelatin``; deterministic (``rng`` is unused). The budget caps the
+    points pydelatin inserts (see the module docstring)."""
     surface = problem.surface
     H, W = surface.shape
-    pts, n_raw, runs = _valid_points(surface, problem.n)
+    pts, n_raw, runs = _valid_points(surface, problem.n, termination)
     fixed = problem.fixed
     flat = np.concatenate([fixed[:, 0] * W + fixed[:, 1], pts[:, 0] * W + pts[:, 1]])
     _, first = np.unique(flat, return_index=True)
     flat = flat[np.sort(first)]  # fixed first, then pydelatin's insertion order, no repeats
     trimmed = max(0, len(flat) - problem.n)
     flat = flat[: problem.n]  # drops the last-inserted
-    topped = problem.n - len(flat)
+    flat, topped = top_up(problem, flat)
     if topped:
-        chosen = np.c_[flat // W, flat % W]
-        ev = evaluate(surface, chosen, error_map=True)
-        err = np.abs(ev.error_map).ravel()
-        err[~surface.valid.ravel()] = -1.0
-        err[np.isnan(err)] = -1.0  # uncovered (cannot happen with the hull fixed)
-        err[flat] = -np.inf
-        order = np.lexsort((np.arange(err.size), -err))
-        flat = np.concatenate([flat, order[:topped]])
+        termination.done()  # names the budget, if it cut pydelatin short
+    termination.stop("completed")
     if progress is not None:
         progress(1.0, f"pydelatin: {problem.n} points")
     return Result(

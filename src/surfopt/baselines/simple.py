@@ -21,7 +21,8 @@ def _with_fixed(problem: Problem, flat: np.ndarray) -> np.ndarray:
 
 
 @register("uniform", "regular sub-grid of about n points, snapped to valid cells")
-def uniform(problem: Problem, *, rng, termination, progress=None, **_):
+def uniform(problem: Problem, *, rng, termination, progress=None):
+    """A regular lattice thinned to n points; no evaluations, so every budget holds."""
     H, W = problem.shape
     k = problem.n - len(problem.fixed)
     free = problem.surface.valid & ~problem.fixed_mask()
@@ -49,12 +50,15 @@ def uniform(problem: Problem, *, rng, termination, progress=None, **_):
     if len(pick) < k:  # rounding collided: fill from the unused candidates
         extra = np.setdiff1d(cand, pick)[: k - len(pick)]
         pick = np.union1d(pick, extra)
+    termination.stop("completed")
     return Result(_with_fixed(problem, pick), None, np.nan, evaluations=0)
 
 
 @register("random", "seeded uniform random choice of the free valid points")
-def random(problem: Problem, *, rng, termination, progress=None, **_):
+def random(problem: Problem, *, rng, termination, progress=None):
+    """n points drawn with ``rng``; no evaluations, so every budget holds."""
     k = problem.n - len(problem.fixed)
     free = _free_flat(problem)
     pick = np.sort(rng.choice(free, size=k, replace=False))
+    termination.stop("completed")
     return Result(_with_fixed(problem, pick), None, np.nan, evaluations=0)

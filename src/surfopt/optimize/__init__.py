@@ -6,6 +6,7 @@ plug in through :mod:`surfopt.optimize.registry`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import numpy as np
@@ -14,11 +15,20 @@ from ..evaluation.eq1 import delaunay, evaluate
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 from . import registry
-from .problem import Problem, Result, Termination
+from .budget import Stall, Termination
+from .problem import Problem, Result
 
 DEFAULT_METHOD = "ega"
 
-__all__ = ["DEFAULT_METHOD", "Problem", "Result", "Termination", "finalize", "optimize"]
+__all__ = [
+    "DEFAULT_METHOD",
+    "Problem",
+    "Result",
+    "Stall",
+    "Termination",
+    "finalize",
+    "optimize",
+]
 
 
 def optimize(
@@ -48,7 +58,10 @@ def optimize(
     seed : int, optional
         Seeds the ``numpy.random.Generator`` every random choice goes through.
     time_limit, max_evaluations, generations : optional
-        Budgets; the method stops at the first reached and returns its best so far.
+        Budgets (:class:`~surfopt.optimize.budget.Termination`); the method stops at the first
+        reached and returns its best so far. With none, each method's default applies (the
+        default ``ega`` stops when it has stalled, at most 60 s). ``Result.info["stopped_by"]``
+        says why the run stopped.
     progress : callable, optional
         ``progress(fraction, message)``, called now and then.
     fixed : array_like of shape (k, 2), optional
@@ -61,19 +74,33 @@ def optimize(
         Seconds of selection exchanges under that richer model after the method (True: the
         remaining ``time_limit``, or 5 s).
     **options
-        Passed to the method.
+        Passed to the method; an option the method does not take is an error.
 
     Returns
     -------
     Result
         Vertices row-major sorted, triangles and SSE measured by :func:`surfopt.evaluation.eq1.evaluate`.
+
+    Raises
+    ------
+    ParameterError
+        A surface that is not a GridSurface, a bad budget, an unknown method or option.
     """
     from .refine import check_options, is_active, refine
 
+    if not isinstance(surface, GridSurface):
+        raise ParameterError(
+            f"surface: expected a GridSurface, got {type(surface).__name__}; "
+            "use GridSurface.from_array"
+        )
     solve = registry.get(method)
+    registry.check_options(method, options)
     check_options(triangulation, heights, in_loop)
+    Termination(time_limit, max_evaluations, generations)  # validate before any work
     problem = Problem(surface, n, fixed)
-    if seed is not None and (isinstance(seed, bool) or int(seed) != seed or seed < 0):
+    if seed is not None and (
+        isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
+    ):
         raise ParameterError(f"seed must be a non-negative whole number, got {seed!r}")
     rng = np.random.default_rng(seed)
     # A run bounded by time (the user's, or a method's default when no budget is given) must
@@ -83,8 +110,10 @@ def optimize(
     termination = Termination(time_limit, max_evaluations, generations)
     t0 = time.perf_counter()
     result = solve(problem, rng=rng, termination=termination, progress=progress, **options)
-    result.method = method
-    result.seed = seed
+    stopped_by = result.info.get("stopped_by") or termination.stopped_by or "completed"
+    result = dataclasses.replace(
+        result, method=method, seed=seed, info={**result.info, "stopped_by": stopped_by}
+    )
     if is_active(triangulation, heights, in_loop):
         result.seconds = time.perf_counter() - t0
         result = refine(
@@ -105,6 +134,11 @@ def finalize(problem: Problem, result: Result) -> Result:
 
     Sorts the vertices row-major (keeping ``triangles`` and ``vertices_z`` in step), triangulates
     them when the method gave no triangles, and sets ``sse``.
+
+    Returns
+    -------
+    Result
+        A new Result; ``result`` is left as it was.
     """
     v = np.asarray(result.vertices_rc, dtype=np.int64).reshape(-1, 2)
     # A method may stop short of n when asked to (an error threshold was met first).
@@ -124,8 +158,15 @@ def finalize(problem: Problem, result: Result) -> Result:
     else:
         tris = rank[np.asarray(result.triangles, dtype=np.int64)]
     ev = evaluate(problem.surface, v, tris, vertices_z=vz)
-    result.vertices_rc, result.triangles, result.vertices_z = v, tris, vz
-    result.sse = ev.sse
-    if not result.history or result.history[-1][2] != ev.sse:
-        result.history.append([int(result.evaluations), float(result.seconds), ev.sse])
-    return result
+    history = [list(h) for h in result.history]
+    if not history or history[-1][2] != ev.sse:
+        history.append([int(result.evaluations), float(result.seconds), ev.sse])
+    return dataclasses.replace(
+        result,
+        vertices_rc=v,
+        triangles=tris,
+        vertices_z=vz,
+        sse=ev.sse,
+        history=history,
+        info=dict(result.info),
+    )

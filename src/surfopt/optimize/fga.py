@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .ga import GeneticAlgorithm, SurfaceFitness, _choice
+from .ga import GAOptions, GeneticAlgorithm, SurfaceFitness, _choice
 from .problem import Problem, Result
 from .registry import register
 
@@ -80,7 +80,15 @@ class FGA(GeneticAlgorithm):
                 self.pop[slot], self.fit[slot] = child, y
 
 
-@register("fga", "baseline GA of Fujiwara & Sawai: grid-line crossover with random repair")
+def _known_options(options: dict) -> list[str]:
+    return sorted({*GAOptions.__dataclass_fields__, *FGA.extra_options})
+
+
+@register(
+    "fga",
+    "baseline GA of Fujiwara & Sawai: grid-line crossover with random repair",
+    options=_known_options,
+)
 def fga(problem: Problem, *, rng, termination, progress=None, **options) -> Result:
     """Minimise Eq. (1) of ``problem.surface`` with the FGA; ``problem.fixed`` never move."""
     fitness = SurfaceFitness.from_problem(problem)

@@ -7,9 +7,10 @@ minimized is pluggable: anything with ``shape``, ``n``, ``fixed`` (H, W) bool, `
 :class:`MatchingFitness` (mismatches against a target, experiment (a)).
 
 Every random choice goes through the ``rng`` passed in; a seed fixes the run. The budgets of a
-:class:`~surfopt.optimize.problem.Termination` are honoured exactly for evaluations (the
-evaluation that would exceed ``max_evaluations`` is never made) and wall time (checked before
-each evaluation), and at generation ends for ``generations``.
+:class:`~surfopt.optimize.budget.Termination` are honoured exactly for evaluations (the
+evaluation that would exceed ``max_evaluations`` is never made; each fitness call spends one)
+and wall time (checked before each evaluation), and at generation ends for ``generations``
+(and a stall rule, if one is given).
 """
 
 from __future__ import annotations
@@ -24,7 +25,8 @@ from .. import _kernels
 from ..evaluation.eq1 import delaunay
 from ..exceptions import ParameterError
 from ..grid import GridSurface
-from .problem import Problem, Result, Termination
+from .budget import Termination
+from .problem import Problem, Result
 
 DEFAULT_GENERATIONS = 50  # the paper's runs, used when no budget is given
 
@@ -128,27 +130,30 @@ class _Stop(Exception):
 
 
 class _Evaluator:
-    """Counts fitness calls, enforces the budgets and keeps the best mask ever evaluated."""
+    """Fitness calls charged to the budget (stops with :class:`_Stop` once it is spent); keeps
+    the best mask ever evaluated."""
 
     def __init__(self, fitness, termination: Termination):
         self.fitness = fitness
         self.shape = fitness.shape
         self.termination = termination
-        self.count = 0
         self.best = np.inf
         self.best_mask: np.ndarray | None = None
 
+    @property
+    def count(self) -> int:
+        return self.termination.evaluations
+
     def __call__(self, flat: np.ndarray) -> float:
         t = self.termination
-        if t.max_evaluations is not None and self.count >= t.max_evaluations:
-            raise _Stop
-        if t.time_limit is not None and t.elapsed() >= t.time_limit:
+        if t.done():
             raise _Stop
         y = float(self.fitness.evaluate(flat.reshape(self.shape)))
-        self.count += 1
+        t.spend(1)
         if y < self.best:
             self.best = y
             self.best_mask = flat.copy()
+        t.note(y if y < self.best else self.best)
         return y
 
 
@@ -409,12 +414,14 @@ class GeneticAlgorithm:
         return np.column_stack(np.divmod(idx, self.shape[1])).astype(np.int64)
 
     def _done(self, generation: int) -> bool:
+        self.termination.generation = generation
         if self.max_generations is not None and generation >= self.max_generations:
+            self.termination.stop("generations")
             return True
-        return self.termination.done(self.evaluator.count, generation)
+        return self.termination.done()
 
     def _fraction(self, generation: int) -> float:
-        p = self.termination.progress(self.evaluator.count, generation)
+        p = self.termination.progress()
         if self.max_generations is not None:
             p = max(p, generation / self.max_generations)
         return min(p, 1.0)
@@ -456,6 +463,7 @@ class GeneticAlgorithm:
         else:
             best_mask = ev.best_mask
         info = {
+            "stopped_by": self.termination.stopped_by or "generations",
             # completed generations; generation 0 = initial population (+ Step 2)
             "generations": max(len(self.generation_best) - 1, 0),
             "history_generation": list(self.history_generation),

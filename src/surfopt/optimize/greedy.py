@@ -21,10 +21,14 @@ Variants
     of its predicted gains wrong in sign on jacksboro. Ordering by SSE gives 0.85-0.97x the
     SSE of ``max_error`` on the same surfaces, at a larger max error.
 
-Greedy always returns exactly ``n`` points: ``termination`` budgets (time, evaluations) are
-ignored, since the whole run is a fraction of a second per thousand points and a cut-short
-greedy would break the vertex budget. The optional ``max_error`` threshold is the one
-exception: it stops once no valid point errs by more, returning fewer than ``n`` points.
+Greedy honours the budget (:class:`~surfopt.optimize.budget.Termination`; one insertion is
+one evaluation): it inserts in chunks (about 1/24 of the points, at most ``CHUNK`` at a time)
+and checks the budget between chunks. When the budget ends first it still returns exactly
+``n`` points, by the cheap rule of :func:`surfopt.optimize.fill.top_up`: the missing points
+are the free valid points of largest absolute error on the mesh reached, in one batch
+(``info["topped_up"]`` says how many; ``info["stopped_by"]`` why). The optional
+``max_error`` threshold stops once no valid point errs by more, returning fewer than ``n``
+points (``stopped_by = "target"``).
 """
 
 from __future__ import annotations
@@ -36,11 +40,14 @@ import numpy as np
 from .._tin import Tin
 from ..exceptions import ParameterError
 from ..grid import GridSurface
+from .fill import top_up
 from .problem import Problem, Result
 from .registry import register
 
 VARIANTS = ("max_error", "sse")
 CHECKPOINTS = 24
+#: Most insertions between two budget checks (about 10-30 ms of work).
+CHUNK = 20_000
 
 
 def _check_options(variant, max_error):
@@ -56,7 +63,9 @@ def _check_options(variant, max_error):
     return max_error
 
 
-def run_greedy(problem: Problem, variant: str = "max_error", max_error=None, progress=None):
+def run_greedy(
+    problem: Problem, variant: str = "max_error", max_error=None, progress=None, termination=None
+):
     """Greedy insertion on a :class:`Problem`, keeping the TIN.
 
     Parameters
@@ -67,6 +76,9 @@ def run_greedy(problem: Problem, variant: str = "max_error", max_error=None, pro
         Stop early once the largest abs error is at most this (in height units).
     progress : callable, optional
         ``progress(fraction, message)``.
+    termination : Termination, optional
+        Checked between chunks of insertions (each insertion spends one evaluation); the TIN
+        may then hold fewer than ``n`` vertices.
 
     Returns
     -------
@@ -81,14 +93,32 @@ def run_greedy(problem: Problem, variant: str = "max_error", max_error=None, pro
     k0 = tin.n_vertices
     history = [[0, time.perf_counter() - t0, tin.sse()]]
     todo = problem.n - k0
-    marks = np.unique(np.round(np.linspace(k0, problem.n, CHECKPOINTS + 1)).astype(int))[1:]
-    for m in marks:
-        got = tin.run(int(m), max_error)
-        history.append([got - k0, time.perf_counter() - t0, tin.sse()])
-        if progress is not None and todo > 0:
-            progress((got - k0) / todo, f"greedy: {got}/{problem.n} points")
+    checkpoints = np.unique(np.round(np.linspace(k0, problem.n, CHECKPOINTS + 1)).astype(int))
+    # Budget checks at the checkpoints and at least every CHUNK insertions between them.
+    marks = np.unique(np.r_[checkpoints, np.arange(k0, problem.n, CHUNK)])
+    marks = marks[marks > k0]
+    marked = set(checkpoints.tolist())
+    got = k0
+    for m in marks.tolist():
+        if termination is not None:
+            m = min(m, got + termination.left_evaluations())
+            if m <= got or termination.done():
+                termination.done()  # names the budget that ended it
+                break
+        before = got
+        got = tin.run(m, max_error)
+        if termination is not None:
+            termination.spend(got - before)
+        if got in marked or got < m:
+            history.append([got - k0, time.perf_counter() - t0, tin.sse()])
+            if progress is not None and todo > 0:
+                progress((got - k0) / todo, f"greedy: {got}/{problem.n} points")
         if got < m:  # threshold reached, or every valid point is a vertex
             break
+    if history[-1][0] != got - k0:
+        history.append([got - k0, time.perf_counter() - t0, tin.sse()])
+    if termination is not None and termination.stopped_by is not None:
+        return tin, history  # cut short by the budget: the caller completes the selection
     if max_error is None and tin.n_vertices < problem.n:
         raise ParameterError(
             f"n = {problem.n} exceeds the {tin.n_vertices} valid points the fixed points' hull covers"
@@ -144,20 +174,38 @@ def greedy_insert(surface_or_problem, n=None, variant="max_error", *, max_error=
 
 @register("greedy", "greedy insertion of the worst point (Garland-Heckbert; variant=max_error|sse)")
 def greedy(
-    problem: Problem, *, rng, termination, progress=None, variant="max_error", max_error=None, **_
+    problem: Problem, *, rng, termination, progress=None, variant="max_error", max_error=None
 ):
-    """Registered method ``greedy``; deterministic, so ``rng`` is unused and budgets are
-    ignored (see the module docstring)."""
-    tin, history = run_greedy(problem, variant, max_error, progress)
+    """Registered method ``greedy``; deterministic, so ``rng`` is unused. One insertion is one
+    evaluation; a budget that ends first is completed to ``n`` points by
+    :func:`surfopt.optimize.fill.top_up` (see the module docstring)."""
+    tin, history = run_greedy(problem, variant, max_error, progress, termination)
     inserted = tin.n_vertices - len(problem.fixed)
     info = {"variant": variant}
     if max_error is not None:
         info["max_error"] = float(max_error)
         info["stopped_early"] = tin.n_vertices < problem.n
+        if info["stopped_early"] and termination.stopped_by is None:
+            termination.stop("target")
+    if termination.stopped_by in (None, "target"):
+        termination.stop("target" if info.get("stopped_early") else "completed")
+        return Result(
+            tin.vertices_rc(),
+            tin.triangles(),
+            history[-1][2],
+            history=history,
+            evaluations=inserted,
+            info=info,
+        )
+    # The budget ended first: the largest-error points of the mesh reached make up n.
+    W = problem.shape[1]
+    v = tin.vertices_rc()
+    flat, added = top_up(problem, v[:, 0] * W + v[:, 1], tin.triangles())
+    info["topped_up"] = int(added)
     return Result(
-        tin.vertices_rc(),
-        tin.triangles(),
-        history[-1][2],
+        np.c_[flat // W, flat % W].astype(np.int64),
+        None,
+        np.nan,
         history=history,
         evaluations=inserted,
         info=info,

@@ -278,12 +278,13 @@ class OAXOutcome:
         Block ranges of the factors.
     levels : ndarray of shape (f, a), int8
         The orthogonal array used.
-    experiments : ndarray of shape (k, N), bool
+    experiments : ndarray of shape (k, N), bool, or list
         The OA experiments evaluated (row 0 is parent 1), ``k <= f`` (fewer when an experiment
-        reached fitness 0 and the OAX stopped early), flat row-major masks.
+        reached fitness 0 and the OAX stopped early): flat row-major masks from
+        :meth:`OAX.__call__`, the builder's objects from :meth:`OAX.cross`.
     y : ndarray of shape (k,), float64
         Their fitness.
-    children : list of (ndarray of shape (N,), bool, float)
+    children : list of (child, float)
         D1 then D2 with their fitness (only D1 after an early stop).
     child_levels : list of ndarray of shape (a,), int8
     evaluations : int
@@ -351,6 +352,88 @@ class OAX:
         lv = np.asarray(levels)
         return np.where(lv[..., seg_of_cell] == 1, p1, p2)
 
+    def cross(
+        self,
+        p1: np.ndarray,
+        p2: np.ndarray,
+        build: Callable,
+        y1: float | None = None,
+        y2: float | None = None,
+        *,
+        parents: tuple | None = None,
+        segs: list | None = None,
+        stop: Callable[[], bool] | None = None,
+    ) -> OAXOutcome | None:
+        """One OAX with a pluggable child builder: the one implementation of steps 2-4.
+
+        Parameters
+        ----------
+        p1, p2 : ndarray of shape (N,), bool
+            The parents' masks; the fitter one first (level 1, experiment 1).
+        build : callable
+            ``build(levels) -> (child, fitness)`` for a levels row of shape (a,): the child
+            taking segment j from parent ``levels[j]``, in any representation (a mask, an
+            incrementally built TIN, ...), and its fitness (lower is better, >= 0).
+        y1, y2 : float, optional
+            Known fitness of the parents: experiment 1 and a child equal to parent 2 are then
+            taken from ``parents`` instead of being built.
+        parents : (object, object), optional
+            The parents in ``build``'s representation (default: ``p1``, ``p2``).
+        segs : list of (start, stop), optional
+            ``self.segments(p1, p2)``, when already known.
+        stop : callable, optional
+            Checked before each build; when it answers True the OAX is abandoned (None).
+
+        Returns
+        -------
+        OAXOutcome or None
+            ``experiments`` and the children's first members are ``build``'s objects. None when
+            the parents form fewer than two segments or ``stop`` ended it.
+        """
+        segs = self.segments(p1, p2) if segs is None else segs
+        a = len(segs)
+        if a < 2:
+            return None
+        q1, q2 = (p1, p2) if parents is None else parents
+        L = orthogonal_array(a)
+        f = len(L)
+        y = np.empty(f)
+        exps: list = []
+        evals = 0
+        for t in range(f):
+            if t == 0 and y1 is not None:
+                exps.append(q1)
+                y[0] = y1
+            else:
+                if stop is not None and stop():
+                    return None
+                child, y[t] = build(L[t])
+                exps.append(child)
+                evals += 1
+            if y[t] <= 0:  # a perfect experiment: nothing to analyse, it is the child
+                return OAXOutcome(
+                    a, segs, L, exps, y[: t + 1], [(exps[t], float(y[t]))], [L[t]], evals
+                )
+        S, med = main_effects(L, y)
+        d1 = best_levels(S)
+        d2 = d1.copy()
+        k = pick_factor(med, "min" if self.child2_flip == "min_med" else "max")
+        d2[k] = 3 - d2[k]
+        children = []
+        for d in (d1, d2):
+            row = np.flatnonzero((L == d).all(axis=1))
+            if len(row):  # an experiment already measured this child
+                children.append((exps[row[0]], float(y[row[0]])))
+            elif y2 is not None and (d == 2).all():
+                children.append((q2, float(y2)))
+            else:
+                if stop is not None and stop():
+                    return None
+                child, yc = build(d)
+                children.append((child, float(yc)))
+                evals += 1
+        return OAXOutcome(a, segs, L, exps, y, children, [d1, d2], evals)
+
     def __call__(
         self,
         p1: np.ndarray,
@@ -359,7 +442,9 @@ class OAX:
         y1: float | None = None,
         y2: float | None = None,
     ) -> OAXOutcome | None:
-        """Cross two parents; ``None`` when they form fewer than two segments.
+        """Cross two parents given as masks; ``None`` when they form fewer than two segments.
+
+        :meth:`cross` with the mask builder (:meth:`assemble` then ``evaluate``).
 
         Parameters
         ----------
@@ -371,42 +456,18 @@ class OAX:
             Known fitness of the parents (saves evaluating experiment 1 and a child equal to p2).
         """
         segs = self.segments(p1, p2)
-        a = len(segs)
-        if a < 2:
+        if len(segs) < 2:
             return None
-        L = orthogonal_array(a)
-        X = self.assemble(p1, p2, segs, L)
-        f = len(L)
-        y = np.empty(f)
-        evals = 0
-        for t in range(f):
-            if t == 0 and y1 is not None:
-                y[0] = y1
-            else:
-                y[t] = evaluate(X[t])
-                evals += 1
-            if y[t] <= 0:  # a perfect experiment: nothing to analyse, it is the child
-                return OAXOutcome(
-                    a, segs, L, X[: t + 1], y[: t + 1], [(X[t], float(y[t]))], [L[t]], evals
-                )
-        S, med = main_effects(L, y)
-        d1 = best_levels(S)
-        d2 = d1.copy()
-        k = pick_factor(med, "min" if self.child2_flip == "min_med" else "max")
-        d2[k] = 3 - d2[k]
-        children = []
-        for d in (d1, d2):
-            row = np.flatnonzero((L == d).all(axis=1))
-            if len(row):  # an experiment already measured this child
-                children.append((X[row[0]], float(y[row[0]])))
-                continue
-            mask = self.assemble(p1, p2, segs, d)
-            if y2 is not None and (d == 2).all():
-                children.append((mask, float(y2)))
-                continue
-            children.append((mask, float(evaluate(mask))))
-            evals += 1
-        return OAXOutcome(a, segs, L, X, y, children, [d1, d2], evals)
+        starts = np.array([s for s, _ in segs], dtype=np.int64)
+        seg_of_cell = np.searchsorted(starts, self.bmap, side="right") - 1
+
+        def build(levels):
+            mask = np.where(np.asarray(levels)[seg_of_cell] == 1, p1, p2)
+            return mask, float(evaluate(mask))
+
+        out = self.cross(p1, p2, build, y1, y2, segs=segs)
+        out.experiments = np.array(out.experiments, dtype=bool)
+        return out
 
 
 def crossover(

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -10,6 +9,9 @@ from scipy.spatial import ConvexHull, QhullError
 
 from ..exceptions import ParameterError
 from ..grid import GridSurface
+from .budget import Stall, Termination
+
+__all__ = ["Problem", "Result", "Stall", "Termination", "hull_points"]
 
 
 def hull_points(valid: np.ndarray) -> np.ndarray:
@@ -66,6 +68,11 @@ class Problem:
 
     def __post_init__(self):
         s = self.surface
+        if not isinstance(s, GridSurface):
+            raise ParameterError(
+                f"surface: expected a GridSurface, got {type(s).__name__}; "
+                "use GridSurface.from_array"
+            )
         if isinstance(self.n, bool) or not isinstance(self.n, (int, np.integer)):
             raise ParameterError(f"n must be a whole number, got {self.n!r}")
         self.n = int(self.n)
@@ -78,8 +85,8 @@ class Problem:
         self.fixed = np.asarray(self.fixed, dtype=np.int64).reshape(-1, 2)
         if len(self.fixed) > self.n:
             raise ParameterError(
-                f"n = {self.n} is below the {len(self.fixed)} points needed to cover the valid "
-                "region (its convex hull)"
+                f"n = {self.n} is below the {len(self.fixed)} hull points needed to cover the "
+                "valid region (its convex hull)"
             )
 
     @property
@@ -131,52 +138,3 @@ class Result:
     @property
     def n_vertices(self) -> int:
         return len(self.vertices_rc)
-
-
-class Termination:
-    """Budgets that stop an optimizer; whichever is reached first wins.
-
-    Parameters
-    ----------
-    time_limit : float, optional
-        Wall-clock seconds from construction.
-    max_evaluations : int, optional
-    generations : int, optional
-    """
-
-    def __init__(self, time_limit=None, max_evaluations=None, generations=None):
-        for name, v in (
-            ("time_limit", time_limit),
-            ("max_evaluations", max_evaluations),
-            ("generations", generations),
-        ):
-            if v is not None and not (np.isfinite(v) and v > 0):
-                raise ParameterError(f"{name} must be a positive number, got {v!r}")
-        self.time_limit = None if time_limit is None else float(time_limit)
-        self.max_evaluations = None if max_evaluations is None else int(max_evaluations)
-        self.generations = None if generations is None else int(generations)
-        self.start = time.perf_counter()
-
-    def elapsed(self) -> float:
-        return time.perf_counter() - self.start
-
-    def done(self, evaluations: int = 0, generation: int = 0) -> bool:
-        """True once any budget is spent."""
-        return self.progress(evaluations, generation) >= 1.0
-
-    def progress(self, evaluations: int = 0, generation: int = 0) -> float:
-        """Fraction in [0, 1] of the tightest budget spent (0 when there is none)."""
-        p = 0.0
-        if self.time_limit is not None:
-            p = max(p, self.elapsed() / self.time_limit)
-        if self.max_evaluations is not None:
-            p = max(p, evaluations / self.max_evaluations)
-        if self.generations is not None:
-            p = max(p, generation / self.generations)
-        return min(p, 1.0)
-
-    @property
-    def bounded(self) -> bool:
-        return not (
-            self.time_limit is None and self.max_evaluations is None and self.generations is None
-        )

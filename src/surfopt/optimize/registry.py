@@ -18,13 +18,35 @@ DESCRIPTIONS: dict[str, str] = {}
 
 WARM_UPS: dict[str, Callable] = {}
 _WARMED: set[str] = set()
+OPTIONS: dict[str, Callable] = {}
+#: Keywords every method takes from :func:`surfopt.optimize.optimize` itself.
+_COMMON = ("problem", "rng", "termination", "progress")
 
 
-def register(name: str, description: str = "", warm_up: Callable | None = None):
+def _signature_options(fn) -> Callable:
+    import inspect
+
+    params = inspect.signature(fn).parameters.values()
+    names = sorted(
+        p.name
+        for p in params
+        if p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD) and p.name not in _COMMON
+    )
+    return lambda options: names
+
+
+def register(
+    name: str,
+    description: str = "",
+    warm_up: Callable | None = None,
+    options: Callable | None = None,
+):
     """Decorator: make ``fn`` available as ``optimize(..., method=name)``.
 
     ``warm_up()``, if given, runs once per process before the method's first budgeted run, so
     that numba's compilation (or loading its cache) is not charged to the user's time limit.
+    ``options(given) -> names`` lists the options the method takes (they may depend on the
+    given ones, e.g. a preset); by default, the keyword parameters of ``fn``.
     """
 
     def deco(fn):
@@ -34,9 +56,30 @@ def register(name: str, description: str = "", warm_up: Callable | None = None):
         DESCRIPTIONS[name] = description or (fn.__doc__ or "").strip().split("\n")[0]
         if warm_up is not None:
             WARM_UPS[name] = warm_up
+        OPTIONS[name] = options if options is not None else _signature_options(fn)
         return fn
 
     return deco
+
+
+def check_options(name: str, options: dict) -> None:
+    """Reject options ``name`` does not take, by name (a misspelling is not silently ignored).
+
+    Raises
+    ------
+    ParameterError
+        ``unknown option 'popluation' for method 'ega'; known: ...``
+    """
+    get(name)
+    known = list(OPTIONS[name](options))
+    unknown = [k for k in options if k not in known]
+    if unknown:
+        k = unknown[0]
+        more = f" (and {', '.join(map(repr, unknown[1:]))})" if len(unknown) > 1 else ""
+        raise ParameterError(
+            f"unknown option {k!r}{more} for method {name!r}; "
+            f"known: {', '.join(known) if known else 'none'}"
+        )
 
 
 def warm_up(name: str) -> None:

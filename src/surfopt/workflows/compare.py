@@ -132,7 +132,7 @@ def parse_methods(methods) -> list[str]:
     known |= set(EXTERNAL) | {"greedy", "pydelatin", "uniform", "random"}
     for m in names:
         if "+" in m:  # a registry method with modifiers beyond the paper's model: greedy+ddt+lsq
-            from ..optimize.refine import parse_spec
+            from ..optimize.spec import parse_spec
 
             base, _ = parse_spec(m)
             if base in EXTERNAL or base not in known:
@@ -221,7 +221,7 @@ def run_method(
             score = score_mesh(surface, d.vertices, d.triangles, error_map=error_map)
             return Run(method, n, "ok", "", score, d.seconds, d.vertices, d.triangles, info)
         from ..optimize import optimize, registry
-        from ..optimize.refine import parse_spec
+        from ..optimize.spec import parse_spec
 
         base, model = parse_spec(method)  # "greedy+ddt+lsq" -> greedy with the richer model
         if base not in registry.names():
@@ -257,7 +257,7 @@ def _warm_up(method: str) -> None:
         return
     _WARM.add(method)
     from ..optimize import optimize
-    from ..optimize.refine import parse_spec
+    from ..optimize.spec import parse_spec
 
     rng = np.random.default_rng(0)
     tiny = GridSurface.from_array(rng.normal(size=(12, 12)).cumsum(0))

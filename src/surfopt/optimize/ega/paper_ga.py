@@ -3,18 +3,17 @@
 Steps 1 and 3-7 are the shared skeleton of :mod:`surfopt.optimize.ga`; this module adds Step 2
 (the elitist pass of OAX against the best individual) and Step 5 (OAX on random pairs, the two
 parent slots taking the best and second-best distinct configurations of parents and children).
-Registered as method ``ega``: Eq. (1) on ``problem.surface`` with ``problem.fixed`` kept.
+Run as ``optimize(..., method="ega", preset="paper")`` (``surfopt convert --preset paper``):
+Eq. (1) on ``problem.surface`` with ``problem.fixed`` kept.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from ..exceptions import ParameterError
-from .ga import GeneticAlgorithm, SurfaceFitness, _choice
-from .oax import CHILD2_FLIPS, OAX
-from .problem import Problem, Result
-from .registry import register
+from ..ga import GeneticAlgorithm, _choice
+from ..oax import CHILD2_FLIPS, OAX
+from ..problem import Result
 
 STEP2_PARTNERS = ("best", "previous", "skip")
 POOLS = ("parents+children", "parents+children+experiments")
@@ -104,52 +103,3 @@ class EGA(GeneticAlgorithm):
         result.info["oax_calls"] = self.oax_calls
         result.info["mean_factors"] = self.oax_factors / max(self.oax_calls, 1)
         return result
-
-
-PRESETS = ("practical", "paper")
-
-
-def _warm_up():
-    """Compile (or load from numba's cache) the engine's kernels on a tiny problem."""
-    from ..grid import GridSurface
-    from .practical import solve
-    from .problem import Termination
-
-    z = np.add.outer(np.sin(np.arange(12.0)), np.cos(np.arange(14.0) / 2))
-    solve(
-        Problem(GridSurface.from_array(z), 20),
-        rng=np.random.default_rng(0),
-        termination=Termination(max_evaluations=400),
-    )
-
-
-@register(
-    "ega",
-    "EGA with the 2-D orthogonal crossover: greedy-seeded, incremental, anytime "
-    "(preset=paper: the paper's pure GA)",
-    warm_up=_warm_up,
-)
-def ega(
-    problem: Problem, *, rng, termination, progress=None, preset="practical", **options
-) -> Result:
-    """Minimise Eq. (1) of ``problem.surface`` with the EGA; ``problem.fixed`` never move.
-
-    Parameters
-    ----------
-    preset : {"practical", "paper"}
-        ``"practical"`` (default): :func:`surfopt.optimize.practical.solve` — seeded from greedy
-        insertion, exact-delta local moves and OAX on the incremental engine, 20 s when no
-        budget is given. ``"paper"``: the paper's configuration (random start, Npop = 100,
-        Ps = 0.04, Pc = 0.5, Pm = 0.18, l = 2; 50 generations when no budget is given).
-    **options
-        For ``"paper"``: :class:`~surfopt.optimize.ga.GAOptions` fields and :class:`EGA`
-        extras; for ``"practical"``: the options of :func:`surfopt.optimize.practical.solve`.
-    """
-    if preset == "paper":
-        fitness = SurfaceFitness.from_problem(problem)
-        return EGA(fitness, rng=rng, termination=termination, progress=progress, **options).run()
-    if preset == "practical":
-        from .practical import solve
-
-        return solve(problem, rng=rng, termination=termination, progress=progress, **options)
-    raise ParameterError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")

@@ -1,0 +1,237 @@
+"""The one budget every optimizer honours: evaluations, seconds, generations and "stalled".
+
+A :class:`Termination` counts the evaluations a method spends (:meth:`Termination.spend`), the
+generations it completes and the best Eq. (1) it has seen (:meth:`Termination.note`), and says
+when to stop (:meth:`Termination.done`) and why (:attr:`Termination.stopped_by`, copied into
+``Result.info["stopped_by"]`` and the report):
+
+``"time_limit"``
+    ``time_limit`` seconds have passed since the budget was made.
+``"max_evaluations"``
+    ``max_evaluations`` evaluations are spent (one fitness call, one trial move, one greedy
+    insertion: each method's docstring says what it counts).
+``"generations"``
+    ``generations`` generations are complete.
+``"stalled"``
+    The :class:`Stall` rule: the best SSE improved by less than ``rtol`` (relative) over the
+    last ``window`` evaluations.
+``"converged"``, ``"completed"``, ``"target"``
+    Set by the method itself (:meth:`Termination.stop`): nothing left to improve, the method
+    ran to its natural end (greedy reached n), or an error target was met.
+
+Everything but ``time_limit`` depends on evaluation counts only, so a run bounded by them is a
+function of its seed, on any machine under any load. Only ``time_limit`` reads the clock
+(``time.perf_counter``).
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..exceptions import ParameterError
+
+__all__ = ["STOP_REASONS", "Stall", "Termination"]
+
+STOP_REASONS = (
+    "completed",
+    "converged",
+    "stalled",
+    "time_limit",
+    "max_evaluations",
+    "generations",
+    "target",
+)
+
+
+def _positive(name: str, value, whole: bool = False):
+    """``value`` as a positive float (int when ``whole``), or None; a ParameterError otherwise."""
+    if value is None:
+        return None
+    if isinstance(value, (bool, str, bytes)) or not isinstance(value, (int, float, np.number)):
+        what = "whole number" if whole else "number"
+        raise ParameterError(f"{name} must be a positive {what}, got {value!r}")
+    v = float(value)
+    if not (np.isfinite(v) and v > 0) or (whole and v != int(v)):
+        what = "whole number" if whole else "number"
+        raise ParameterError(f"{name} must be a positive {what}, got {value!r}")
+    return int(v) if whole else v
+
+
+@dataclass(frozen=True)
+class Stall:
+    """Stop once the best SSE improved by less than ``rtol`` over ``window`` evaluations.
+
+    The window starts at the first :meth:`Termination.note` and is re-anchored at the current
+    best whenever the best drops by at least ``rtol`` (relative) below the anchor; the run has
+    stalled when ``window`` evaluations pass without such a drop.
+
+    Attributes
+    ----------
+    window : int
+        Evaluations without a relative gain of ``rtol``.
+    rtol : float
+        Relative gain that counts as progress.
+    """
+
+    window: int
+    rtol: float = 1e-3
+
+    def __post_init__(self):
+        _positive("stall window", self.window, whole=True)
+        if not (np.isfinite(self.rtol) and 0 <= self.rtol < 1):
+            raise ParameterError(f"stall rtol must lie in [0, 1), got {self.rtol!r}")
+
+
+class Termination:
+    """Budgets that stop an optimizer; whichever is reached first wins.
+
+    Parameters
+    ----------
+    time_limit : float, optional
+        Wall-clock seconds from construction.
+    max_evaluations : int, optional
+    generations : int, optional
+    stall : Stall, optional
+        Stop when the best SSE stalls (see :class:`Stall`).
+
+    Attributes
+    ----------
+    evaluations : int
+        Spent so far (:meth:`spend`).
+    stopped_by : str or None
+        Why :meth:`done` first answered True (one of :data:`STOP_REASONS`), or what the
+        method set with :meth:`stop`.
+    """
+
+    def __init__(self, time_limit=None, max_evaluations=None, generations=None, *, stall=None):
+        self.time_limit = _positive("time_limit", time_limit)
+        self.max_evaluations = _positive("max_evaluations", max_evaluations, whole=True)
+        self.generations = _positive("generations", generations, whole=True)
+        if stall is not None and not isinstance(stall, Stall):
+            raise ParameterError(f"stall must be a Stall rule, got {stall!r}")
+        self.stall = stall
+        self.evaluations = 0
+        self.generation = 0
+        self.stopped_by: str | None = None
+        self.best = np.inf
+        self._anchor = (0, np.inf)  # (evaluations, best) where the stall window starts
+        self.start = time.perf_counter()
+
+    # ------------------------------------------------------------------ accounting
+    def spend(self, k: int = 1) -> None:
+        """Count ``k`` evaluations."""
+        self.evaluations += int(k)
+
+    def note(self, best: float) -> None:
+        """Record the best SSE so far (for the stall rule)."""
+        best = float(best)
+        if best < self.best:
+            self.best = best
+        ev, anchor = self._anchor
+        rtol = self.stall.rtol if self.stall is not None else 0.0
+        if not np.isfinite(anchor) or self.best < anchor * (1 - rtol) or self.best <= 0:
+            self._anchor = (self.evaluations, self.best)
+
+    def stop(self, reason: str) -> None:
+        """The method stops by itself (``"converged"``, ``"completed"``, ``"target"``)."""
+        if reason not in STOP_REASONS:
+            raise ValueError(f"unknown stop reason {reason!r}")
+        if self.stopped_by is None:
+            self.stopped_by = reason
+
+    def elapsed(self) -> float:
+        return time.perf_counter() - self.start
+
+    def left_evaluations(self) -> int:
+        """Evaluations left (a huge number without an evaluation budget)."""
+        m = self.max_evaluations
+        return 1 << 60 if m is None else max(m - self.evaluations, 0)
+
+    def left_seconds(self) -> float | None:
+        """Seconds left, or None without a time limit."""
+        if self.time_limit is None:
+            return None
+        return max(self.time_limit - self.elapsed(), 0.0)
+
+    # ------------------------------------------------------------------ decisions
+    def reason(self, evaluations=None, generation=None) -> str | None:
+        """The budget that is spent (first in the order of :data:`STOP_REASONS`), or None."""
+        ev = self.evaluations if evaluations is None else evaluations
+        gen = self.generation if generation is None else generation
+        if self.max_evaluations is not None and ev >= self.max_evaluations:
+            return "max_evaluations"
+        if self.generations is not None and gen >= self.generations:
+            return "generations"
+        if self.stall is not None and ev - self._anchor[0] >= self.stall.window:
+            return "stalled"
+        if self.time_limit is not None and self.elapsed() >= self.time_limit:
+            return "time_limit"
+        return None
+
+    def done(self, evaluations=None, generation=None) -> bool:
+        """True once any budget is spent (and :attr:`stopped_by` names it).
+
+        ``evaluations`` and ``generation`` default to the counts kept here; pass them to ask
+        about counts kept elsewhere.
+        """
+        if self.stopped_by is not None and evaluations is None and generation is None:
+            return True
+        r = self.reason(evaluations, generation)
+        if r is not None and self.stopped_by is None:
+            self.stopped_by = r
+        return r is not None
+
+    def progress(self, evaluations=None, generation=None) -> float:
+        """Fraction in [0, 1] of the tightest budget spent (0 when there is none)."""
+        ev = self.evaluations if evaluations is None else evaluations
+        gen = self.generation if generation is None else generation
+        p = 0.0
+        if self.time_limit is not None:
+            p = max(p, self.elapsed() / self.time_limit)
+        if self.max_evaluations is not None:
+            p = max(p, ev / self.max_evaluations)
+        if self.generations is not None:
+            p = max(p, gen / self.generations)
+        if self.stall is not None:
+            p = max(p, (ev - self._anchor[0]) / self.stall.window)
+        return min(p, 1.0)
+
+    fraction = progress
+
+    @property
+    def bounded(self) -> bool:
+        """Whether any budget is set (a stall rule counts)."""
+        return not (
+            self.time_limit is None
+            and self.max_evaluations is None
+            and self.generations is None
+            and self.stall is None
+        )
+
+    # ------------------------------------------------------------------ derived budgets
+    def share(self, max_evaluations=None) -> Termination:
+        """A budget for one of several workers: the same clock and limits, its own evaluation
+        count and ``max_evaluations`` share."""
+        t = Termination(self.time_limit, None, self.generations, stall=self.stall)
+        t.max_evaluations = None if max_evaluations is None else int(max_evaluations)
+        t.start = self.start
+        return t
+
+    def with_defaults(self, *, time_limit=None, stall=None) -> Termination:
+        """This budget, or, when it has none, one with these defaults (same clock)."""
+        if self.bounded:
+            return self
+        t = Termination(time_limit, stall=stall)
+        t.start = self.start
+        return t
+
+    def __repr__(self):
+        parts = [
+            f"{k}={getattr(self, k)!r}"
+            for k in ("time_limit", "max_evaluations", "generations", "stall")
+            if getattr(self, k) is not None
+        ]
+        return f"Termination({', '.join(parts)})"

@@ -1,0 +1,82 @@
+"""Method ``ega``: the EGA with the 2-D orthogonal crossover, in two presets.
+
+``preset="practical"`` (the default, :mod:`~surfopt.optimize.ega.practical`)
+    Greedy seeds, exact-delta local search and OAX on the incremental engine; stops when it has
+    stalled when no budget is given (:mod:`~surfopt.optimize.ega.workers`).
+``preset="paper"`` (:mod:`~surfopt.optimize.ega.paper_ga`, ``surfopt convert --preset paper``)
+    The paper's pure GA: random start, Npop = 100, Ps = 0.04, Pc = 0.5, Pm = 0.18, l = 2; 50
+    generations when no budget is given.
+"""
+
+from __future__ import annotations
+
+import inspect
+
+import numpy as np
+
+from ...exceptions import ParameterError
+from ..ga import GAOptions, SurfaceFitness
+from ..problem import Problem, Result
+from ..registry import register
+from .paper_ga import EGA
+from .workers import solve
+
+__all__ = ["EGA", "PRESETS", "ega", "solve"]
+
+PRESETS = ("practical", "paper")
+
+
+def _warm_up():
+    """Compile (or load from numba's cache) the engine's kernels on a tiny problem."""
+    from ...grid import GridSurface
+    from ..budget import Termination
+
+    z = np.add.outer(np.sin(np.arange(12.0)), np.cos(np.arange(14.0) / 2))
+    solve(
+        Problem(GridSurface.from_array(z), 20),
+        rng=np.random.default_rng(0),
+        termination=Termination(max_evaluations=400),
+    )
+
+
+def _known_options(options: dict) -> list[str]:
+    """The options ``ega`` takes with this preset."""
+    if options.get("preset", "practical") == "paper":
+        names = [*GAOptions.__dataclass_fields__, *EGA.extra_options]
+    else:
+        sig = inspect.signature(solve).parameters.values()
+        names = [p.name for p in sig if p.kind is p.KEYWORD_ONLY]
+        names = [n for n in names if n not in ("rng", "termination", "progress")]
+    return sorted({"preset", *names})
+
+
+@register(
+    "ega",
+    "EGA with the 2-D orthogonal crossover: greedy-seeded, incremental, anytime "
+    "(preset=paper: the paper's pure GA)",
+    warm_up=_warm_up,
+    options=_known_options,
+)
+def ega(
+    problem: Problem, *, rng, termination, progress=None, preset="practical", **options
+) -> Result:
+    """Minimise Eq. (1) of ``problem.surface`` with the EGA; ``problem.fixed`` never move.
+
+    Parameters
+    ----------
+    preset : {"practical", "paper"}
+        ``"practical"`` (default): :func:`surfopt.optimize.ega.workers.solve` — seeded from
+        greedy insertion, exact-delta local moves and OAX on the incremental engine; without a
+        budget it stops when stalled (at most 60 s). ``"paper"``: the paper's configuration
+        (random start, Npop = 100, Ps = 0.04, Pc = 0.5, Pm = 0.18, l = 2; 50 generations when
+        no budget is given).
+    **options
+        For ``"paper"``: :class:`~surfopt.optimize.ga.GAOptions` fields and :class:`EGA`
+        extras; for ``"practical"``: the options of :func:`surfopt.optimize.ega.workers.solve`.
+    """
+    if preset == "paper":
+        fitness = SurfaceFitness.from_problem(problem)
+        return EGA(fitness, rng=rng, termination=termination, progress=progress, **options).run()
+    if preset == "practical":
+        return solve(problem, rng=rng, termination=termination, progress=progress, **options)
+    raise ParameterError(f"preset must be one of {', '.join(PRESETS)}, got {preset!r}")

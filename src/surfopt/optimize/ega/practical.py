@@ -1,0 +1,255 @@
+"""The practical optimizer: greedy seeds, exact-delta local search and OAX recombination.
+
+The default preset of method ``ega``. It is the paper's EGA skeleton run on the
+incremental engine (:class:`surfopt._tin.Tin`) instead of from random starts:
+
+1. **Seeds.** Greedy insertion with both priorities (``sse`` and ``max_error``) and mixtures
+   of them (the first part of the points by one rule, the rest by the other), so the
+   population starts where greedy ends and is diverse.
+2. **Mutation = local search judged by exact deltas.** Every trial is a real move on a
+   canonical TIN (remove + Delaunay re-insert, only the triangles that change re-rasterised),
+   kept only if the total SSE drops; a rejected move is undone exactly. Three moves, each
+   run until it stops paying: *relocation* of a vertex to the first improving cell among its
+   8 neighbours, then within radius ``radius`` (a work queue re-tries a vertex only after a
+   kept move changed its neighbourhood: "don't look" bits); *exchange*: the vertex whose
+   removal costs least jumps to the worst point of the triangle with the largest SSE.
+   A converged individual then gets iterated local search: a vertex and two of its
+   neighbours are kicked up to 3 cells, the queue relocation repairs the region, and the
+   result is kept only if better, otherwise undone exactly (:func:`surfopt._tin.ils_batch`).
+3. **Crossover = OAX** (:mod:`surfopt.optimize.oax`) of the best individual with another:
+   the parents are cut into segments with equal point counts, each OA experiment is built
+   from parent 1's TIN by moving only the points of the segments it takes from parent 2
+   (parent 1's work is reused; nothing else is re-rasterised), the main effects give the
+   children D1 and D2, which are mutated (local search) and compete with the parents for
+   the two slots.
+
+What gives the best SSE in the time, measured with ``benchmarks/bench_quality.py`` (7
+surfaces, 10 s, shared 2-core machine at load 1.0-1.5; SSE / pydelatin's, median and worst):
+
+=================================================  ======  =====
+configuration                                      median  worst
+=================================================  ======  =====
+population 4, OAX, local search + kicks (no ILS)   0.408   0.433
+same with the relocation work queue                0.400   0.424
+**population 2 + ILS** (the default)               0.400   0.427
+population 1 + ILS                                 0.380   0.415
+=================================================  ======  =====
+
+With several individuals most of the budget goes into polishing the extra seeds, and OAX
+children of two polished parents rarely beat a longer iterated local search of the best one
+(on the small paper function, 0.26 with population 1 or 2). The default is still population 2,
+so that ``ega`` is an EGA: OAX generations recombine the two seeds-turned-parents (20 s on the
+7 surfaces: median 0.392, worst 0.423); ``population=1`` is pure iterated local search, about 5 %
+lower SSE in the same time.
+
+The run is anytime: it stops at the budget (:class:`~surfopt.optimize.budget.Termination`)
+and returns the best individual so far, never worse than the best greedy seed (the seeds are
+full greedy runs; should the time limit end during the first one, its points are completed by
+:func:`surfopt.optimize.fill.top_up`). Without a time limit or evaluation budget it stops when
+it has stalled (see :mod:`surfopt.optimize.ega.workers`). One trial move or one OA experiment
+counts as one evaluation. All random choices go through ``rng``, and nothing but a time limit
+reads the clock: with an evaluation budget the result is a function of the seed.
+
+The parts: :mod:`~surfopt.optimize.ega.individual` (a point set and its TIN),
+:mod:`~surfopt.optimize.ega.search` (local search and ILS), :mod:`~surfopt.optimize.ega.crossover`
+(OAX with incremental children), this module (seeds, generations), and
+:mod:`~surfopt.optimize.ega.workers` (the registered entry point, worker processes).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ... import _tin
+from ..._tin import Tin
+from ...exceptions import ParameterError
+from ..fill import top_up
+from ..oax import OAX
+from .crossover import cross
+from .individual import Individual
+from .search import LocalSearch
+
+#: Greedy insertions between two budget checks while seeding.
+SEED_CHUNK = 20_000
+
+
+class Practical(LocalSearch):
+    """The optimizer's state and phases (see the module docstring).
+
+    Parameters
+    ----------
+    problem : Problem
+    rng : numpy.random.Generator
+    budget : Termination
+        This worker's budget (its share of the evaluations).
+    population : int
+        Individuals (seeds) kept, >= 1; 1 disables crossover.
+    radius : int
+        Second relocation neighbourhood (the first is the 8 neighbours).
+    crossover : bool
+        Run OAX generations once the seeds are polished.
+    block : int
+        OAX block side ``l``.
+    chunk : int
+        Trial moves per kernel call (the granularity of budget checks).
+    worker, workers : int
+        This worker's index among ``workers`` independent ones: it seeds from every
+        ``workers``-th greedy mixture, starting at its index.
+    """
+
+    def __init__(self, problem, rng, budget, population=1, radius=2, crossover=True, block=2,
+                 chunk=20000, worker=0, workers=1):  # fmt: skip
+        super().__init__(rng, budget, radius, chunk)
+        self.problem = problem
+        self.population_size = population
+        self.crossover = crossover
+        self.oax = OAX(problem.shape, block)
+        self.history: list = []
+        self.best_sse = np.inf
+        self.worker, self.workers = worker, workers
+
+    # ---------------------------------------------------------------- bookkeeping
+    def _note(self, sse: float):
+        if sse < self.best_sse * (1 - 1e-12):
+            self.best_sse = sse
+            self.history.append([self.budget.evaluations, self.budget.elapsed(), float(sse)])
+        self.budget.note(sse)
+
+    def _tin(self, points) -> Tin:
+        p = self.problem
+        return Tin(p.surface, points, variant="sse", fixed=p.fixed, canonical=True)
+
+    # ---------------------------------------------------------------- seeds
+    def _greedy(self, g: Tin, n: int) -> bool:
+        """Greedy insertion to ``n`` vertices in chunks; False if the time limit ended first.
+
+        Seeding spends no evaluations (a seed counts as one), so only the clock can end it.
+        """
+        while g.n_vertices < n:
+            if self.budget.left_seconds() == 0.0:
+                self.budget.done()
+                return False
+            before = g.n_vertices
+            if g.run(min(n, before + SEED_CHUNK)) == before:
+                break  # nothing left to insert
+        return True
+
+    def seeds(self) -> list[Individual]:
+        """Greedy runs: pure ``sse``, pure ``max_error``, then mixtures of the two."""
+        p = self.problem
+        mixes = [("sse", 1.0), ("max_error", 1.0), ("sse", 0.5), ("max_error", 0.5),
+                 ("sse", 0.75), ("max_error", 0.25), ("sse", 0.25), ("max_error", 0.75)]  # fmt: skip
+        out = []
+        mine = mixes[self.worker :: self.workers] + mixes[: self.worker]
+        for first, frac in mine[: max(self.population_size, 2 if self.workers == 1 else 1)]:
+            g = Tin(p.surface, p.fixed, capacity=p.n, variant=first)
+            k0 = g.n_vertices
+            ok = self._greedy(g, k0 + int(round(frac * (p.n - k0))))
+            if ok and g.n_vertices < p.n:
+                _tin.set_mode(g.state, _tin.MODE_MAX_ERROR if first == "sse" else _tin.MODE_SSE)
+                ok = self._greedy(g, p.n)
+            if not ok:
+                if out:  # the budget ended while seeding: keep the complete seeds
+                    break
+                W = p.shape[1]
+                v = g.vertices_rc()
+                flat, _ = top_up(p, v[:, 0] * W + v[:, 1], g.triangles())
+                pts = np.c_[flat // W, flat % W]
+                ind = Individual(self._tin(pts), f"greedy {first} {frac:g} (topped up)")
+                ind.greedy = (ind.tin.vertices_rc(), ind.tin.triangles(), ind.sse)
+                return [ind]
+            if g.n_vertices < p.n:
+                raise ParameterError(
+                    f"n = {p.n} exceeds the {g.n_vertices} valid points the fixed points' hull covers"
+                )
+            ind = Individual(self._tin(g.vertices_rc()), f"greedy {first} {frac:g}")
+            ind.greedy = (g.vertices_rc(), g.triangles(), g.sse())
+            out.append(ind)
+            self.budget.spend(1)
+        return out
+
+    # ---------------------------------------------------------------- the run
+    def run(self, progress=None):
+        """Seeds, polish, then generations until the budget ends.
+
+        Returns
+        -------
+        best : Individual
+        generations : int
+        """
+        pop = self.seeds()
+        self.greedy_best = min((i.greedy for i in pop), key=lambda g: g[2])
+        for ind in pop:
+            self._note(ind.sse)
+        pop.sort(key=lambda i: i.sse)
+        pop = pop[: self.population_size]
+        if len(pop[0].movable) == 0 or self.problem.n >= self.problem.surface.n_valid:
+            self.budget.stop("converged")  # nothing can move (only fixed points, or all cells)
+            return pop[0], 0
+        # Polish the seeds, best first, a few rounds each, so every one gets some time.
+        for ind in pop:
+            if self.budget.done():
+                break
+            self.local_search(ind, max_rounds=2 if len(pop) > 1 else 1 << 30)
+            self._progress(progress, 0, pop)
+        generation = 0
+        while not self.budget.done(generation=generation):
+            pop.sort(key=lambda i: i.sse)
+            generation += 1
+            mixing = self.crossover and len(pop) > 1
+            for ind in pop if mixing else pop[:1]:
+                if self.budget.done():
+                    break
+                if not ind.polished:
+                    self.local_search(ind, max_rounds=2)
+                else:
+                    self.ils(ind)
+            if mixing:
+                self._recombine(pop)
+            self._progress(progress, generation, pop)
+        pop.sort(key=lambda i: i.sse)
+        return pop[0], generation
+
+    def _recombine(self, pop):
+        """OAX of the best with every other individual; the two slots take the best two
+        distinct of {best, other, D1, D2, best experiment} (children mutated first)."""
+        best = pop[0]
+        for j in range(1, len(pop)):
+            if self.budget.done():
+                break
+            other = pop[j]
+            res = cross(self.oax, best, other, self.budget)
+            if res is None:
+                continue
+            self.stats["oax"] += 1
+            kids, best_exp = res
+            cands = [best, other]
+            for c in [*kids, best_exp]:
+                if all(c is not x for x in cands):
+                    if not c.polished:
+                        self.local_search(c, max_rounds=2)
+                    cands.append(c)
+            cands = self._distinct(cands)
+            cands.sort(key=lambda i: i.sse)
+            if cands[0] is not best or (len(cands) > 1 and cands[1] is not other):
+                self.stats["oax_children_kept"] += 1
+            best, pop[j] = cands[0], cands[1] if len(cands) > 1 else other
+            pop[0] = best
+
+    @staticmethod
+    def _distinct(cands):
+        out, seen = [], []
+        for c in cands:
+            key = c.sse
+            if any(abs(key - s) <= 1e-12 * max(abs(key), 1e-300) for s in seen):
+                continue
+            seen.append(key)
+            out.append(c)
+        return out
+
+    def _progress(self, progress, generation, pop):
+        if progress is not None:
+            progress(
+                self.budget.fraction(generation=generation),
+                f"ega: generation {generation}, best SSE {min(i.sse for i in pop):.6g}",
+            )
