@@ -53,7 +53,7 @@ def stall_stop(history, window, rtol):
     """Replay the stall rule on ``[[evaluations, seconds, best], ...]``: (evaluations, seconds,
     best) where it stops, or None if it never does within the history."""
     anchor_ev, anchor = history[0][0], history[0][2]
-    for k, (ev, sec, best) in enumerate(history):
+    for k, (ev, _sec, best) in enumerate(history):
         if ev - anchor_ev >= window:  # the stop happened before this event
             prev = history[k - 1]
             return anchor_ev + window, prev[1], prev[2]

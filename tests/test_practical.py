@@ -11,12 +11,12 @@ from conftest import random_surface
 from surfopt._tin import Tin
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
-from surfopt.optimize.greedy import greedy_insert
-from surfopt.optimize.oax import OAX, orthogonal_array
 from surfopt.optimize.budget import Termination
 from surfopt.optimize.ega.crossover import IncrementalChildren, cross
 from surfopt.optimize.ega.individual import Individual
 from surfopt.optimize.ega.practical import Practical
+from surfopt.optimize.greedy import greedy_insert
+from surfopt.optimize.oax import OAX, orthogonal_array
 from surfopt.optimize.problem import Problem, hull_points
 from test_engine import assert_regular
 from test_tin import assert_delaunay

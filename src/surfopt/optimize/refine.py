@@ -36,8 +36,8 @@ import numpy as np
 from .._ddt import Ddt
 from ..evaluation.eq1 import delaunay
 from ..exceptions import ParameterError
-from .lsq import lsq_heights
 from .budget import Termination
+from .lsq import lsq_heights
 from .problem import Problem, Result
 
 TRIANGULATIONS = ("delaunay", "ddt")

@@ -13,15 +13,11 @@ import numpy as np
 from ... import _tin
 from .individual import NO_LOG, TOL_REL, Individual, offsets
 
-#: Trial moves an ILS slice aims at, per vertex, and its bounds. The slice size adapts to the
-#: trials an iteration took, never to the clock, so a run bounded by evaluations is a function
-#: of its seed. (200 per vertex is about 0.1-0.3 s on one core of the development machine.)
-SLICE_PER_VERTEX, SLICE_MIN, SLICE_MAX = 200, 5_000, 500_000
-
-
-def slice_trials(n: int) -> int:
-    """Trial moves an ILS slice aims at for ``n`` vertices."""
-    return int(np.clip(SLICE_PER_VERTEX * n, SLICE_MIN, SLICE_MAX))
+#: Trial moves an ILS slice aims at: about 0.3 s on one core of the loaded development machine
+#: (25-50 us a trial, nearly independent of n and of the triangles' size). The slice size
+#: adapts to the trials an iteration took, never to the clock, so a run bounded by
+#: evaluations is a function of its seed.
+SLICE_TRIALS = 12_000
 
 
 class LocalSearch:
@@ -116,7 +112,7 @@ class LocalSearch:
         (exact undo otherwise, see :func:`surfopt._tin.ils_batch`); never makes it worse.
 
         The slice holds ``self.ils_batch`` kicks, re-sized after each slice so that the next
-        one takes about :func:`slice_trials` trial moves (a count, not a time).
+        one takes about :data:`SLICE_TRIALS` trial moves (a count, not a time).
         """
         q = ind.queue
         st = ind.tin.state
@@ -127,8 +123,8 @@ class LocalSearch:
         kick_dc = self.rng.integers(-R, R + 1, size=(B, k))
         q.inq[:] = 0
         q.qh[:] = 0
-        target = slice_trials(len(ind.movable))
-        left = min(5 * target, self.budget.left_evaluations())
+        target = SLICE_TRIALS
+        left = min(4 * target, self.budget.left_evaluations())
         it, imp, tr, _ = _tin.ils_batch(
             st, kick_v, kick_dr, kick_dc, self.near[0], self.near[1], TOL_REL, left,
             q.queue, q.inq, q.qh, q.nb, q.kv, q.log, q.logn,
