@@ -182,7 +182,8 @@ def test_evaluation_and_stall_bounded_runs_do_not_depend_on_the_clock(monkeypatc
 def test_a_bare_array_is_named():
     z = np.random.default_rng(0).random((10, 10))
     with pytest.raises(
-        ParameterError, match="surface: expected a GridSurface, got ndarray; use GridSurface.from_array"
+        ParameterError,
+        match="surface: expected a GridSurface, got ndarray; use GridSurface.from_array",
     ):
         surfopt.optimize(z, 20)
 
@@ -210,3 +211,18 @@ def test_n_below_the_hull_says_so():
         surfopt.optimize(GridSurface.from_array(z), 5)
     with pytest.raises(ParameterError, match="n = 3 is below the 4 hull points needed"):
         surfopt.optimize(surface(), 3)
+
+
+def test_the_report_says_why_the_run_stopped(tmp_path):
+    import json
+
+    from conftest import run_cli
+
+    z = random_surface(np.random.default_rng(9), 30, 30)
+    np.save(tmp_path / "z.npy", z)
+    for extra, why in ((["--max-evaluations", "3000"], "max_evaluations"), ([], "stalled")):
+        rep = tmp_path / "r.json"
+        res = run_cli("convert", tmp_path / "z.npy", "-o", tmp_path / "m.ply", "-n", 40,
+                      "--report", rep, *extra)  # fmt: skip
+        assert res.exit_code == 0, res.output
+        assert json.loads(rep.read_text())["stopped_by"] == why

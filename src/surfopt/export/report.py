@@ -37,6 +37,7 @@ def build_report(surface, result, evaluation, *, input_path=None, extra=None) ->
         "uncovered_points": int(evaluation.uncovered),
         "seconds": float(result.seconds),
         "evaluations": int(result.evaluations),
+        "stopped_by": result.info.get("stopped_by"),
         "spacing": [float(s) for s in surface.spacing],
         "origin": [float(o) for o in surface.origin],
         "vertices_rc": np.asarray(result.vertices_rc, dtype=int).tolist(),
