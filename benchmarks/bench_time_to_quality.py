@@ -7,7 +7,7 @@ For each surface (jacksboro DEM, n = 1 % of the valid points; the motorcycle dis
 n = 1 %; the paper's 30x30 function, n = 160), in one process:
 
 * the **default** run, ``surfopt.optimize(s, n)`` with no budget (it stops when stalled, at
-  most 60 s): its wall time (median of ``--repeats`` seeds) and SSE;
+  most 20 s): its wall time (median of ``--repeats`` seeds) and SSE;
 * the **long** run, ``time_limit = --long`` seconds (20 s: the old default), same seeds.
 
 It prints the default's median wall time and the ratio of SSEs (default / long, median over

@@ -122,7 +122,7 @@ def test_the_default_ega_stops_when_stalled_long_before_its_cap():
     r = surfopt.optimize(s, 40, seed=0)
     assert r.info["stopped_by"] == "stalled" and r.seconds < 20
     d = r.info["default_budget"]
-    assert d["time_cap"] == 60.0 and d["stall_window"] == 2000 * 40
+    assert d["time_cap"] == 20.0 and d["stall_window"] == 2000 * 40
     # It stopped exactly one window after its last gain of at least rtol.
     h = np.array(r.history)
     anchor = h[0]

@@ -4,11 +4,19 @@ When to stop
 ------------
 With ``time_limit`` or ``max_evaluations`` (or ``generations``) given, the run stops at the
 first one reached. With none, it stops when it has **stalled**: the best SSE improved by less
-than ``STALL_RTOL`` (0.1 %) relative over the last ``STALL_PER_VERTEX * n`` evaluations (trial
-moves; :class:`surfopt.optimize.budget.Stall`), or after ``DEFAULT_TIME_CAP`` seconds (60 s),
-whichever comes first. The window scales with the problem: a relocation pass over every vertex
-costs a few dozen trials per vertex, so the run gets a fixed number of passes' worth of work
-without a gain before it gives up. ``Result.info["stopped_by"]`` says which rule ended it.
+than ``STALL_RTOL`` (0.1 %) relative over the last ``STALL_PER_VERTEX * n`` evaluations (2000
+trial moves per vertex; :class:`surfopt.optimize.budget.Stall`), or after ``DEFAULT_TIME_CAP``
+seconds (20 s, the old fixed default, so a default run is never slower than it was), whichever
+comes first. The window scales with the problem: a relocation pass over every vertex costs a
+few dozen trials per vertex, so the run gets a fixed number of passes' worth of work without a
+gain before it gives up. ``Result.info["stopped_by"]`` says which rule ended it.
+
+Measured with ``benchmarks/bench_time_to_quality.py`` (2 seeds, 2-core machine at load 4-5):
+the paper's function (n = 160) stalls after 10 s at 1.03x the SSE of a 20-s run (windows of
+500 n and 1000 n would stop at 6 s, 1.05x; rtol 1e-4 .. 1e-3 made no difference); Jacksboro
+(n = 1386) and the motorcycle map (n = 3432) did not stall within 60 s (with a 60-s cap they
+ended at 0.96x and 0.98x the 20-s SSE; in their 20-s runs no window down to 500 n would have
+fired), so they run to the cap.
 
 The stall rule counts evaluations, not seconds, so a stalled run is, like an evaluation-bounded
 one, a function of the seed: the same mesh on a fast or a slow machine (only the time cap
@@ -27,7 +35,7 @@ from ..problem import Problem, Result
 from .practical import Practical
 
 #: Seconds after which a run without a budget stops even if it has not stalled.
-DEFAULT_TIME_CAP = 60.0
+DEFAULT_TIME_CAP = 20.0
 #: Relative gain of the best SSE that counts as progress for the stall rule.
 STALL_RTOL = 1e-3
 #: Stall window, in evaluations per vertex of the budget n.
@@ -118,7 +126,7 @@ def solve(
     Options: ``population`` (2, per worker; 1 turns the OAX generations off), ``radius`` (2),
     ``crossover`` (True), ``block`` (2); when ``termination`` has no budget, the run stops when
     stalled (``stall_rtol``, 1e-3; ``stall_window``, 2000 evaluations per vertex) or after
-    ``default_time_limit`` seconds (60), see the module docstring; ``workers`` (1): independent
+    ``default_time_limit`` seconds (20), see the module docstring; ``workers`` (1): independent
     worker processes (forked; each seeds from its own greedy mixtures with its own generator
     drawn from ``rng`` and gets an equal share of the evaluation budget); the best of them is
     returned. Two workers gave no better meshes than one in 10 s on the shared 2-core
