@@ -65,7 +65,7 @@ class Stall:
     """Stop once the best SSE improved by less than ``rtol`` over ``window`` evaluations.
 
     The window starts at the first :meth:`Termination.note` and is re-anchored at the current
-    best whenever the best drops by at least ``rtol`` (relative) below the anchor; the run has
+    best whenever the best drops below ``anchor * (1 - rtol)``; the run has
     stalled when ``window`` evaluations pass without such a drop.
 
     Attributes
@@ -130,9 +130,9 @@ class Termination:
         best = float(best)
         if best < self.best:
             self.best = best
-        ev, anchor = self._anchor
+        anchor = self._anchor[1]
         rtol = self.stall.rtol if self.stall is not None else 0.0
-        if not np.isfinite(anchor) or self.best < anchor * (1 - rtol) or self.best <= 0:
+        if not np.isfinite(anchor) or self.best < anchor * (1 - rtol):
             self._anchor = (self.evaluations, self.best)
 
     def stop(self, reason: str) -> None:
