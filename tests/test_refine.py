@@ -41,6 +41,30 @@ def test_check_options():
         check_options("ddt", "lsq", -1)
 
 
+def test_refine_and_finalize_return_new_results_and_leave_the_method_s_alone(surface):
+    import copy
+
+    from surfopt.optimize import finalize, registry
+    from surfopt.optimize.budget import Termination
+    from surfopt.optimize.problem import Problem
+    from surfopt.optimize.refine import refine
+
+    problem = Problem(surface, 50)
+    solve = registry.get("greedy")
+    raw = solve(problem, rng=None, termination=Termination())
+    raw.vertices_rc = raw.vertices_rc[::-1].copy()  # finalize must sort a copy, not this
+    before = copy.deepcopy(raw)
+    fin = finalize(problem, raw)
+    ref = refine(problem, fin, "ddt", "lsq", in_loop=0.2)
+    np.testing.assert_array_equal(raw.vertices_rc, before.vertices_rc)
+    np.testing.assert_array_equal(raw.triangles, before.triangles)
+    assert raw.history == before.history and raw.info == before.info and raw.sse == before.sse
+    assert fin is not raw and ref is not fin
+    assert fin.vertices_z is None and "refine" not in fin.info
+    assert ref.vertices_z is not None and ref.info["refine"]["in_loop"]["iterations"] > 0
+    assert len(ref.history) == len(fin.history) + 1
+
+
 def test_each_option_lowers_sse_and_is_measured_by_the_evaluator(surface):
     n = 60
     pure = optimize(surface, n, "greedy")
