@@ -93,7 +93,7 @@ def test_bad_budgets_are_parameter_errors(kw, match):
         ("pydelatin", {"max_evaluations": 10}, "max_evaluations"),
         ("ega", {"max_evaluations": 2000}, "max_evaluations"),
         ("ega", {"time_limit": 0.3}, "time_limit"),
-        ("ega", {}, "stalled"),
+        ("ega", {"stall_window": 300, "default_time_limit": 300}, "stalled"),
         ("ega", {"preset": "paper", "generations": 2, "npop": 6}, "generations"),
         ("ega", {"preset": "paper", "max_evaluations": 15, "npop": 6}, "max_evaluations"),
         ("fga", {"generations": 2, "npop": 6}, "generations"),
@@ -161,7 +161,9 @@ class SlowClock:
 
 
 # Without a budget only the 60-s cap reads the clock; lifted here, the stall rule decides.
-@pytest.mark.parametrize("kw", [{"max_evaluations": 60_000}, {"default_time_limit": 1e6}])
+@pytest.mark.parametrize(
+    "kw", [{"max_evaluations": 60_000}, {"default_time_limit": 1e6, "stall_window": 500}]
+)
 def test_evaluation_and_stall_bounded_runs_do_not_depend_on_the_clock(monkeypatch, kw):
     s = surface(5, 30, 34)
     n = 45
