@@ -46,7 +46,7 @@ from .registry import register
 
 VARIANTS = ("max_error", "sse")
 CHECKPOINTS = 24
-#: Most insertions between two budget checks (about 10-30 ms of work).
+#: Most insertions between two budget checks (a fraction of a second of work).
 CHUNK = 20_000
 
 
@@ -202,6 +202,8 @@ def greedy(
     v = tin.vertices_rc()
     flat, added = top_up(problem, v[:, 0] * W + v[:, 1], tin.triangles())
     info["topped_up"] = int(added)
+    if "stopped_early" in info:
+        info["stopped_early"] = False  # n points after all
     return Result(
         np.c_[flat // W, flat % W].astype(np.int64),
         None,

@@ -14,7 +14,10 @@ A child copies every cell of a segment from one parent, so it always has exactly
 keeps every point the parents share (the fixed corners) and never needs a repair.
 
 Public: :func:`orthogonal_array`, :func:`main_effects`, :func:`segments`, :func:`block_counts`,
-:func:`crossover` and the reusable :class:`OAX` operator used by the EGA.
+:func:`crossover` and the reusable :class:`OAX` operator. :meth:`OAX.cross` is the one
+implementation of the crossover, with a pluggable child builder: masks scored afresh
+(:meth:`OAX.__call__`, the paper's EGA) or children built incrementally from parent 1's mesh
+(:mod:`surfopt.optimize.ega.crossover`, the default ``ega``).
 """
 
 from __future__ import annotations
