@@ -228,3 +228,12 @@ def test_the_report_says_why_the_run_stopped(tmp_path):
                       "--report", rep, *extra)  # fmt: skip
         assert res.exit_code == 0, res.output
         assert json.loads(rep.read_text())["stopped_by"] == why
+
+
+def test_ega_cut_short_while_seeding_still_returns_n_valid_points():
+    s = surface(6, 40, 44, holes=True)
+    r = surfopt.optimize(s, 120, seed=0, time_limit=1e-9)
+    assert r.info["stopped_by"] == "time_limit" and r.info["origin"].startswith("greedy")
+    assert r.n_vertices == 120 and len(np.unique(r.vertices_rc, axis=0)) == 120
+    assert s.valid[r.vertices_rc[:, 0], r.vertices_rc[:, 1]].all()
+    assert r.sse == pytest.approx(surfopt.evaluate(s, r.vertices_rc, r.triangles).sse, rel=1e-9)
