@@ -374,24 +374,24 @@ class OAX:
         p1, p2 : ndarray of shape (N,), bool
             The parents' masks; the fitter one first (level 1, experiment 1).
         build : callable
-            ``build(levels) -> (child, fitness)`` for a levels row of shape (a,): the child
-            taking segment j from parent ``levels[j]``, in any representation (a mask, an
-            incrementally built TIN, ...), and its fitness (lower is better, >= 0).
+            ``build(levels) -> (child, fitness)`` for a row of levels, shape (a,): the child
+            taking segment j from parent ``levels[j]`` in any representation (a mask, an
+            incrementally built TIN, ...) and its fitness (lower is better, >= 0).
         y1, y2 : float, optional
-            Known fitness of the parents: experiment 1 and a child equal to parent 2 are then
-            taken from ``parents`` instead of being built.
+            Known parent fitness: experiment 1 and a child equal to parent 2 are then the
+            ``parents`` themselves, not built.
         parents : (object, object), optional
             The parents in ``build``'s representation (default: ``p1``, ``p2``).
         segs : list of (start, stop), optional
             ``self.segments(p1, p2)``, when already known.
         stop : callable, optional
-            Checked before each build; when it answers True the OAX is abandoned (None).
+            Checked before each build; True abandons the OAX (returns None).
 
         Returns
         -------
         OAXOutcome or None
-            ``experiments`` and the children's first members are ``build``'s objects. None when
-            the parents form fewer than two segments or ``stop`` ended it.
+            With ``build``'s objects as experiments and children; None when the parents form
+            fewer than two segments or ``stop`` ended it.
         """
         segs = self.segments(p1, p2) if segs is None else segs
         a = len(segs)
