@@ -1,0 +1,289 @@
+"""Tiled meshing of one raster: survey the tiles, choose the shared borders, allocate n by
+error, mesh every tile with its borders fixed, stitch.
+
+Memory: the parent holds one border line at a time (H or W values) and the results (O(n));
+a worker holds one tile window and its TIN, about ``TILE_BYTES_PER_POINT * (t + 1)**2`` bytes
+for tile size ``t``, plus O(n_tile). So the peak over the parent and ``w`` workers is about
+``P0 * (w + 1) + w * TILE_BYTES_PER_POINT * (t + 1)**2 + N_BYTES_PER_VERTEX * n`` (``P0``: one
+Python process with numpy and numba loaded), whatever the raster's size.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from . import borders
+from .executor import TileExecutor
+from .plan import DEFAULT_TILE_SIZE, TilePlan, allocate
+from .source import RasterSource
+from .work import MeshTask, SurveyTask, mesh_tile, survey_tile
+
+#: Border vertices per border grid point, times sqrt(n / valid points): about the rate at which
+#: an untiled mesh's edges cross a line (its typical edge length is sqrt(valid / n)).
+LINE_DENSITY = 1.0
+#: Bytes a worker needs per tile grid point (window, masks, the TIN's vertex map, evaluation).
+TILE_BYTES_PER_POINT = 40
+#: Bytes the parent needs per output vertex (vertices, ~2 triangles each, keys, the mesh file).
+N_BYTES_PER_VERTEX = 400
+
+
+@dataclass
+class TiledMesh:
+    """The stitched mesh of a tiled run.
+
+    Attributes
+    ----------
+    vertices_rc : ndarray of shape (n, 2), int64
+        Global (row, col), row-major sorted.
+    vertices_z : ndarray of shape (n,), float64
+    triangles : ndarray of shape (m, 3), int64
+        Counter-clockwise in (col, row); tile by tile, in tile order.
+    keep : ndarray of shape (m,), bool
+        Faces to export.
+    tile_of : ndarray of shape (m,), int32
+        Index (in ``plan.tiles()`` order) of each triangle's tile.
+    sse, max_error : float
+        Eq. (1) over every valid grid point, and the largest abs error.
+    valid_points, uncovered : int
+    plan : TilePlan
+    tiles : list of dict
+        Per tile: ``tile``, ``window``, ``n_vertices``, ``sse``, ``seconds``.
+    """
+
+    vertices_rc: np.ndarray
+    vertices_z: np.ndarray
+    triangles: np.ndarray
+    keep: np.ndarray
+    tile_of: np.ndarray
+    sse: float
+    max_error: float
+    valid_points: int
+    uncovered: int
+    plan: TilePlan
+    tiles: list = field(default_factory=list)
+    border_vertices: int = 0
+    border_sse: float = 0.0
+    evaluations: int = 0
+    seconds: float = 0.0
+
+
+def read_segment_profiles(source: RasterSource, plan: TilePlan):
+    """Profiles (z, valid) of every shared segment, in ``plan.segments()`` order, and the
+    number of valid grid points on the shared lines (each counted once)."""
+    H, W = source.shape
+    segs = plan.segments()
+    rows = sorted({s.at for s in segs if s.horizontal})
+    cols = sorted({s.at for s in segs if not s.horizontal})
+    lines = {}
+    n_valid = 0
+    for r in rows:
+        z, v = source.read((r, r + 1, 0, W))
+        lines[(True, r)] = (z[0], v[0])
+        n_valid += int(v.sum())
+    cut_rows = np.zeros(H, dtype=bool)
+    cut_rows[rows] = True
+    for c in cols:
+        z, v = source.read((0, H, c, c + 1))
+        lines[(False, c)] = (z[:, 0], v[:, 0])
+        n_valid += int((v[:, 0] & ~cut_rows).sum())
+    profiles = []
+    for s in segs:
+        z, v = lines[(s.horizontal, s.at)]
+        profiles.append((z[s.lo : s.hi + 1], v[s.lo : s.hi + 1]))
+    return profiles, n_valid
+
+
+def mesh_tiled(
+    source: RasterSource,
+    n: int,
+    *,
+    tile_size: int | None = None,
+    method: str = "greedy",
+    seed: int | None = 0,
+    executor: TileExecutor | None = None,
+    progress=None,
+    max_nodata: float | None = None,
+    **run,
+) -> TiledMesh:
+    """Mesh ``source`` tile by tile into one triangulation of exactly ``n`` vertices.
+
+    Parameters
+    ----------
+    source : RasterSource
+    n : int
+        Vertices in total (shared border vertices counted once).
+    tile_size : int, optional
+        Cells per tile side (default :data:`~surfopt.tiles.plan.DEFAULT_TILE_SIZE`).
+    method, seed, **run
+        As for :func:`surfopt.optimize.optimize`, per tile (each tile's seed is derived from
+        ``seed`` and its index; a ``time_limit`` is shared out by the tiles' budgets).
+    executor : TileExecutor, optional
+        Default: this process only.
+    progress : callable, optional
+        ``progress(fraction, message)``; messages say how many tiles.
+    max_nodata : float, optional
+        Export option (:func:`surfopt.mesh.faces_to_keep`).
+
+    Returns
+    -------
+    TiledMesh
+    """
+    t0 = time.perf_counter()
+    plan = TilePlan(tuple(source.shape), int(tile_size or DEFAULT_TILE_SIZE))
+    ex = executor if executor is not None else TileExecutor(workers=1)
+    n = int(n)
+    ids = plan.tiles()
+    T = len(ids)
+    area = np.array(
+        [np.prod(np.subtract(plan.window(*ij)[1::2], plan.window(*ij)[::2])) for ij in ids], float
+    )
+    sub = _sub(progress, 0.0, 0.15)
+    surveys = ex.map(
+        survey_tile,
+        [SurveyTask(source, plan, ij, n * a / area.sum()) for ij, a in zip(ids, area, strict=True)],
+        progress=sub,
+        label="surveying",
+    )
+    profiles, line_valid = read_segment_profiles(source, plan)
+    valid_points = int(sum(s.free_valid for s in surveys)) + line_valid
+    if n < 3 or n > valid_points:
+        raise ParameterError(f"n = {n} must be in [3, {valid_points}] (the valid points)")
+    segs = plan.segments()
+    line_len = sum(len(z) for z, _ in profiles)
+    budget = int(round(LINE_DENSITY * line_len * np.sqrt(n / valid_points)))
+    seg_verts = borders.choose(profiles, budget)
+    border_sse = 0.0
+    border_max = 0.0
+    for (z, v), vt in zip(profiles, seg_verts, strict=True):
+        e, m = borders.profile_error(z, v, vt)
+        border_sse += e
+        border_max = max(border_max, m)
+    seg_index = {s: k for k, s in enumerate(segs)}
+    W = plan.shape[1]
+    fixed, caps = [], []
+    for t, ij in enumerate(ids):
+        sv = surveys[t]
+        if sv.degenerate:
+            fixed.append(np.zeros((0, 2), np.int64))
+            caps.append(0)
+            continue
+        side_pts = [s.points(seg_verts[seg_index[s]]) for s in plan.sides(*ij)]
+        f = np.unique(np.concatenate([sv.hull, *side_pts]), axis=0)
+        r0, _, c0, _ = plan.window(*ij)
+        on_line = plan.line_mask(*ij)[f[:, 0] - r0, f[:, 1] - c0]
+        fixed.append(f)
+        caps.append(max(0, sv.free_valid - int((~on_line).sum())))
+    all_fixed = np.unique(np.concatenate([f[:, 0] * W + f[:, 1] for f in fixed]))
+    extra_total = n - len(all_fixed)
+    if extra_total < 0:
+        raise ParameterError(
+            f"n = {n} is below the {len(all_fixed)} vertices the tile borders and corners need; "
+            "raise n or the tile size"
+        )
+    live = [t for t in range(T) if not surveys[t].degenerate]
+    extra = np.zeros(T, dtype=np.int64)
+    extra[live] = allocate(
+        [(surveys[t].curve_k, surveys[t].curve_e) for t in live],
+        extra_total,
+        [caps[t] for t in live],
+    )
+    run = dict(run)
+    if run.get("time_limit") is not None:
+        total_work = max(1, int(extra[live].sum()) + len(all_fixed))
+        shares = {t: (extra[t] + len(fixed[t])) / total_work for t in live}
+    tasks = []
+    for t in live:
+        r = dict(run)
+        if run.get("time_limit") is not None:
+            r["time_limit"] = max(
+                0.5, float(run["time_limit"]) * shares[t] * max(1, ex.workers or 1)
+            )
+        tasks.append(
+            MeshTask(source, plan, ids[t], fixed[t], int(extra[t]), method, seed, r, max_nodata)
+        )
+    meshes = ex.map(mesh_tile, tasks, progress=_sub(progress, 0.15, 1.0), label="meshing")
+    return stitch(
+        plan,
+        meshes,
+        [ids.index(m.ij) for m in meshes],
+        valid_points=valid_points,
+        border_sse=border_sse,
+        border_max=border_max,
+        uncovered_extra=sum(surveys[t].free_valid for t in range(T) if surveys[t].degenerate),
+        border_vertices=len(
+            np.unique(
+                np.concatenate(
+                    [
+                        s.points(v)[:, 0] * W + s.points(v)[:, 1]
+                        for s, v in zip(segs, seg_verts, strict=True)
+                    ]
+                    or [np.zeros(0, np.int64)]
+                )
+            )
+        ),
+        t0=t0,
+    )
+
+
+def stitch(
+    plan,
+    meshes,
+    tile_index,
+    *,
+    valid_points,
+    border_sse,
+    border_max,
+    uncovered_extra,
+    border_vertices,
+    t0,
+):
+    """Join the tiles' triangulations: shared vertices are merged by grid position."""
+    W = plan.shape[1]
+    keys = np.concatenate([m.vertices_rc[:, 0] * W + m.vertices_rc[:, 1] for m in meshes])
+    zs = np.concatenate([m.vertices_z for m in meshes])
+    uniq, first, inv = np.unique(keys, return_index=True, return_inverse=True)
+    offsets = np.cumsum([0] + [len(m.vertices_rc) for m in meshes])
+    tris = np.concatenate([inv[offsets[k] + m.triangles] for k, m in enumerate(meshes)]).astype(
+        np.int64
+    )
+    keep = np.concatenate([m.keep for m in meshes])
+    tile_of = np.concatenate(
+        [np.full(len(m.triangles), tile_index[k], np.int32) for k, m in enumerate(meshes)]
+    )
+    tiles = [
+        {
+            "tile": [int(m.ij[0]), int(m.ij[1])],
+            "window": list(plan.window(*m.ij)),
+            "n_vertices": int(len(m.vertices_rc)),
+            "sse": float(m.sse),
+            "seconds": float(m.seconds),
+        }
+        for m in meshes
+    ]
+    return TiledMesh(
+        np.c_[uniq // W, uniq % W].astype(np.int64),
+        zs[first],
+        tris,
+        keep,
+        tile_of,
+        float(sum(m.sse for m in meshes) + border_sse),
+        float(max([border_max] + [m.max_error for m in meshes])),
+        int(valid_points),
+        int(sum(m.uncovered for m in meshes) + uncovered_extra),
+        plan,
+        tiles,
+        int(border_vertices),
+        float(border_sse),
+        int(sum(m.evaluations for m in meshes)),
+        time.perf_counter() - t0,
+    )
+
+
+def _sub(progress, a, b):
+    if progress is None:
+        return None
+    return lambda f, msg: progress(a + (b - a) * f, msg)
