@@ -5,13 +5,20 @@ from __future__ import annotations
 import click
 
 from ..workflows.convert import convert as run_convert
-from .options import budget_options, convert_options, importer_options, output_options
+from .options import (
+    budget_options,
+    convert_options,
+    importer_options,
+    output_options,
+    tile_kwargs,
+    tile_options,
+)
 from .progress import progress_bar
 
 
 @click.command()
 @click.argument("input_path", metavar="INPUT", type=click.Path(dir_okay=True, path_type=str))
-@click.option("-o", "--output", required=True, help="Output mesh: .ply (binary) or .obj.")
+@click.option("-o", "--output", default=None, help="Output mesh: .ply (binary) or .obj.")
 @budget_options
 @click.option("--report", "report_path", default=None, help="Write the JSON error report here.")
 @click.option(
@@ -25,6 +32,7 @@ from .progress import progress_bar
     "same n, and our SSE's ratio to each.",
 )
 @importer_options
+@tile_options
 @output_options
 def convert(
     input_path, output, report_path, picture_path, ascii, baselines, quiet, debug, **params
@@ -36,6 +44,9 @@ def convert(
       surfopt convert dem.png -o dem.ply -n 1000 --report dem.json
       surfopt convert depth.png -o depth.obj --fraction 0.01 --kind range --depth-scale 0.001
     """
+    tiles = tile_kwargs(params)
+    if output is None and tiles.tiles_out is None:
+        raise click.UsageError("Missing option '-o' / '--output'.")
     options = convert_options(params, ascii=ascii, baselines=baselines)
     with progress_bar("optimizing", quiet) as progress:
         report = run_convert(
@@ -45,6 +56,7 @@ def convert(
             report_path=report_path,
             picture_path=picture_path,
             progress=progress,
+            tiles=tiles,
         )
     if not quiet:
         click.echo(summary_line(report), err=True)
@@ -58,5 +70,7 @@ def summary_line(report: dict) -> str:
     return (
         f"{out}: {report['n_vertices']} vertices, {report['faces_exported']} faces, "
         f"SSE {report['sse']:.6g}, RMSE {report['rmse']:.4g}, max error {report['max_error']:.4g} "
-        f"({report['method']}, {report['seconds_total']:.1f} s)"
+        f"({report['method']}, {report['seconds_total']:.1f} s"
+        + (f", {report['tiles']['count']} tiles" if "tiles" in report else "")
+        + ")"
     )

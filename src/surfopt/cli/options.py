@@ -181,6 +181,47 @@ EXTRA_IMPORTER_OPTIONS: list[str] = [
 ]
 
 
+def tile_options(fn):
+    """--tiles, --tile-size, --tiles-out, --workers, --scheduler (large rasters, issue 13)."""
+    return _compose(
+        click.option(
+            "--tiles",
+            "tiles_mode",
+            type=click.Choice(["auto", "on", "off"]),
+            default="auto",
+            show_default=True,
+            help="Mesh by tiles with shared borders (auto: .npy/TIFF above 4096x4096 points).",
+        ),
+        click.option("--tile-size", type=int, default=None, help="Cells per tile side [2048]."),
+        click.option(
+            "--tiles-out", default=None, metavar="DIR", help="Also one mesh + report per tile."
+        ),
+        click.option(
+            "--workers", "tile_workers", type=int, default=None, help="Processes for the tiles."
+        ),
+        click.option(
+            "--scheduler",
+            "tile_scheduler",
+            default=None,
+            metavar="tcp://HOST:PORT",
+            help="Run the tiles on this Dask scheduler's workers (they must see the input).",
+        ),
+    )(fn)
+
+
+def tile_kwargs(params: dict):
+    """Pop the :func:`tile_options` out of ``params`` into a ``TileOptions``."""
+    from ..workflows.tiled import TileOptions
+
+    return TileOptions(
+        mode=params.pop("tiles_mode", "auto"),
+        tile_size=params.pop("tile_size", None),
+        tiles_out=params.pop("tiles_out", None),
+        workers=params.pop("tile_workers", None),
+        scheduler=params.pop("tile_scheduler", None),
+    )
+
+
 def output_options(fn):
     """-q and --debug."""
     return _compose(

@@ -78,6 +78,7 @@ def convert(
     report_path=None,
     picture_path=None,
     progress=None,
+    tiles=None,
 ) -> dict:
     """Read, optimize, export. Outputs are checked writable first and written atomically.
 
@@ -93,6 +94,8 @@ def convert(
         PNG overview destination.
     progress : callable, optional
         ``progress(fraction, message)``.
+    tiles : surfopt.workflows.tiled.TileOptions, optional
+        Large inputs (or ``mode="on"``) go the tiled way (:mod:`surfopt.workflows.tiled`).
 
     Returns
     -------
@@ -107,7 +110,12 @@ def convert(
 
     t0 = time.perf_counter()
     outs = [output_path] if isinstance(output_path, (str, Path)) else list(output_path)
-    outs = [check_writable(p, tuple(MESH_WRITERS)) for p in outs]
+    outs = [check_writable(p, tuple(MESH_WRITERS)) for p in outs if p is not None]
+    from .tiled import maybe_convert_tiled
+
+    tiled = maybe_convert_tiled(input_path, outs, options, tiles, report_path=report_path, picture_path=picture_path, progress=progress)  # fmt: skip
+    if tiled is not None:
+        return tiled
     if report_path is not None:
         check_writable(report_path, (".json",))
     if picture_path is not None:
