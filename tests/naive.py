@@ -163,3 +163,60 @@ def _barycentric(corners, px, py):
     l1 = ((px - xa) * (yc - ya) - (xc - xa) * (py - ya)) / det
     l2 = ((xb - xa) * (py - ya) - (px - xa) * (yb - ya)) / det
     return 1.0 - l1 - l2, l1, l2
+
+
+def naive_mesh_defects(vertices_rc, triangles):
+    """Topology of a triangulation of grid points, edge by edge and point by point.
+
+    Returns
+    -------
+    dict
+        ``over_shared``: undirected edges in more than two triangles; ``flipped``: directed
+        edges used twice (inconsistent orientation or overlap); ``t_junctions``: (edge,
+        vertex) pairs with a vertex strictly inside an edge; ``boundary``: list of boundary
+        edges (in one triangle) as ((r, c), (r, c)); ``degenerate``: zero-area triangles.
+    """
+    v = np.asarray(vertices_rc, dtype=np.int64)
+    t = np.asarray(triangles, dtype=np.int64)
+    directed: dict = {}
+    undirected: dict = {}
+    degenerate = 0
+    for a, b, c in t:
+        (ra, ca), (rb, cb), (rc, cc) = v[a], v[b], v[c]
+        if (cb - ca) * (rc - ra) - (cc - ca) * (rb - ra) == 0:
+            degenerate += 1
+        for p, q in ((a, b), (b, c), (c, a)):
+            directed[(p, q)] = directed.get((p, q), 0) + 1
+            k = (min(p, q), max(p, q))
+            undirected[k] = undirected.get(k, 0) + 1
+    t_junctions = 0
+    for p, q in undirected:
+        (r0, c0), (r1, c1) = v[p], v[q]
+        for r, c in v:
+            if (r, c) == (r0, c0) or (r, c) == (r1, c1):
+                continue
+            if (r1 - r0) * (c - c0) - (c1 - c0) * (r - r0) == 0:
+                if min(r0, r1) <= r <= max(r0, r1) and min(c0, c1) <= c <= max(c0, c1):
+                    t_junctions += 1
+    return {
+        "over_shared": sum(1 for k in undirected.values() if k > 2),
+        "flipped": sum(1 for k in directed.values() if k > 1),
+        "t_junctions": t_junctions,
+        "boundary": [(tuple(v[p]), tuple(v[q])) for (p, q), k in undirected.items() if k == 1],
+        "degenerate": degenerate,
+    }
+
+
+def naive_cover_counts(vertices_rc, triangles, points_rc):
+    """How many triangles hold each point strictly inside (points off every edge)."""
+    v = np.asarray(vertices_rc, dtype=float)
+    pts = np.asarray(points_rc, dtype=float)
+    counts = np.zeros(len(pts), dtype=np.int64)
+    for a, b, c in np.asarray(triangles):
+        (ra, ca), (rb, cb), (rc, cc) = v[a], v[b], v[c]
+        d1 = (cb - ca) * (pts[:, 0] - ra) - (pts[:, 1] - ca) * (rb - ra)
+        d2 = (cc - cb) * (pts[:, 0] - rb) - (pts[:, 1] - cb) * (rc - rb)
+        d3 = (ca - cc) * (pts[:, 0] - rc) - (pts[:, 1] - cc) * (ra - rc)
+        inside = ((d1 > 0) & (d2 > 0) & (d3 > 0)) | ((d1 < 0) & (d2 < 0) & (d3 < 0))
+        counts += inside
+    return counts
