@@ -5,13 +5,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import assert_fails_cleanly, load_data_gen, run_cli
-from naive import naive_cover_counts, naive_mesh_defects, naive_sse
 
 import surfopt
+from conftest import assert_fails_cleanly, load_data_gen, run_cli
+from naive import naive_cover_counts, naive_mesh_defects, naive_sse
 from surfopt.exceptions import ParameterError
-from surfopt.tiles import TileError, TilePlan, array_source, mesh_tiled
-from surfopt.tiles import borders
+from surfopt.tiles import TileError, TilePlan, array_source, borders, mesh_tiled
 from surfopt.tiles.plan import allocate, cuts
 from surfopt.tiles.source import open_source
 

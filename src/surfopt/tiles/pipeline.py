@@ -1,11 +1,13 @@
 """Tiled meshing of one raster: survey the tiles, choose the shared borders, allocate n by
 error, mesh every tile with its borders fixed, stitch.
 
-Memory: the parent holds one border line at a time (H or W values) and the results (O(n));
-a worker holds one tile window and its TIN, about ``TILE_BYTES_PER_POINT * (t + 1)**2`` bytes
-for tile size ``t``, plus O(n_tile). So the peak over the parent and ``w`` workers is about
-``P0 * (w + 1) + w * TILE_BYTES_PER_POINT * (t + 1)**2 + N_BYTES_PER_VERTEX * n`` (``P0``: one
-Python process with numpy and numba loaded), whatever the raster's size.
+Memory: a worker holds one tile window and its TIN, about ``TILE_BYTES_PER_POINT * (t + 1)**2``
+bytes for tile size ``t``; the parent holds the shared border lines (``2 H W / t`` points, a few
+MB even at 16384²), a small record per tile and the results (O(n)). :func:`heap_bound` is that
+sum for a serial run; with ``w`` workers the peak RSS is about ``P0 * (w + 1) + w *
+TILE_BYTES_PER_POINT * (t + 1)**2 + N_BYTES_PER_VERTEX * n``, ``P0`` being one Python process
+with numpy and numba loaded (~0.15-0.25 GB). Nothing in it grows with ``H W`` except the border
+lines, which shrink as the tiles grow.
 """
 
 from __future__ import annotations
@@ -29,6 +31,31 @@ LINE_DENSITY = 1.0
 TILE_BYTES_PER_POINT = 40
 #: Bytes the parent needs per output vertex (vertices, ~2 triangles each, keys, the mesh file).
 N_BYTES_PER_VERTEX = 400
+#: Bytes the parent needs per grid point of the shared border lines (heights, masks, scratch).
+LINE_BYTES_PER_POINT = 24
+#: Bytes of the parent's record of one tile (survey curve, hull, fixed points, task).
+TILE_RECORD_BYTES = 4096
+
+
+def heap_bound(shape, tile_size: int, n: int) -> int:
+    """Heap bytes a serial tiled run of an (H, W) raster needs at most (see the module notes).
+
+    Examples
+    --------
+    >>> heap_bound((16384, 16384), 2048, 134218) / 1e6  # MB
+    227.390408
+    """
+    plan = TilePlan(tuple(shape), int(tile_size))
+    H, W = plan.shape
+    a, b = plan.grid
+    line_points = (a - 1) * W + (b - 1) * H
+    t1 = min(int(tile_size), max(H, W)) + 1
+    return int(
+        TILE_BYTES_PER_POINT * t1 * t1
+        + N_BYTES_PER_VERTEX * int(n)
+        + LINE_BYTES_PER_POINT * line_points
+        + TILE_RECORD_BYTES * plan.n_tiles
+    )
 
 
 @dataclass

@@ -6,6 +6,7 @@ worker's memory is bounded by the tile, whatever the raster's size.
 
 from __future__ import annotations
 
+import time
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -133,6 +134,8 @@ def mesh_tile(task: MeshTask) -> TileMesh:
     from ..evaluation.eq1 import evaluate
     from ..mesh import faces_to_keep
     from ..optimize import optimize
+    from ..optimize.greedy import run_greedy
+    from ..optimize.problem import Problem
 
     i, j = task.ij
     r0, r1, c0, c1 = task.plan.window(i, j)
@@ -144,28 +147,44 @@ def mesh_tile(task: MeshTask) -> TileMesh:
         raise RuntimeError("a fixed point sits on no data")
     surface = GridSurface(np.where(opt_valid, z, np.nan), opt_valid)
     n = len(fixed) + int(task.extra)
-    result = optimize(
-        surface, n, method=task.method, seed=tile_seed(task.seed, task.ij), fixed=fixed, **task.run
-    )
-    v = np.asarray(result.vertices_rc, dtype=np.int64)
-    tris = np.asarray(result.triangles, dtype=np.int64)
-    if task.method != "greedy" or task.run.get("triangulation", "delaunay") != "delaunay":
+    t0 = time.perf_counter()
+    options = {k: v for k, v in task.run.items() if v is not None}
+    if task.method == "greedy" and set(options) <= {"time_limit", "max_evaluations", "variant"}:
+        # greedy ignores budgets; its TIN already knows the SSE and the worst error, so skip
+        # optimize()'s re-evaluation (a full pass over the tile's points)
+        tin, _ = run_greedy(Problem(surface, n, fixed), options.get("variant", "max_error"))
+        v, tris = tin.vertices_rc(), tin.triangles()
+        sse, max_error, uncovered = tin.sse(), tin.max_error(), 0
+        evaluations = tin.n_vertices - len(fixed)
+    else:
+        result = optimize(
+            surface,
+            n,
+            method=task.method,
+            seed=tile_seed(task.seed, task.ij),
+            fixed=fixed,
+            **options,
+        )
         # collinear fixed points along the sides: the engine's TIN keeps them all as vertices
-        v, tris = tin_triangulation(surface, v)
-    ev = evaluate(surface, v, tris)
-    full = GridSurface(z, valid)
-    keep = faces_to_keep(full, v, tris, max_nodata=task.max_nodata)
+        v, tris = tin_triangulation(surface, np.asarray(result.vertices_rc, dtype=np.int64))
+        ev = evaluate(surface, v, tris)
+        sse, max_error, uncovered = ev.sse, ev.max_error, ev.uncovered
+        evaluations = result.evaluations
+    if valid.all():
+        keep = np.ones(len(tris), dtype=bool)
+    else:
+        keep = faces_to_keep(GridSurface(z, valid), v, tris, max_nodata=task.max_nodata)
     return TileMesh(
         task.ij,
         v + [r0, c0],
         z[v[:, 0], v[:, 1]].copy(),
         tris,
         np.asarray(keep, dtype=bool),
-        float(ev.sse),
-        float(ev.max_error),
-        int(ev.uncovered),
-        float(result.seconds),
-        int(result.evaluations),
+        float(sse),
+        float(max_error),
+        int(uncovered),
+        time.perf_counter() - t0,
+        int(evaluations),
     )
 
 
