@@ -91,54 +91,34 @@ class TileExecutor:
         return False
 
     def map(self, fn, tasks, progress=None, label="tiles"):
-        """``[fn(t) for t in tasks]``, in parallel where configured.
+        """``[fn(t) for t in tasks]``, in parallel where configured (see :meth:`submit`)."""
+        return self.submit(fn, tasks, label).collect(progress)
 
-        Parameters
-        ----------
-        fn : callable
-            A module-level function (pickled by name).
-        tasks : list
-        progress : callable, optional
-            ``progress(fraction, message)`` as tasks finish.
-        label : str
-        """
+    def submit(self, fn, tasks, label="tiles"):
+        """Start ``fn`` on every task; :meth:`Pending.collect` waits for the results in task
+        order, so this process can do other work meanwhile (serial: the work is done then)."""
         tasks = list(tasks)
-        out = [None] * len(tasks)
-        count = [0]
-
-        def tick():
-            count[0] += 1
-            if progress is not None:
-                n = len(tasks)
-                progress(count[0] / max(1, n), f"{label}: {count[0]}/{n} tiles")
-
         kind = self.kind
         if kind == "serial" or (len(tasks) <= 1 and kind != "dask"):
-            for k, t in enumerate(tasks):
-                out[k] = _call(fn, t)
-                tick()
-            return out
+            return Pending(self, fn, tasks, label, None)
         if kind == "dask":
-            return self._map_dask(fn, tasks, out, tick)
-        from concurrent.futures import FIRST_COMPLETED, wait
+            stamp = f"{time.time_ns():x}"
+            futures = [
+                self.client.submit(fn, t, key=f"surfopt-tile-{stamp}-{k}", pure=False)
+                for k, t in enumerate(tasks)
+            ]
+        else:
+            pool = self._local_pool()
+            futures = [pool.submit(fn, t) for t in tasks]
+        return Pending(self, fn, tasks, label, futures)
 
-        pool = self._local_pool()
-        futures = {pool.submit(fn, t): k for k, t in enumerate(tasks)}
-        try:
-            while futures:
-                finished, _ = wait(list(futures), return_when=FIRST_COMPLETED)
-                for f in sorted(finished, key=futures.get):
-                    k = futures.pop(f)
-                    try:
-                        out[k] = f.result()
-                    except Exception as exc:
-                        raise TileError(f"{describe(tasks[k])}: {_why(exc)}") from exc
-                    tick()
-        except BaseException:
-            for f in futures:
-                f.cancel()
-            raise
-        return out
+    def warm_up(self) -> None:
+        """Start the local pool's processes now (they load numba's cache while this process
+        reads); no-op for the other executors."""
+        if self.kind == "local":
+            pool = self._local_pool()
+            for _ in range(self.workers or available_cores()):
+                pool.submit(_warm)
 
     def _local_pool(self):
         if self._pool is None:
@@ -153,28 +133,87 @@ class TileExecutor:
             )
         return self._pool
 
-    def _map_dask(self, fn, tasks, out, tick):
-        from distributed import as_completed
 
-        stamp = f"{time.time_ns():x}"
-        futures = {
-            self.client.submit(fn, t, key=f"surfopt-tile-{stamp}-{k}", pure=False): k
-            for k, t in enumerate(tasks)
-        }
-        try:
-            for f in as_completed(list(futures), loop=self.client.loop):
-                k = futures.pop(f)
-                if f.status != "finished":
-                    exc = f.exception() if f.status == "error" else None
-                    why = _why(exc) if exc is not None else f"Dask task {f.status}"
-                    raise TileError(f"{describe(tasks[k])}: {why}")
-                out[k] = f.result()
-                f.release()
+class Pending:
+    """Tile tasks in flight (:meth:`TileExecutor.submit`)."""
+
+    def __init__(self, executor, fn, tasks, label, futures):
+        self.executor, self.fn, self.tasks, self.label, self.futures = (
+            executor,
+            fn,
+            tasks,
+            label,
+            futures,
+        )
+
+    def collect(self, progress=None) -> list:
+        """The results in task order; raises :class:`TileError` naming the first failed tile
+        (the others are cancelled).
+
+        Parameters
+        ----------
+        progress : callable, optional
+            ``progress(fraction, message)`` as tiles finish ("meshing: 3/16 tiles").
+        """
+        tasks, n = self.tasks, len(self.tasks)
+        out = [None] * n
+        count = [0]
+
+        def tick():
+            count[0] += 1
+            if progress is not None:
+                progress(count[0] / max(1, n), f"{self.label}: {count[0]}/{n} tiles")
+
+        if self.futures is None:
+            for k, t in enumerate(tasks):
+                out[k] = _call(self.fn, t)
                 tick()
+            return out
+        index = {f: k for k, f in enumerate(self.futures)}
+        left = set(self.futures)
+        try:
+            if self.executor.kind == "dask":
+                from distributed import as_completed
+
+                for f in as_completed(list(self.futures), loop=self.executor.client.loop):
+                    k = index[f]
+                    left.discard(f)
+                    if f.status != "finished":
+                        exc = f.exception() if f.status == "error" else None
+                        why = _why(exc) if exc is not None else f"Dask task {f.status}"
+                        raise TileError(f"{describe(tasks[k])}: {why}")
+                    out[k] = f.result()
+                    f.release()
+                    tick()
+            else:
+                from concurrent.futures import FIRST_COMPLETED, wait
+
+                while left:
+                    finished, _ = wait(list(left), return_when=FIRST_COMPLETED)
+                    for f in sorted(finished, key=index.get):
+                        k = index[f]
+                        left.discard(f)
+                        try:
+                            out[k] = f.result()
+                        except Exception as exc:
+                            raise TileError(f"{describe(tasks[k])}: {_why(exc)}") from exc
+                        tick()
         finally:
-            for f in futures:
+            for f in left:
                 f.cancel()
         return out
+
+
+def _warm() -> None:
+    """Load what a tile needs (numba's cached kernels included) in a fresh worker."""
+    import numpy as np
+
+    from ..grid import GridSurface
+    from ..optimize.greedy import run_greedy
+    from ..optimize.problem import Problem
+
+    s = GridSurface.from_array(np.add.outer(np.arange(6.0), np.arange(5.0) ** 2))
+    run_greedy(Problem(s, 8))
 
 
 def _call(fn, task):

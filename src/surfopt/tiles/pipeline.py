@@ -168,14 +168,16 @@ def mesh_tiled(
     area = np.array(
         [np.prod(np.subtract(plan.window(*ij)[1::2], plan.window(*ij)[::2])) for ij in ids], float
     )
-    sub = _sub(progress, 0.0, 0.15)
-    surveys = ex.map(
+    pending = ex.submit(
         survey_tile,
         [SurveyTask(source, plan, ij, n * a / area.sum()) for ij, a in zip(ids, area, strict=True)],
-        progress=sub,
         label="surveying",
     )
-    profiles, line_valid = read_segment_profiles(source, plan)
+    if pending.futures is not None:  # the border lines are read while the workers survey
+        profiles, line_valid = read_segment_profiles(source, plan)
+    surveys = pending.collect(_sub(progress, 0.0, 0.15))
+    if pending.futures is None:
+        profiles, line_valid = read_segment_profiles(source, plan)
     valid_points = int(sum(s.free_valid for s in surveys)) + line_valid
     if n < 3 or n > valid_points:
         raise ParameterError(f"n = {n} must be in [3, {valid_points}] (the valid points)")

@@ -132,7 +132,6 @@ def mesh_tile(task: MeshTask) -> TileMesh:
     T-junction in the neighbour.
     """
     from ..evaluation.eq1 import evaluate
-    from ..mesh import faces_to_keep
     from ..optimize import optimize
     from ..optimize.greedy import run_greedy
     from ..optimize.problem import Problem
@@ -173,6 +172,8 @@ def mesh_tile(task: MeshTask) -> TileMesh:
     if valid.all():
         keep = np.ones(len(tris), dtype=bool)
     else:
+        from ..mesh import faces_to_keep  # trimesh: only tiles with no data need it
+
         keep = faces_to_keep(GridSurface(z, valid), v, tris, max_nodata=task.max_nodata)
     return TileMesh(
         task.ij,

@@ -134,9 +134,8 @@ def convert_tiled(
     dict
         The report (``tiles`` section: count, grid, tile size, per-tile n and SSE).
     """
-    from ..export import MESH_WRITERS, check_writable, report_bytes
-    from ..optimize import DEFAULT_METHOD
-    from ..tiles import TileExecutor, mesh_tiled, open_source
+    from ..export import check_writable
+    from ..tiles import TileExecutor
 
     t0 = time.perf_counter()
     if not outs and tiles.tiles_out is None:
@@ -151,6 +150,40 @@ def convert_tiled(
         if not (tiles_dir if tiles_dir.exists() else tiles_dir.parent or Path(".")).is_dir():
             raise ParameterError(f"--tiles-out {tiles_dir}: its parent folder does not exist")
     src_kwargs, mesh_opts = _source_kwargs(options)
+    with TileExecutor(tiles.workers, tiles.scheduler) as ex:
+        ex.warm_up()  # the pool's processes start while this one reads the header and borders
+        return _convert(
+            input_path,
+            outs,
+            options,
+            ex,
+            tiles,
+            tiles_dir,
+            src_kwargs,
+            mesh_opts,
+            report_path,
+            progress,
+            t0,
+        )
+
+
+def _convert(
+    input_path,
+    outs,
+    options,
+    ex,
+    tiles,
+    tiles_dir,
+    src_kwargs,
+    mesh_opts,
+    report_path,
+    progress,
+    t0,
+):
+    from ..export import MESH_WRITERS, report_bytes
+    from ..optimize import DEFAULT_METHOD
+    from ..tiles import mesh_tiled, open_source
+
     source = open_source(input_path, **src_kwargs)
     inputs = {os.path.realpath(input_path)}
     for p in outs:
@@ -161,21 +194,20 @@ def convert_tiled(
     n = options.budget(valid_guess) if options.fraction is None else None
     run = dict(time_limit=options.time_limit, max_evaluations=options.max_evaluations)
     run.update(options.method_options)
-    with TileExecutor(tiles.workers, tiles.scheduler) as ex:
-        if n is None:  # a fraction of the valid points: count them first (a cheap pass)
-            n = options.budget(_count_valid(source))
-        tm = mesh_tiled(
-            source,
-            n,
-            tile_size=tiles.tile_size,
-            method=method,
-            seed=options.seed,
-            executor=ex,
-            progress=progress,
-            max_nodata=mesh_opts.get("max_nodata"),
-            **run,
-        )
-        executor_kind = ex.kind
+    if n is None:  # a fraction of the valid points: count them first (a cheap pass)
+        n = options.budget(_count_valid(source))
+    tm = mesh_tiled(
+        source,
+        n,
+        tile_size=tiles.tile_size,
+        method=method,
+        seed=options.seed,
+        executor=ex,
+        progress=progress,
+        max_nodata=mesh_opts.get("max_nodata"),
+        **run,
+    )
+    executor_kind = ex.kind
     x, y = source.world_xy(tm.vertices_rc[:, 0], tm.vertices_rc[:, 1])
     world = np.c_[x, y, tm.vertices_z]
     files = []
