@@ -83,7 +83,9 @@ class TileExecutor:
 
     def __exit__(self, *exc):
         if self._pool is not None:
-            self._pool.shutdown(wait=exc[0] is None, cancel_futures=True)
+            # the results are in: do not wait for the processes to exit (they do so at once,
+            # and the parent watch ends them should this process go first)
+            self._pool.shutdown(wait=False, cancel_futures=True)
             self._pool = None
         if self._own_client:
             self.client.close()

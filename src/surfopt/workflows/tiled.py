@@ -152,6 +152,7 @@ def convert_tiled(
     src_kwargs, mesh_opts = _source_kwargs(options)
     with TileExecutor(tiles.workers, tiles.scheduler) as ex:
         ex.warm_up()  # the pool's processes start while this one reads the header and borders
+        import trimesh  # noqa: F401  (the writer's import, done while the workers start)
         return _convert(
             input_path,
             outs,
