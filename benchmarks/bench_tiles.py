@@ -79,7 +79,7 @@ def convert(path, n, workers, tile_size, cwd, extra=()):
 
 def main():
     ap = argparse.ArgumentParser()
-    ap.add_argument("--size", type=int, default=8192)
+    ap.add_argument("--size", type=int, default=8192, help="the .npy case (0: skip it)")
     ap.add_argument("--fraction", type=float, default=0.001)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--tile-size", type=int, default=2048)
@@ -89,28 +89,8 @@ def main():
     a = ap.parse_args()
     gen = str(ROOT / "data_gen" / "large_raster.py")
     with tempfile.TemporaryDirectory(dir="/tmp") as d:
-        npy = Path(d) / "fbm.npy"
-        subprocess.run([PY, gen, str(npy), str(a.size)], check=True, env=ENV)
-        n = max(3, round(a.fraction * a.size * a.size))
-        print(f"{a.size}² fbm float32 .npy, n = {n} ({a.fraction:.3%}), greedy, "
-              f"{a.workers} workers, tile size {a.tile_size} (machine shared with other jobs)")  # fmt: skip
-        # warm numba's cache once so neither side pays compilation in the timed runs
-        convert(npy, n, 1, a.size, d) if a.size <= 1024 else None
-        t_pd, rss_pd, _ = measured([PY, "-c", PYDELATIN, str(npy), str(n)], d)
-        t_ti, rss_ti, rep = convert(npy, n, a.workers, a.tile_size, d)
-        print(f"  pydelatin:        {t_pd:7.1f} s  peak RSS {rss_pd / 1e9:.2f} GB")
-        print(f"  tiled convert:    {t_ti:7.1f} s  peak RSS {rss_ti / 1e9:.2f} GB  "
-              f"{rep['tiles']['count']} tiles, SSE {rep['sse']:.6g}, n {rep['n_vertices']}")  # fmt: skip
-        print(f"  time ratio tiled / pydelatin: {t_ti / t_pd:.2f} (target <= 1.0)")
-        print(f"  peak RSS tiled: {rss_ti / 1e9:.2f} GB (target <= 1.5)")
-        if not a.skip_untiled:
-            t_un, rss_un, out = measured([PY, "-c", UNTILED, str(npy), str(n)], d)
-            sse_un = float(out.strip().splitlines()[-1])
-            print(
-                f"  untiled greedy:   {t_un:7.1f} s  peak RSS {rss_un / 1e9:.2f} GB  SSE {sse_un:.6g}"
-            )
-            print(f"  SSE ratio tiled / untiled greedy: {rep['sse'] / sse_un:.4f} (target <= 1.03)")
-        npy.unlink()
+        if a.size:
+            npy_case(a, d, gen)
         if a.geotiff:
             tif = Path(d) / "fbm.tif"
             subprocess.run([PY, gen, str(tif), str(a.geotiff)], check=True, env=ENV)
@@ -120,6 +100,30 @@ def main():
                   f"{t_g:.1f} s, peak RSS {rss_g / 1e9:.2f} GB (target <= 2.5), "
                   f"{rep['tiles']['count']} tiles, SSE {rep['sse']:.6g}")  # fmt: skip
             tif.unlink()
+
+
+def npy_case(a, d, gen):
+    """The .npy case: pydelatin, tiled convert and untiled greedy on one array."""
+    npy = Path(d) / "fbm.npy"
+    subprocess.run([PY, gen, str(npy), str(a.size)], check=True, env=ENV)
+    n = max(3, round(a.fraction * a.size * a.size))
+    print(f"{a.size}² fbm float32 .npy, n = {n} ({a.fraction:.3%}), greedy, "
+          f"{a.workers} workers, tile size {a.tile_size} (machine shared with other jobs)")  # fmt: skip
+    t_pd, rss_pd, _ = measured([PY, "-c", PYDELATIN, str(npy), str(n)], d)
+    t_ti, rss_ti, rep = convert(npy, n, a.workers, a.tile_size, d)
+    print(f"  pydelatin:        {t_pd:7.1f} s  peak RSS {rss_pd / 1e9:.2f} GB")
+    print(f"  tiled convert:    {t_ti:7.1f} s  peak RSS {rss_ti / 1e9:.2f} GB  "
+          f"{rep['tiles']['count']} tiles, SSE {rep['sse']:.6g}, n {rep['n_vertices']}")  # fmt: skip
+    print(f"  time ratio tiled / pydelatin: {t_ti / t_pd:.2f} (target <= 1.0)")
+    print(f"  peak RSS tiled: {rss_ti / 1e9:.2f} GB (target <= 1.5)")
+    if not a.skip_untiled:
+        t_un, rss_un, out = measured([PY, "-c", UNTILED, str(npy), str(n)], d)
+        sse_un = float(out.strip().splitlines()[-1])
+        print(
+            f"  untiled greedy:   {t_un:7.1f} s  peak RSS {rss_un / 1e9:.2f} GB  SSE {sse_un:.6g}"
+        )
+        print(f"  SSE ratio tiled / untiled greedy: {rep['sse'] / sse_un:.4f} (target <= 1.03)")
+    npy.unlink()
 
 
 if __name__ == "__main__":

@@ -17,7 +17,7 @@ from .plan import TilePlan
 from .source import RasterSource
 
 #: Coarse grid points per expected vertex in the survey's greedy run.
-SURVEY_POINTS_PER_VERTEX = 30
+SURVEY_POINTS_PER_VERTEX = 10
 #: The survey's curve runs to this many times a tile's share by area.
 SURVEY_REACH = 4.0
 
