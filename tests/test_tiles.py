@@ -277,3 +277,18 @@ def test_cli_failing_tile_writes_nothing(tmp_path, monkeypatch):
                   "on", "--tile-size", 16, "--workers", 1, "--report", tmp_path / "a.json")  # fmt: skip
     assert_fails_cleanly(res, "tile (0, 0) rows 0:17 cols 0:17", tmp_path, tmp_path / "a.ply",
                          tmp_path / "a.json")  # fmt: skip
+
+
+def test_cli_tiles_fraction_counts_the_valid_points(tmp_path):
+    import json
+
+    z = terrain.fbm(60, 50, seed=14)
+    z[:10, :10] = np.nan
+    np.save(tmp_path / "a.npy", z)
+    res = run_cli("convert", tmp_path / "a.npy", "-o", tmp_path / "a.obj", "--fraction", 0.05,
+                  "--method", "greedy", "--tiles", "on", "--tile-size", 20, "--workers", 1,
+                  "--report", tmp_path / "a.json", "-q")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    rep = json.loads((tmp_path / "a.json").read_text())
+    valid = int(np.isfinite(z).sum())
+    assert rep["valid_points"] == valid and rep["n_vertices"] == round(0.05 * valid)

@@ -141,8 +141,9 @@ def mesh_tiled(
     Parameters
     ----------
     source : RasterSource
-    n : int
-        Vertices in total (shared border vertices counted once).
+    n : int or callable
+        Vertices in total (shared border vertices counted once), or ``n(valid_points)`` (for a
+        fraction of the valid points, counted by the survey).
     tile_size : int, optional
         Cells per tile side (default :data:`~surfopt.tiles.plan.DEFAULT_TILE_SIZE`).
     method, seed, **run
@@ -162,7 +163,8 @@ def mesh_tiled(
     t0 = time.perf_counter()
     plan = TilePlan(tuple(source.shape), int(tile_size or DEFAULT_TILE_SIZE))
     ex = executor if executor is not None else TileExecutor(workers=1)
-    n = int(n)
+    budget_of = n if callable(n) else None
+    n = int(budget_of(source.n_points)) if budget_of is not None else int(n)  # a first guess
     ids = plan.tiles()
     T = len(ids)
     area = np.array(
@@ -179,6 +181,8 @@ def mesh_tiled(
     if pending.futures is None:
         profiles, line_valid = read_segment_profiles(source, plan)
     valid_points = int(sum(s.free_valid for s in surveys)) + line_valid
+    if budget_of is not None:
+        n = int(budget_of(valid_points))
     if n < 3 or n > valid_points:
         raise ParameterError(f"n = {n} must be in [3, {valid_points}] (the valid points)")
     segs = plan.segments()

@@ -153,6 +153,7 @@ def convert_tiled(
     with TileExecutor(tiles.workers, tiles.scheduler) as ex:
         ex.warm_up()  # the pool's processes start while this one reads the header and borders
         import trimesh  # noqa: F401  (the writer's import, done while the workers start)
+
         return _convert(
             input_path,
             outs,
@@ -190,13 +191,11 @@ def _convert(
     for p in outs:
         if os.path.realpath(p) in inputs:
             raise ParameterError(f"{p}: the output would overwrite the input")
-    valid_guess = source.n_points
     method = options.method or DEFAULT_METHOD
-    n = options.budget(valid_guess) if options.fraction is None else None
+    # a fraction of the valid points: the survey counts them
+    n = options.budget(source.n_points) if options.fraction is None else options.budget
     run = dict(time_limit=options.time_limit, max_evaluations=options.max_evaluations)
     run.update(options.method_options)
-    if n is None:  # a fraction of the valid points: count them first (a cheap pass)
-        n = options.budget(_count_valid(source))
     tm = mesh_tiled(
         source,
         n,
@@ -228,16 +227,6 @@ def _convert(
         tiles_dir.mkdir(exist_ok=True)
     write_all(files)
     return report
-
-
-def _count_valid(source) -> int:
-    H, W = source.shape
-    step = max(1, (1 << 24) // max(1, W))
-    total = 0
-    for r in range(0, H, step):
-        _, v = source.read((r, min(H, r + step), 0, W))
-        total += int(v.sum())
-    return total
 
 
 def _trimesh(world, faces):
