@@ -68,8 +68,8 @@ print(r.sse)
 def convert(path, n, workers, tile_size, cwd, extra=()):
     out, rep = Path(cwd) / "out.ply", Path(cwd) / "out.json"
     args = [PY, "-m", "surfopt", "convert", str(path), "-o", str(out), "-n", str(n), "--method",
-            "greedy", "--tiles", "on", "--tile-size", str(tile_size), "--workers", str(workers),
-            "--report", str(rep), "-q", *extra]  # fmt: skip
+            "greedy", "--tiles", "on", "--workers", str(workers), "--report", str(rep), "-q",
+            *(["--tile-size", str(tile_size)] if tile_size else []), *extra]  # fmt: skip
     wall, peak, _ = measured(args, cwd)
     r = json.loads(rep.read_text())
     out.unlink()
@@ -82,7 +82,7 @@ def main():
     ap.add_argument("--size", type=int, default=8192, help="the .npy case (0: skip it)")
     ap.add_argument("--fraction", type=float, default=0.001)
     ap.add_argument("--workers", type=int, default=2)
-    ap.add_argument("--tile-size", type=int, default=2048)
+    ap.add_argument("--tile-size", type=int, default=0, help="0: surfopt's automatic size")
     ap.add_argument("--geotiff", type=int, default=0, help="also the SIZE² GeoTIFF case")
     ap.add_argument("--geotiff-fraction", type=float, default=0.0005)
     ap.add_argument("--skip-untiled", action="store_true")
@@ -98,7 +98,7 @@ def main():
             t_g, rss_g, rep = convert(tif, m, a.workers, a.tile_size, d)
             print(f"{a.geotiff}² float32 GeoTIFF ({tif.stat().st_size / 1e9:.2f} GB), n = {m}: "
                   f"{t_g:.1f} s, peak RSS {rss_g / 1e9:.2f} GB (target <= 2.5), "
-                  f"{rep['tiles']['count']} tiles, SSE {rep['sse']:.6g}")  # fmt: skip
+                  f"{rep['tiles']['count']} tiles of {rep['tiles']['tile_size']}, SSE {rep['sse']:.6g}")  # fmt: skip
             tif.unlink()
 
 
@@ -108,12 +108,12 @@ def npy_case(a, d, gen):
     subprocess.run([PY, gen, str(npy), str(a.size)], check=True, env=ENV)
     n = max(3, round(a.fraction * a.size * a.size))
     print(f"{a.size}² fbm float32 .npy, n = {n} ({a.fraction:.3%}), greedy, "
-          f"{a.workers} workers, tile size {a.tile_size} (machine shared with other jobs)")  # fmt: skip
+          f"{a.workers} workers, tile size {a.tile_size or 'auto'} (machine shared with other jobs)")  # fmt: skip
     t_pd, rss_pd, _ = measured([PY, "-c", PYDELATIN, str(npy), str(n)], d)
     t_ti, rss_ti, rep = convert(npy, n, a.workers, a.tile_size, d)
     print(f"  pydelatin:        {t_pd:7.1f} s  peak RSS {rss_pd / 1e9:.2f} GB")
     print(f"  tiled convert:    {t_ti:7.1f} s  peak RSS {rss_ti / 1e9:.2f} GB  "
-          f"{rep['tiles']['count']} tiles, SSE {rep['sse']:.6g}, n {rep['n_vertices']}")  # fmt: skip
+          f"{rep['tiles']['count']} tiles of {rep['tiles']['tile_size']}, SSE {rep['sse']:.6g}, n {rep['n_vertices']}")  # fmt: skip
     print(f"  time ratio tiled / pydelatin: {t_ti / t_pd:.2f} (target <= 1.0)")
     print(f"  peak RSS tiled: {rss_ti / 1e9:.2f} GB (target <= 1.5)")
     if not a.skip_untiled:

@@ -192,7 +192,12 @@ def tile_options(fn):
             show_default=True,
             help="Mesh by tiles with shared borders (auto: .npy/TIFF above 4096x4096 points).",
         ),
-        click.option("--tile-size", type=int, default=None, help="Cells per tile side [2048]."),
+        click.option(
+            "--tile-size",
+            type=int,
+            default=None,
+            help="Cells per tile side [auto: 512-4096, ~16 mesh edges].",
+        ),
         click.option(
             "--tiles-out", default=None, metavar="DIR", help="Also one mesh + report per tile."
         ),

@@ -20,7 +20,7 @@ import numpy as np
 from ..exceptions import ParameterError
 from . import borders
 from .executor import TileExecutor
-from .plan import DEFAULT_TILE_SIZE, TilePlan, allocate
+from .plan import TilePlan, allocate, auto_tile_size
 from .source import RasterSource
 from .work import MeshTask, SurveyTask, mesh_tile, survey_tile
 
@@ -145,7 +145,7 @@ def mesh_tiled(
         Vertices in total (shared border vertices counted once), or ``n(valid_points)`` (for a
         fraction of the valid points, counted by the survey).
     tile_size : int, optional
-        Cells per tile side (default :data:`~surfopt.tiles.plan.DEFAULT_TILE_SIZE`).
+        Cells per tile side (default: :func:`~surfopt.tiles.plan.auto_tile_size`).
     method, seed, **run
         As for :func:`surfopt.optimize.optimize`, per tile (each tile's seed is derived from
         ``seed`` and its index; a ``time_limit`` is shared out by the tiles' budgets).
@@ -161,10 +161,12 @@ def mesh_tiled(
     TiledMesh
     """
     t0 = time.perf_counter()
-    plan = TilePlan(tuple(source.shape), int(tile_size or DEFAULT_TILE_SIZE))
-    ex = executor if executor is not None else TileExecutor(workers=1)
     budget_of = n if callable(n) else None
     n = int(budget_of(source.n_points)) if budget_of is not None else int(n)  # a first guess
+    if tile_size is None:
+        tile_size = auto_tile_size(n, source.n_points)
+    plan = TilePlan(tuple(source.shape), int(tile_size))
+    ex = executor if executor is not None else TileExecutor(workers=1)
     ids = plan.tiles()
     T = len(ids)
     area = np.array(

@@ -15,8 +15,32 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
-#: Tile size (cells per side) when none is given: ~4 M grid points per tile, ~100 MB per worker.
-DEFAULT_TILE_SIZE = 2048
+#: Bounds of the automatic tile size (cells per side).
+MIN_AUTO_TILE, MAX_AUTO_TILE = 512, 4096
+#: The automatic tile size spans about this many of the mesh's typical edge lengths.
+EDGES_PER_TILE = 16
+#: The tile size quoted when n is not known yet.
+DEFAULT_TILE_SIZE = 1024
+
+
+def auto_tile_size(n: int, n_points: int) -> int:
+    """The tile size used when none is given: the power of two nearest to
+    ``EDGES_PER_TILE * sqrt(n_points / n)`` (the typical edge length of an n-vertex mesh being
+    ``sqrt(n_points / n)`` cells), within [512, 4096].
+
+    Measured on 8192² fbm at n = 0.1 % (``benchmarks/bench_tiles.py``): tiles of 512 gave both
+    a lower SSE and a shorter run than tiles of 1024 or 2048 (finer allocation by error, better
+    load balance, TINs that fit the cache); much smaller tiles spend a growing share of the
+    vertices on their borders.
+
+    Examples
+    --------
+    >>> auto_tile_size(67109, 8192 * 8192), auto_tile_size(10_000, 10_000 * 10_000)
+    (512, 2048)
+    """
+    edge = np.sqrt(max(1, int(n_points)) / max(1, int(n)))
+    t = 2 ** int(np.round(np.log2(max(1.0, EDGES_PER_TILE * edge))))
+    return int(np.clip(t, MIN_AUTO_TILE, MAX_AUTO_TILE))
 
 
 def cuts(n: int, t: int) -> np.ndarray:

@@ -31,7 +31,7 @@ class TileOptions:
     mode : {"auto", "on", "off"}
         ``auto``: tile ``.npy`` and TIFF inputs of more than :data:`AUTO_POINTS` grid points.
     tile_size : int, optional
-        Cells per tile side (default :data:`surfopt.tiles.DEFAULT_TILE_SIZE`).
+        Cells per tile side (default: :func:`surfopt.tiles.plan.auto_tile_size`).
     tiles_out : str, optional
         Folder for one mesh and one report per tile.
     workers : int, optional
