@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..exceptions import ParameterError
+from ..exceptions import ParameterError, SurfoptError
 
 #: Tiling starts by itself above this many grid points (larger than 4096 x 4096).
 AUTO_POINTS = 4096 * 4096
@@ -91,7 +91,10 @@ def wants_tiles(input_path, options, tiles: TileOptions, picture_path=None) -> b
 
     if not str(input_path).lower().endswith(NPY_SUFFIXES + TIFF_SUFFIXES):
         return tiles.tiles_out is not None
-    src = open_source(input_path, **_source_kwargs(options)[0])
+    try:
+        src = open_source(input_path, **_source_kwargs(options)[0])
+    except SurfoptError:  # the untiled importer gives the input's own error
+        return tiles.tiles_out is not None
     return src.n_points > AUTO_POINTS or tiles.tiles_out is not None
 
 
