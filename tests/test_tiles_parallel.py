@@ -80,3 +80,38 @@ def test_peak_memory_grows_with_the_tile_not_the_raster(tmp_path):
     assert heap_bound((1200, 1200), tile, n) < big / 4
     # the raster grew by 8.6 MB; the peak by a small fraction of that (border lines, records)
     assert peaks["big"] - peaks["small"] < 0.12 * (big - small), peaks
+
+
+def test_pool_workers_do_not_outlive_a_killed_parent(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    psutil = pytest.importorskip("psutil")
+    np.save(tmp_path / "r.npy", terrain.fbm(700, 700, seed=23))
+    env = dict(os.environ)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "surfopt", "convert", str(tmp_path / "r.npy"), "-o",
+         str(tmp_path / "r.ply"), "-n", "20000", "--method", "greedy", "--tiles", "on",
+         "--tile-size", "40", "--workers", "2", "-q"],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+    )  # fmt: skip
+    parent = psutil.Process(proc.pid)
+    deadline = time.monotonic() + 120
+    kids = []
+    while time.monotonic() < deadline and proc.poll() is None:
+        kids = [p for p in parent.children(recursive=True) if "python" in p.name().lower()]
+        if len(kids) >= 2:
+            break
+        time.sleep(0.1)
+    assert len(kids) >= 2, "the pool never started"
+    time.sleep(1.0)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    gone, alive = psutil.wait_procs(kids, timeout=15)
+    for p in alive:
+        p.kill()
+    assert not alive, f"{len(alive)} worker(s) outlived the parent"
+    assert not (tmp_path / "r.ply").exists()
