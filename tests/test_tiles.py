@@ -292,3 +292,18 @@ def test_cli_tiles_fraction_counts_the_valid_points(tmp_path):
     rep = json.loads((tmp_path / "a.json").read_text())
     valid = int(np.isfinite(z).sum())
     assert rep["valid_points"] == valid and rep["n_vertices"] == round(0.05 * valid)
+
+
+def test_auto_tiles_above_4096_squared_points(tmp_path):
+    from surfopt.workflows.convert import ConvertOptions
+    from surfopt.workflows.tiled import TileOptions, wants_tiles
+
+    opts = ConvertOptions(n=100, method="greedy")
+    for name, shape, want in (("small", (4096, 4096), False), ("big", (4097, 4096), True)):
+        # only the header is read: a sparse file of the right shape is enough
+        np.lib.format.open_memmap(tmp_path / f"{name}.npy", "w+", np.float32, shape).flush()
+        assert wants_tiles(tmp_path / f"{name}.npy", opts, TileOptions()) is want
+    assert not wants_tiles(tmp_path / "big.npy", opts, TileOptions(mode="off"))
+    assert wants_tiles(tmp_path / "small.npy", opts, TileOptions(mode="on"))
+    with pytest.raises(ParameterError, match="--tiles-out needs tiling"):
+        wants_tiles(tmp_path / "small.npy", opts, TileOptions(mode="off", tiles_out="x"))

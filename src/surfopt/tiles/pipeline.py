@@ -12,6 +12,7 @@ lines, which shrink as the tiles grow.
 
 from __future__ import annotations
 
+import os
 import time
 from dataclasses import dataclass, field
 
@@ -167,6 +168,14 @@ def mesh_tiled(
         tile_size = auto_tile_size(n, source.n_points)
     plan = TilePlan(tuple(source.shape), int(tile_size))
     ex = executor if executor is not None else TileExecutor(workers=1)
+    if ex.kind == "dask" and source.path is not None:
+        seen = ex.client.run(os.path.isfile, source.path)
+        blind = sorted(w for w, ok in seen.items() if not ok)
+        if blind:
+            raise ParameterError(
+                f"--scheduler: worker(s) {', '.join(blind)} cannot see {source.path}; the "
+                "cluster needs the input on a filesystem mounted at the same path"
+            )
     ids = plan.tiles()
     T = len(ids)
     area = np.array(
