@@ -73,6 +73,13 @@ class TileExecutor:
             return "dask"
         return "local" if (self.workers or available_cores()) > 1 else "serial"
 
+    @property
+    def slots(self) -> int:
+        """How many tiles run at once."""
+        if self.kind == "dask":
+            return max(1, len(self.client.scheduler_info().get("workers", {})))
+        return (self.workers or available_cores()) if self.kind == "local" else 1
+
     def __enter__(self):
         if self.scheduler is not None and self.client is None:
             from ..workflows.batch import connect

@@ -229,6 +229,8 @@ def mesh_tiled(
             "raise n or the tile size"
         )
     live = [t for t in range(T) if not surveys[t].degenerate]
+    if not live:
+        raise ParameterError("no tile holds 3 valid points off one line; try larger tiles")
     extra = np.zeros(T, dtype=np.int64)
     extra[live] = allocate(
         [(surveys[t].curve_k, surveys[t].curve_e) for t in live],
@@ -243,9 +245,7 @@ def mesh_tiled(
     for t in live:
         r = dict(run)
         if run.get("time_limit") is not None:
-            r["time_limit"] = max(
-                0.5, float(run["time_limit"]) * shares[t] * max(1, ex.workers or 1)
-            )
+            r["time_limit"] = max(0.5, float(run["time_limit"]) * shares[t] * ex.slots)
         tasks.append(
             MeshTask(source, plan, ids[t], fixed[t], int(extra[t]), method, seed, r, max_nodata)
         )
@@ -258,17 +258,7 @@ def mesh_tiled(
         border_sse=border_sse,
         border_max=border_max,
         uncovered_extra=sum(surveys[t].free_valid for t in range(T) if surveys[t].degenerate),
-        border_vertices=len(
-            np.unique(
-                np.concatenate(
-                    [
-                        s.points(v)[:, 0] * W + s.points(v)[:, 1]
-                        for s, v in zip(segs, seg_verts, strict=True)
-                    ]
-                    or [np.zeros(0, np.int64)]
-                )
-            )
-        ),
+        border_vertices=int(np.isin(all_fixed, _keys(segs, seg_verts, W)).sum()),
         t0=t0,
     )
 
@@ -325,6 +315,15 @@ def stitch(
         int(sum(m.evaluations for m in meshes)),
         time.perf_counter() - t0,
     )
+
+
+def _keys(segs, seg_verts, W) -> np.ndarray:
+    """Row-major keys ``r W + c`` of every shared segment's vertices."""
+    parts = [s.points(v) for s, v in zip(segs, seg_verts, strict=True)]
+    if not parts:
+        return np.zeros(0, np.int64)
+    p = np.concatenate(parts)
+    return p[:, 0] * W + p[:, 1]
 
 
 def _sub(progress, a, b):
