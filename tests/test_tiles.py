@@ -143,7 +143,7 @@ def test_one_cell_wide_last_tile_row_and_column():
     assert counts.min() == 1
 
 
-@pytest.mark.parametrize("method", ["ega", "fga"])
+@pytest.mark.parametrize("method", ["ega", "fga", "uniform", "random", "pydelatin"])
 def test_other_methods_keep_the_border_points(method):
     z = terrain.fbm(33, 33, seed=6)
     n = 60

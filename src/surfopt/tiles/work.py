@@ -164,8 +164,15 @@ def mesh_tile(task: MeshTask) -> TileMesh:
             fixed=fixed,
             **options,
         )
+        v = np.asarray(result.vertices_rc, dtype=np.int64)
+        W = surface.shape[1]
+        if not np.isin(fixed[:, 0] * W + fixed[:, 1], v[:, 0] * W + v[:, 1]).all():
+            raise ParameterError(
+                f"--method {task.method} dropped the tile's fixed border points; tiles need a "
+                "method that keeps them (greedy, ega, fga)"
+            )
         # collinear fixed points along the sides: the engine's TIN keeps them all as vertices
-        v, tris = tin_triangulation(surface, np.asarray(result.vertices_rc, dtype=np.int64))
+        v, tris = tin_triangulation(surface, v)
         ev = evaluate(surface, v, tris)
         sse, max_error, uncovered = ev.sse, ev.max_error, ev.uncovered
         evaluations = result.evaluations
