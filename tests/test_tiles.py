@@ -170,19 +170,17 @@ def test_tiled_sse_close_to_untiled_greedy():
     assert tm.sse <= 1.10 * whole.sse
 
 
-def test_a_failing_tile_names_its_window():
-    class Broken(type(array_source(np.zeros((2, 2))))):
-        def read(self, window):
-            if window[0] > 0 and window[2] > 0:
-                raise OSError("disk on fire")
-            return super().read(window)
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_failing_tile_names_its_window(workers):
+    from surfopt.tiles import TileExecutor
+    from tile_helpers import BrokenSource
 
     z = terrain.fbm(33, 33, seed=9)
-    src = Broken(None, z.shape, "float64", array=z)
-    with pytest.raises(
-        TileError, match=r"tile \(1, 1\) rows 16:33 cols 16:33: OSError: disk on fire"
-    ):
-        mesh_tiled(src, 50, tile_size=16)
+    src = BrokenSource(None, z.shape, "float64", array=z, broken_from=(16, 16))
+    with TileExecutor(workers=workers) as ex, pytest.raises(TileError) as err:
+        mesh_tiled(src, 50, tile_size=16, executor=ex)
+    # only tile (1, 1) starts at row 16, column 16
+    assert str(err.value) == "tile (1, 1) rows 16:33 cols 16:33: OSError: disk on fire"
 
 
 # ---- sources --------------------------------------------------------------------------------
@@ -261,7 +259,8 @@ def test_cli_tiles_refuses_what_it_cannot_do(tmp_path):
     assert_fails_cleanly(res, "n = 2", tmp_path, tmp_path / "a.ply")
 
 
-def test_cli_failing_tile_writes_nothing(tmp_path, monkeypatch):
+@pytest.mark.parametrize("workers", [1, 2])
+def test_cli_failing_tile_writes_nothing(tmp_path, monkeypatch, workers):
     import surfopt.tiles as T
 
     real = T.open_source
@@ -274,9 +273,11 @@ def test_cli_failing_tile_writes_nothing(tmp_path, monkeypatch):
     monkeypatch.setattr(T, "open_source", broken)
     np.save(tmp_path / "a.npy", terrain.fbm(40, 40, seed=13))
     res = run_cli("convert", tmp_path / "a.npy", "-o", tmp_path / "a.ply", "-n", 60, "--tiles",
-                  "on", "--tile-size", 16, "--workers", 1, "--report", tmp_path / "a.json")  # fmt: skip
-    assert_fails_cleanly(res, "tile (0, 0) rows 0:17 cols 0:17", tmp_path, tmp_path / "a.ply",
-                         tmp_path / "a.json")  # fmt: skip
+                  "on", "--tile-size", 16, "--workers", workers, "--report", tmp_path / "a.json")  # fmt: skip
+    # serially tile (0, 0) fails first; with a pool, this process reads the borders while the
+    # workers survey, and may be the first to find the file gone
+    first = "tile (0, 0) rows 0:17 cols 0:17" if workers == 1 else "gone.npy"
+    assert_fails_cleanly(res, first, tmp_path, tmp_path / "a.ply", tmp_path / "a.json")
 
 
 def test_cli_tiles_fraction_counts_the_valid_points(tmp_path):
