@@ -183,7 +183,10 @@ def mesh_tiled(
     )
     pending = ex.submit(
         survey_tile,
-        [SurveyTask(source, plan, ij, n * a / area.sum()) for ij, a in zip(ids, area, strict=True)],
+        [
+            SurveyTask(source.for_window(plan.window(*ij)), plan, ij, n * a / area.sum())
+            for ij, a in zip(ids, area, strict=True)
+        ],
         label="surveying",
     )
     if pending.futures is not None:  # the border lines are read while the workers survey
@@ -191,6 +194,7 @@ def mesh_tiled(
     surveys = pending.collect(_sub(progress, 0.0, 0.15))
     if pending.futures is None:
         profiles, line_valid = read_segment_profiles(source, plan)
+    del pending  # its tasks (crops of an in-memory raster) are no longer needed
     valid_points = int(sum(s.free_valid for s in surveys)) + line_valid
     if budget_of is not None:
         n = int(budget_of(valid_points))
@@ -247,7 +251,17 @@ def mesh_tiled(
         if run.get("time_limit") is not None:
             r["time_limit"] = max(0.5, float(run["time_limit"]) * shares[t] * ex.slots)
         tasks.append(
-            MeshTask(source, plan, ids[t], fixed[t], int(extra[t]), method, seed, r, max_nodata)
+            MeshTask(
+                source.for_window(plan.window(*ids[t])),
+                plan,
+                ids[t],
+                fixed[t],
+                int(extra[t]),
+                method,
+                seed,
+                r,
+                max_nodata,
+            )
         )
     meshes = ex.map(mesh_tile, tasks, progress=_sub(progress, 0.15, 1.0), label="meshing")
     return stitch(

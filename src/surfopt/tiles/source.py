@@ -9,7 +9,7 @@ small: a pool or Dask worker re-opens the file and reads only its own window.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -60,6 +60,19 @@ class RasterSource:
     crs: str | None = None
     array: np.ndarray | None = field(default=None, repr=False)
     kind: str = "height"
+    #: Global (row, col) of ``array[0, 0]`` (a crop made by :meth:`for_window`).
+    offset: tuple[int, int] = (0, 0)
+
+    def for_window(self, window) -> RasterSource:
+        """What a task reading only ``window`` needs: the file's source itself, or, for an
+        in-memory raster, a copy of just that window (so a pool or Dask task does not ship the
+        whole array)."""
+        if self.array is None:
+            return self
+        r0, r1, c0, c1 = (int(v) for v in window)
+        orow, ocol = self.offset
+        crop = np.ascontiguousarray(self.array[r0 - orow : r1 - orow, c0 - ocol : c1 - ocol])
+        return replace(self, array=crop, offset=(r0, c0))
 
     @property
     def n_points(self) -> int:
@@ -84,7 +97,15 @@ class RasterSource:
         if not (0 <= r0 < r1 <= H and 0 <= c0 < c1 <= W):
             raise ParameterError(f"window {window} is outside the {H}x{W} raster")
         if self.array is not None:
-            raw = self.array[r0:r1, c0:c1]
+            orow, ocol = self.offset
+            if (
+                r0 < orow
+                or c0 < ocol
+                or r1 - orow > self.array.shape[0]
+                or c1 - ocol > self.array.shape[1]
+            ):
+                raise ParameterError(f"window {window} is outside this crop of the raster")
+            raw = self.array[r0 - orow : r1 - orow, c0 - ocol : c1 - ocol]
         elif self.path.lower().endswith(NPY_SUFFIXES):
             raw = np.load(self.path, mmap_mode="r", allow_pickle=False)[r0:r1, c0:c1]
         else:
