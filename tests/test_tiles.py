@@ -308,3 +308,34 @@ def test_auto_tiles_above_4096_squared_points(tmp_path):
     assert wants_tiles(tmp_path / "small.npy", opts, TileOptions(mode="on"))
     with pytest.raises(ParameterError, match="--tiles-out needs tiling"):
         wants_tiles(tmp_path / "small.npy", opts, TileOptions(mode="off", tiles_out="x"))
+
+
+def test_cli_tiled_geotiff_world_coordinates_and_no_data(tmp_path):
+    import json
+
+    import rasterio
+    import trimesh
+    from rasterio.transform import Affine
+
+    z = terrain.fbm(50, 60, seed=15).astype(np.float32)
+    z[20:26, 25:31] = -9999  # no data across the tile corner (24, 24)
+    t = Affine(2.0, 0.0, 1000.0, 0.0, -3.0, 5000.0)
+    with rasterio.open(tmp_path / "d.tif", "w", driver="GTiff", width=60, height=50, count=1,
+                       dtype="float32", nodata=-9999, transform=t) as ds:  # fmt: skip
+        ds.write(z, 1)
+    res = run_cli("convert", tmp_path / "d.tif", "-o", tmp_path / "d.ply", "-n", 200, "--method",
+                  "greedy", "--tiles", "on", "--tile-size", 24, "--workers", 1, "--report",
+                  tmp_path / "d.json", "-q")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    rep = json.loads((tmp_path / "d.json").read_text())
+    v = np.array(rep["vertices_rc"])
+    assert (z[v[:, 0], v[:, 1]] != -9999).all()
+    mesh = trimesh.load(tmp_path / "d.ply", process=False)
+    # pixel centres through the transform, heights as stored
+    want = np.c_[1000 + 2 * (v[:, 1] + 0.5), 5000 - 3 * (v[:, 0] + 0.5), z[v[:, 0], v[:, 1]]]
+    assert np.allclose(mesh.vertices, want)
+    zz = np.where(z == -9999, np.nan, z).astype(np.float64)
+    sse, _, unc = naive_sse(np.nan_to_num(zz), np.isfinite(zz), v, np.array(rep["triangles"]))
+    assert unc == 0 and rep["sse"] == pytest.approx(sse, rel=1e-9)
+    # upward normals: faces wind counter-clockwise seen from above
+    assert (mesh.face_normals[:, 2] > 0).all()

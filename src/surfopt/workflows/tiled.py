@@ -215,12 +215,12 @@ def _convert(
     world = np.c_[x, y, tm.vertices_z]
     files = []
     for p in outs:
-        mesh = _trimesh(world, tm.triangles[tm.keep])
+        mesh = _trimesh(world, tm.triangles[tm.keep], _flip(source))
         files.append((p, MESH_WRITERS[p.suffix.lower()](mesh, ascii=options.ascii)))
     report = _report(input_path, source, tm, method, options.seed, executor_kind)
     if tiles_dir is not None:
         ext = outs[0].suffix.lower() if outs else ".ply"
-        files += _tile_files(tiles_dir, ext, world, tm, options, report)
+        files += _tile_files(tiles_dir, ext, world, tm, options, report, _flip(source))
     report["seconds_total"] = time.perf_counter() - t0
     report["output"] = str(outs[0]) if len(outs) == 1 else [str(p) for p in outs]
     report["faces_exported"] = int(tm.keep.sum())
@@ -232,11 +232,13 @@ def _convert(
     return report
 
 
-def _trimesh(world, faces):
+def _trimesh(world, faces, flip=True):
     import trimesh
 
-    # counter-clockwise in (col, row) is clockwise seen from above (rows run against world y)
-    mesh = trimesh.Trimesh(vertices=world, faces=faces[:, [0, 2, 1]], process=False, validate=False)
+    # counter-clockwise in (col, row) is clockwise seen from above when rows run against world
+    # y (the usual north-up raster): then flip, so that normals point up
+    faces = faces[:, [0, 2, 1]] if flip else faces
+    mesh = trimesh.Trimesh(vertices=world, faces=faces, process=False, validate=False)
     _ = mesh.vertex_normals
     return mesh
 
@@ -277,7 +279,15 @@ def _report(input_path, source, tm, method, seed, executor_kind) -> dict:
     }
 
 
-def _tile_files(folder, ext, world, tm, options, report):
+def _flip(source) -> bool:
+    """Whether the (col, row) -> world (x, y) map reverses orientation (it does north-up)."""
+    if source.transform is None:
+        return True
+    a, b, _, d, e, _ = source.transform
+    return a * e - b * d < 0
+
+
+def _tile_files(folder, ext, world, tm, options, report, flip):
     """One mesh and one report per tile; the union of their faces is the whole mesh."""
     from ..export import MESH_WRITERS, report_bytes
 
@@ -289,7 +299,7 @@ def _tile_files(folder, ext, world, tm, options, report):
         used, local = np.unique(tris, return_inverse=True)
         local = local.reshape(-1, 3)
         name = f"tile_{i:03d}_{j:03d}"
-        mesh = _trimesh(world[used], local[tm.keep[sel]])
+        mesh = _trimesh(world[used], local[tm.keep[sel]], flip)
         files.append((folder / f"{name}{ext}", MESH_WRITERS[ext](mesh, ascii=options.ascii)))
         rep = {
             "surfopt_version": report["surfopt_version"],
