@@ -11,6 +11,8 @@ from .options import (
     export_options,
     importer_options,
     output_options,
+    tile_kwargs,
+    tile_options,
 )
 from .progress import progress_bar
 
@@ -20,7 +22,7 @@ from .progress import progress_bar
 @click.option(
     "-o",
     "--output",
-    required=True,
+    default=None,
     help="Output mesh, by extension: .ply (binary) .obj .stl .glb .gltf .terrain.",
 )
 @budget_options
@@ -37,6 +39,7 @@ from .progress import progress_bar
 )
 @importer_options
 @export_options
+@tile_options
 @output_options
 def convert(
     input_path, output, report_path, picture_path, ascii, baselines, quiet, debug, **params
@@ -50,6 +53,9 @@ def convert(
       surfopt convert dem.tif -o dem.ply -n 5000 --report dem.json      # GeoTIFF: UTM x, y
       surfopt convert dem.tif -o dem.stl -n 5000 --solid 10             # a print solid
     """
+    tiles = tile_kwargs(params)
+    if output is None and tiles.tiles_out is None:
+        raise click.UsageError("Missing option '-o' / '--output'.")
     options = convert_options(params, ascii=ascii, baselines=baselines)
     with progress_bar("optimizing", quiet) as progress:
         report = run_convert(
@@ -59,6 +65,7 @@ def convert(
             report_path=report_path,
             picture_path=picture_path,
             progress=progress,
+            tiles=tiles,
         )
     if not quiet:
         click.echo(summary_line(report), err=True)
@@ -72,5 +79,7 @@ def summary_line(report: dict) -> str:
     return (
         f"{out}: {report['n_vertices']} vertices, {report['faces_exported']} faces, "
         f"SSE {report['sse']:.6g}, RMSE {report['rmse']:.4g}, max error {report['max_error']:.4g} "
-        f"({report['kind']} input, {report['method']}, {report['seconds_total']:.1f} s)"
+        f"({report['kind']} input, {report['method']}, {report['seconds_total']:.1f} s"
+        + (f", {report['tiles']['count']} tiles" if "tiles" in report else "")
+        + ")"
     )

@@ -100,7 +100,7 @@ def output_paths(output_path, *, report_path=None, picture_path=None, error_map=
 
     outs = [output_path] if isinstance(output_path, (str, os.PathLike)) else list(output_path)
     return {
-        "mesh": [check_writable(p, tuple(MESH_WRITERS)) for p in outs],
+        "mesh": [check_writable(p, tuple(MESH_WRITERS)) for p in outs if p is not None],
         "report": None if report_path is None else check_writable(report_path, (".json",)),
         "picture": None if picture_path is None else check_writable(picture_path, (".png",)),
         "error_map": None if error_map is None else check_writable(error_map, ERROR_MAP_EXTENSIONS),
@@ -141,6 +141,7 @@ def convert(
     report_path=None,
     picture_path=None,
     progress=None,
+    tiles=None,
 ) -> dict:
     """Read, optimize, export: all outputs or none, and none of them an input.
 
@@ -160,6 +161,8 @@ def convert(
         PNG overview destination.
     progress : callable, optional
         ``progress(fraction, message)``.
+    tiles : surfopt.workflows.tiled.TileOptions, optional
+        Large inputs (or ``mode="on"``) go the tiled way (:mod:`surfopt.workflows.tiled`).
 
     Returns
     -------
@@ -179,6 +182,19 @@ def convert(
     )
     inputs = input_files(input_path, options)
     check_not_inputs(_all_outputs(paths), inputs)
+    from .tiled import maybe_convert_tiled
+
+    tiled = maybe_convert_tiled(
+        input_path,
+        paths["mesh"],
+        options,
+        tiles,
+        report_path=report_path,
+        picture_path=picture_path,
+        progress=progress,
+    )
+    if tiled is not None:
+        return tiled
     surface = read_surface(input_path, kind=options.kind, **options.importer)
     companions = companion_paths(surface, paths["mesh"], export_options(options))
     for q in companions:
