@@ -44,6 +44,7 @@ def optimize(
     triangulation: str = "delaunay",
     heights: str = "grid",
     in_loop=None,
+    positions: str = "grid",
     **options,
 ) -> Result:
     """Select ``n`` grid points of ``surface`` with ``method``.
@@ -71,8 +72,12 @@ def optimize(
     heights : {"grid", "lsq"}
         ``"lsq"``: after the method, least-squares vertex heights (``Result.vertices_z``).
     in_loop : None, bool or float
-        Seconds of selection exchanges under that richer model after the method (True: the
-        remaining ``time_limit``, or 5 s).
+        Seconds of search under that richer model after the method (True: the rest of
+        ``time_limit`` after the method's share, or 5 s).
+    positions : {"grid", "free"}
+        ``"free"`` (beyond the paper): vertices may leave the grid points, moved with their
+        least-squares heights and DDT flips (:mod:`surfopt.optimize.model_search`);
+        ``Result.vertices_rc`` is then fractional (row, col) and ``vertices_z`` set.
     **options
         Passed to the method; an option the method does not take is an error.
 
@@ -86,7 +91,7 @@ def optimize(
     ParameterError
         A surface that is not a GridSurface, a bad budget, an unknown method or option.
     """
-    from .refine import check_options, is_active, refine
+    from .refine import check_options, is_active, method_share, refine
 
     if not isinstance(surface, GridSurface):
         raise ParameterError(
@@ -95,8 +100,9 @@ def optimize(
         )
     solve = registry.get(method)
     registry.check_options(method, options)
-    check_options(triangulation, heights, in_loop)
+    check_options(triangulation, heights, in_loop, positions)
     Termination(time_limit, max_evaluations, generations)  # validate before any work
+    share = method_share(triangulation, heights, in_loop, positions)
     problem = Problem(surface, n, fixed)
     if seed is not None and (
         isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0
@@ -108,13 +114,17 @@ def optimize(
     if time_limit is not None or not (max_evaluations or generations):
         registry.warm_up(method)
     termination = Termination(time_limit, max_evaluations, generations)
+    # With a search under the model after it, the method gets its share of the time limit.
+    method_term = termination
+    if share < 1.0 and time_limit is not None:
+        method_term = Termination(time_limit * share, max_evaluations, generations)
     t0 = time.perf_counter()
-    result = solve(problem, rng=rng, termination=termination, progress=progress, **options)
-    stopped_by = result.info.get("stopped_by") or termination.stopped_by or "completed"
+    result = solve(problem, rng=rng, termination=method_term, progress=progress, **options)
+    stopped_by = result.info.get("stopped_by") or method_term.stopped_by or "completed"
     result = dataclasses.replace(
         result, method=method, seed=seed, info={**result.info, "stopped_by": stopped_by}
     )
-    if is_active(triangulation, heights, in_loop):
+    if is_active(triangulation, heights, in_loop, positions):
         result.seconds = time.perf_counter() - t0
         result = refine(
             problem,
@@ -122,7 +132,9 @@ def optimize(
             triangulation,
             heights,
             in_loop,
+            positions=positions,
             termination=termination,
+            rng=rng,
             progress=progress,
         )
     result.seconds = time.perf_counter() - t0
@@ -140,6 +152,8 @@ def finalize(problem: Problem, result: Result) -> Result:
     Result
         A new Result; ``result`` is left as it was.
     """
+    if result.info.get("refine", {}).get("positions") == "free":
+        return _finalize_free(problem, result)
     v = np.asarray(result.vertices_rc, dtype=np.int64).reshape(-1, 2)
     # A method may stop short of n when asked to (an error threshold was met first).
     if len(v) != problem.n and not (result.info.get("stopped_early") and 3 <= len(v) < problem.n):
@@ -170,3 +184,32 @@ def finalize(problem: Problem, result: Result) -> Result:
         history=history,
         info=dict(result.info),
     )
+
+
+def _finalize_free(problem: Problem, result: Result) -> Result:
+    """:func:`finalize` for free vertex positions: same checks (exactly n distinct vertices,
+    each on a valid cell's square, no fold), measured by the free-position evaluator."""
+    from .free_positions import evaluate_free
+
+    v = np.asarray(result.vertices_rc, dtype=np.float64).reshape(-1, 2)
+    if len(v) != problem.n:
+        raise RuntimeError(f"{result.method} returned {len(v)} vertices, not {problem.n}")
+    if len(np.unique(v, axis=0)) != len(v):
+        raise RuntimeError(f"{result.method} returned repeated vertices")
+    ri = np.rint(v).astype(np.int64)
+    if not problem.surface.valid[ri[:, 0], ri[:, 1]].all():
+        raise RuntimeError(f"{result.method} placed vertices on no-data cells")
+    order = np.lexsort((v[:, 1], v[:, 0]))
+    rank = np.empty_like(order)
+    rank[order] = np.arange(len(order))
+    v = v[order]
+    vz = np.asarray(result.vertices_z, float)[order]
+    tris = rank[np.asarray(result.triangles, dtype=np.int64)]
+    sse = evaluate_free(problem.surface, v, tris, vz)
+    history = [list(h) for h in result.history]
+    if not history or history[-1][2] != sse:
+        history.append([int(result.evaluations), float(result.seconds), sse])
+    return dataclasses.replace(
+        result, vertices_rc=v, triangles=tris, vertices_z=vz, sse=sse, history=history,
+        info=dict(result.info),
+    )  # fmt: skip

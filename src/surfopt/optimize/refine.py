@@ -17,8 +17,15 @@ re-solved on the new triangulation) until a round gains less than :data:`ROUND_R
 can only lower Eq. (1), so the result is never worse than either alone from the same start.
 
 ``in_loop`` (seconds) also moves the selection under that model, instead of only polishing the
-method's selection at the end (:mod:`surfopt.optimize.exchange`); never worse than the
-polished start.
+method's selection at the end; never worse than the polished start. With DDT flips the moves
+are vertex relocations judged with local updates (:mod:`surfopt.optimize.model_search`: the
+moved star re-rasterised, its height re-solved, its edges re-flipped: ~10^5 trials a second);
+with least-squares heights on Delaunay alone, the exchanges of :mod:`surfopt.optimize.exchange`
+(a full re-fit a trial).
+
+``positions="free"`` (beyond the paper) then lets the vertices leave the grid points: the same
+local search over real positions (:func:`surfopt.optimize.model_search.model_search`); it
+implies DDT flips and least-squares heights. ``vertices_rc`` then holds fractional (row, col).
 
 ``refine(problem, result, ...)`` is applied by :func:`surfopt.optimize.optimize` after the
 method when any of these options is set; method spec strings such as ``greedy+ddt+lsq+loop`` in
@@ -42,6 +49,12 @@ from .problem import Problem, Result
 
 TRIANGULATIONS = ("delaunay", "ddt")
 HEIGHTS = ("grid", "lsq")
+POSITIONS = ("grid", "free")
+#: With a time limit and a model search after the method, the method's share of the limit, and
+#: the grid-position search's share of the rest when positions are free (the rest goes to the
+#: free search); measured on jacksboro and moon at 9 s (benchmarks/bench_vs_cgal.py).
+METHOD_SHARE = 0.35
+GRID_SHARE = 0.5
 #: Alternation of flips and heights stops once a round gains less than this share of the SSE.
 ROUND_RTOL = 1e-4
 MAX_ROUNDS = 8
@@ -49,11 +62,17 @@ MAX_ROUNDS = 8
 DEFAULT_LOOP_SECONDS = 5.0
 
 
-def check_options(triangulation="delaunay", heights="grid", in_loop=None):
+def check_options(triangulation="delaunay", heights="grid", in_loop=None, positions="grid"):
     """Validate the refinement options; returns ``(triangulation, heights, loop_seconds)``.
 
     ``in_loop``: None / False / 0 (off), True (the default budget), or seconds.
+    ``positions="free"`` implies ``triangulation="ddt"`` and ``heights="lsq"`` (and a loop:
+    the default budget when ``in_loop`` is off).
     """
+    if positions is None:
+        positions = "grid"
+    if positions not in POSITIONS:
+        raise ParameterError(f"positions: must be one of {', '.join(POSITIONS)}, got {positions!r}")
     if triangulation is None:
         triangulation = "delaunay"
     if heights is None:
@@ -64,6 +83,10 @@ def check_options(triangulation="delaunay", heights="grid", in_loop=None):
         )
     if heights not in HEIGHTS:
         raise ParameterError(f"heights: must be one of {', '.join(HEIGHTS)}, got {heights!r}")
+    if positions == "free":
+        triangulation, heights = "ddt", "lsq"
+        if in_loop is None or in_loop is False or in_loop == 0:
+            in_loop = True
     if in_loop is None or in_loop is False:
         loop = None
     elif in_loop is True:
@@ -86,10 +109,18 @@ def check_options(triangulation="delaunay", heights="grid", in_loop=None):
     return triangulation, heights, loop
 
 
-def is_active(triangulation="delaunay", heights="grid", in_loop=None) -> bool:
+def is_active(triangulation="delaunay", heights="grid", in_loop=None, positions="grid") -> bool:
     """Whether these options change anything over the paper's model."""
-    t, h, loop = check_options(triangulation, heights, in_loop)
+    t, h, loop = check_options(triangulation, heights, in_loop, positions)
     return t != "delaunay" or h != "grid" or loop is not None
+
+
+def method_share(triangulation="delaunay", heights="grid", in_loop=None, positions="grid"):
+    """Share of a time limit the method gets before the refinement: :data:`METHOD_SHARE` when
+    ``in_loop`` is True (the loop takes the rest of the limit), else 1."""
+    if positions == "free" and in_loop in (None, False, 0):
+        in_loop = True
+    return METHOD_SHARE if in_loop is True else 1.0
 
 
 def fit_model(
@@ -154,6 +185,7 @@ def refine(
     heights="grid",
     in_loop=None,
     *,
+    positions="grid",
     termination=None,
     rng=None,
     progress=None,
@@ -168,11 +200,14 @@ def refine(
     triangulation : {"delaunay", "ddt"}
     heights : {"grid", "lsq"}
     in_loop : None, bool or float
-        Seconds of selection exchanges under the model (True: the remaining time limit of
+        Seconds of search under the model (True: the remaining time limit of
         ``termination``, or :data:`DEFAULT_LOOP_SECONDS`).
+    positions : {"grid", "free"}
+        ``"free"``: the search also moves vertices off the grid points (implies ``"ddt"``,
+        ``"lsq"`` and a loop).
     termination : Termination, optional
     rng : numpy.random.Generator, optional
-        Unused (the refinement is deterministic); accepted for a uniform signature.
+        Orders the model search's passes (default: seeded with 0).
     progress : callable, optional
 
     Returns
@@ -183,7 +218,7 @@ def refine(
     """
     from .exchange import exchange_loop
 
-    triangulation, heights, loop = check_options(triangulation, heights, in_loop)
+    triangulation, heights, loop = check_options(triangulation, heights, in_loop, positions)
     t0 = time.perf_counter()
     v = np.asarray(result.vertices_rc, dtype=np.int64).reshape(-1, 2)
     # Always from the Delaunay triangulation, whatever the method triangulated: the same
@@ -205,14 +240,18 @@ def refine(
             loop = DEFAULT_LOOP_SECONDS if left is None else left
         elif left is not None:  # the run's time limit holds over the loop too
             loop = min(loop, left)
-        stats = {"iterations": 0, "accepted": 0, "exchanged": 0, "stopped_by": "time_limit"}
-        if loop > 0:
-            v, tris, h, e, stats = exchange_loop(
-                problem, v, tris, h, e, triangulation, heights,
-                termination=Termination(time_limit=loop), progress=progress,
-            )  # fmt: skip
+        if triangulation == "ddt":
+            v, tris, h, e, stats = _model_loop(problem, v, tris, h, e, loop, heights, positions, rng)
+        else:
+            stats = {"iterations": 0, "accepted": 0, "exchanged": 0, "stopped_by": "time_limit"}
+            if loop > 0:
+                v, tris, h, e, stats = exchange_loop(
+                    problem, v, tris, h, e, triangulation, heights,
+                    termination=Termination(time_limit=loop), progress=progress,
+                )  # fmt: skip
         info["in_loop"] = {"seconds": float(loop), **stats}
         info["sse_loop"] = float(e)
+    info["positions"] = positions
     info["seconds"] = time.perf_counter() - t0
     history = [list(r) for r in result.history]
     history.append([int(result.evaluations), float(result.seconds + info["seconds"]), float(e)])
@@ -225,3 +264,35 @@ def refine(
         history=history,
         info={**result.info, "refine": info},
     )
+
+
+def _model_loop(problem, v, tris, h, e, seconds, heights, positions, rng):
+    """Grid-position model search, then (``positions="free"``) the free one, in ``seconds``."""
+    from .model_search import model_search
+
+    if seconds <= 0:
+        return v, tris, h, float(e), {"iterations": 0, "accepted": 0, "exchanged": 0,
+                                      "stopped_by": "time_limit"}  # fmt: skip
+    fixed = problem.fixed_mask()[v[:, 0], v[:, 1]]
+    rng = np.random.default_rng(0) if rng is None else rng
+    t0 = time.perf_counter()
+    stats = {}
+    grid_s = seconds * (GRID_SHARE if positions == "free" else 1.0)
+    if grid_s > 0:
+        v, tris, h, e, st = model_search(
+            problem.surface, v, tris, h, positions="grid", heights=heights, fixed=fixed,
+            seconds=grid_s, rng=rng,
+        )  # fmt: skip
+        stats["grid"] = st
+    if positions == "free":
+        left = max(0.0, seconds - (time.perf_counter() - t0))
+        v, tris, h, e, st = model_search(
+            problem.surface, v, tris, h, positions="free", heights="lsq", fixed=fixed,
+            seconds=left, rng=rng,
+        )  # fmt: skip
+        stats["free"] = st
+    trials = sum(s["trials"] for s in stats.values())
+    kept = sum(s["kept"] for s in stats.values())
+    out = {"iterations": int(trials), "accepted": int(kept), "exchanged": int(kept),
+           "stopped_by": "time_limit", "search": stats}  # fmt: skip
+    return v, tris, h, float(e), out

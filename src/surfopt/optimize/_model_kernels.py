@@ -1,0 +1,490 @@
+"""Numba kernels of the model search: a mesh with real-valued vertex positions and heights,
+edited by local moves (vertex relocation, edge flips, per-vertex height updates).
+
+Ownership rule (each valid grid point counted once, whatever the vertex positions):
+
+- a grid point at a *boundary vertex* (a vertex on the hull's edge chain; those never move and
+  always sit on grid points) is owned by no triangle: its error ``z - h_v`` is a vertex term;
+- a point on a hull edge (strictly between its end points) is owned by the edge's triangle;
+- any other point is owned by the triangle that contains the point nudged by
+  ``(eps, eps**2)`` in (x, y) = (col, row): inside edge a->b when its edge function
+  ``E = (xb-xa)(py-ya) - (yb-ya)(px-xa)`` is positive, or when ``E == 0`` and
+  ``ya > yb``, or ``ya == yb`` and ``xb > xa`` (the sign of E at the nudged point).
+
+E is always computed on the edge's canonical direction (lower vertex id first) and negated for
+the other, so the two triangles of an interior edge test bit-identical numbers and exactly one
+of them claims a point on it, even with fractional end points. Interpolation is continuous
+across edges, so on grid-point vertices this is the Eq. (1) of
+:func:`surfopt.evaluation.eq1.evaluate`, only split differently between triangles.
+
+State arrays: ``x, y, h`` (n,) float64 positions (col, row) and heights; ``tv`` (m, 3) int64
+counter-clockwise triangles; ``tn`` (m, 3) the triangle across the edge opposite each corner
+(-1 on the hull); ``vt`` (n,) one triangle of each vertex; ``t_sse`` (m,) each triangle's SSE;
+``bmap`` (H, W) uint8, 1 at boundary-vertex grid points.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, inline="always")
+def _edge(x, y, a, b, px, py):
+    """Edge function of a->b at p on the canonical direction, and the nudge's sign.
+
+    Returns ``(E, s)``: E as seen from a->b (exactly minus the value seen from b->a), and
+    ``s`` = +1/-1, the sign of E at the nudged point when E == 0.
+    """
+    if a < b:
+        i, j, sg = a, b, 1.0
+    else:
+        i, j, sg = b, a, -1.0
+    dx = x[j] - x[i]
+    dy = y[j] - y[i]
+    e = dx * (py - y[i]) - dy * (px - x[i])
+    if dy != 0.0:
+        s = -1.0 if dy > 0.0 else 1.0
+    else:
+        s = 1.0 if dx > 0.0 else -1.0
+    return sg * e, sg * s
+
+
+@njit(cache=True, inline="always")
+def _inside(x, y, a, b, px, py, hull):
+    e, s = _edge(x, y, a, b, px, py)
+    if e > 0.0:
+        return True
+    if e < 0.0:
+        return False
+    return hull or s > 0.0
+
+
+@njit(cache=True, inline="always")
+def orient(x, y, a, b, c):
+    """Twice the signed area of (a, b, c) in (x, y)."""
+    return (x[b] - x[a]) * (y[c] - y[a]) - (x[c] - x[a]) * (y[b] - y[a])
+
+
+@njit(cache=True)
+def tri_stats(z, valid, bmap, x, y, h, a, b, c, hull_a, hull_b, hull_c, k):
+    """SSE of the points triangle (a, b, c) owns, and the quadratic in vertex k's height.
+
+    ``hull_a`` says whether the edge opposite a (b->c) is on the hull, and so on.
+
+    Returns
+    -------
+    sse : float
+    A, B : float
+        For k one of a, b, c: ``A = sum w_k^2`` and ``B = sum w_k r`` over the owned points
+        (r the residual, w_k the barycentric weight of k), so that moving h_k by d changes the
+        SSE by ``-2 d B + d^2 A``. Zero when k is not a corner.
+    count : int
+        Points owned.
+    """
+    area = orient(x, y, a, b, c)
+    if area <= 0.0:
+        return 0.0, 0.0, 0.0, 0
+    H, W = z.shape
+    r0 = max(0, int(math.ceil(min(y[a], min(y[b], y[c])))))
+    r1 = min(H - 1, int(math.floor(max(y[a], max(y[b], y[c])))))
+    c0 = max(0, int(math.ceil(min(x[a], min(x[b], x[c])))))
+    c1 = min(W - 1, int(math.floor(max(x[a], max(x[b], x[c])))))
+    inv = 1.0 / area
+    ha, hb, hc = h[a], h[b], h[c]
+    sse = 0.0
+    A = 0.0
+    B = 0.0
+    cnt = 0
+    for r in range(r0, r1 + 1):
+        py = float(r)
+        for col in range(c0, c1 + 1):
+            if not valid[r, col] or bmap[r, col]:
+                continue
+            px = float(col)
+            if not _inside(x, y, b, c, px, py, hull_a):
+                continue
+            if not _inside(x, y, c, a, px, py, hull_b):
+                continue
+            if not _inside(x, y, a, b, px, py, hull_c):
+                continue
+            wa = ((x[c] - x[b]) * (py - y[b]) - (y[c] - y[b]) * (px - x[b])) * inv
+            wb = ((x[a] - x[c]) * (py - y[c]) - (y[a] - y[c]) * (px - x[c])) * inv
+            wc = 1.0 - wa - wb
+            res = z[r, col] - (wa * ha + wb * hb + wc * hc)
+            sse += res * res
+            cnt += 1
+            if k == a:
+                w = wa
+            elif k == b:
+                w = wb
+            elif k == c:
+                w = wc
+            else:
+                continue
+            A += w * w
+            B += w * res
+    return sse, A, B, cnt
+
+
+@njit(cache=True)
+def all_sse(z, valid, bmap, x, y, h, tv, tn, t_sse):
+    """Fill ``t_sse`` for every triangle; returns the points owned in all."""
+    total = 0
+    for t in range(tv.shape[0]):
+        s, _, _, cnt = tri_stats(
+            z, valid, bmap, x, y, h, tv[t, 0], tv[t, 1], tv[t, 2],
+            tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, -1,
+        )  # fmt: skip
+        t_sse[t] = s
+        total += cnt
+    return total
+
+
+@njit(cache=True)
+def blocks(z, valid, bmap, x, y, tv, tn, G, bvec):
+    """Per-triangle least-squares blocks: ``G[t] = sum w w^T``, ``bvec[t] = sum w z``."""
+    H, W = z.shape
+    for t in range(tv.shape[0]):
+        a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
+        G[t, :, :] = 0.0
+        bvec[t, :] = 0.0
+        area = orient(x, y, a, b, c)
+        if area <= 0.0:
+            continue
+        inv = 1.0 / area
+        r0 = max(0, int(math.ceil(min(y[a], min(y[b], y[c])))))
+        r1 = min(H - 1, int(math.floor(max(y[a], max(y[b], y[c])))))
+        c0 = max(0, int(math.ceil(min(x[a], min(x[b], x[c])))))
+        c1 = min(W - 1, int(math.floor(max(x[a], max(x[b], x[c])))))
+        for r in range(r0, r1 + 1):
+            py = float(r)
+            for col in range(c0, c1 + 1):
+                if not valid[r, col] or bmap[r, col]:
+                    continue
+                px = float(col)
+                if not _inside(x, y, b, c, px, py, tn[t, 0] < 0):
+                    continue
+                if not _inside(x, y, c, a, px, py, tn[t, 1] < 0):
+                    continue
+                if not _inside(x, y, a, b, px, py, tn[t, 2] < 0):
+                    continue
+                w0 = ((x[c] - x[b]) * (py - y[b]) - (y[c] - y[b]) * (px - x[b])) * inv
+                w1 = ((x[a] - x[c]) * (py - y[c]) - (y[a] - y[c]) * (px - x[c])) * inv
+                w2 = 1.0 - w0 - w1
+                zz = z[r, col]
+                G[t, 0, 0] += w0 * w0
+                G[t, 0, 1] += w0 * w1
+                G[t, 0, 2] += w0 * w2
+                G[t, 1, 1] += w1 * w1
+                G[t, 1, 2] += w1 * w2
+                G[t, 2, 2] += w2 * w2
+                bvec[t, 0] += w0 * zz
+                bvec[t, 1] += w1 * zz
+                bvec[t, 2] += w2 * zz
+        G[t, 1, 0] = G[t, 0, 1]
+        G[t, 2, 0] = G[t, 0, 2]
+        G[t, 2, 1] = G[t, 1, 2]
+
+
+# ---------------------------------------------------------------------------- topology
+
+
+@njit(cache=True, inline="always")
+def _corner(tv, t, v):
+    for j in range(3):
+        if tv[t, j] == v:
+            return j
+    return -1
+
+
+@njit(cache=True)
+def star(tv, tn, vt, v, out):
+    """Triangles around vertex v, counter-clockwise, into ``out``; returns ``(count, closed)``
+    (closed: v is interior; otherwise the fan from one hull edge to the other)."""
+    t0 = vt[v]
+    t = t0
+    k = 0
+    while True:
+        out[k] = t
+        k += 1
+        j = _corner(tv, t, v)
+        u = tn[t, (j + 1) % 3]  # across v -> corner j+2: the next triangle counter-clockwise
+        if u == t0:
+            return k, True
+        if u < 0 or k >= out.shape[0]:
+            break
+        t = u
+    # open fan: start again from t0 going clockwise, then reverse that part in front
+    t = t0
+    back = 0
+    while True:
+        j = _corner(tv, t, v)
+        u = tn[t, (j + 2) % 3]
+        if u < 0 or k + back >= out.shape[0]:
+            break
+        out[k + back] = u
+        back += 1
+        t = u
+    if back:
+        tmp = out[: k + back].copy()
+        for i in range(back):
+            out[i] = tmp[k + back - 1 - i]
+        for i in range(k):
+            out[back + i] = tmp[i]
+    return k + back, False
+
+
+@njit(cache=True)
+def _set_nbr(tn, u, old, new):
+    if u < 0:
+        return
+    for j in range(3):
+        if tn[u, j] == old:
+            tn[u, j] = new
+            return
+
+
+@njit(cache=True)
+def _quad(tv, tn, t, e):
+    u = tn[t, e]
+    a = tv[t, e]
+    b = tv[t, (e + 1) % 3]
+    c = tv[t, (e + 2) % 3]
+    jd = 0
+    jb = 0
+    jc = 0
+    for q in range(3):
+        w = tv[u, q]
+        if w == b:
+            jb = q
+        elif w == c:
+            jc = q
+        else:
+            jd = q
+    d = tv[u, jd]
+    return u, a, b, c, d, tn[t, (e + 2) % 3], tn[t, (e + 1) % 3], tn[u, jc], tn[u, jb]
+
+
+@njit(cache=True)
+def flip_gain(z, valid, bmap, x, y, h, tv, tn, t_sse, t, e, min_area):
+    """Gain of flipping the edge opposite corner e of t, and the two new triangles' SSE
+    (-inf when on the hull or when the quad is not strictly convex by ``min_area``)."""
+    if tn[t, e] < 0:
+        return -np.inf, 0.0, 0.0
+    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = _quad(tv, tn, t, e)
+    if orient(x, y, a, b, d) <= min_area or orient(x, y, a, d, c) <= min_area:
+        return -np.inf, 0.0, 0.0
+    s1, _, _, _ = tri_stats(z, valid, bmap, x, y, h, a, b, d, n_bd < 0, False, n_ab < 0, -1)
+    s2, _, _, _ = tri_stats(z, valid, bmap, x, y, h, a, d, c, n_dc < 0, n_ca < 0, False, -1)
+    return t_sse[t] + t_sse[u] - (s1 + s2), s1, s2
+
+
+@njit(cache=True)
+def do_flip(tv, tn, vt, t_sse, t, e, s1, s2):
+    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = _quad(tv, tn, t, e)
+    tv[t, 0], tv[t, 1], tv[t, 2] = a, b, d
+    tn[t, 0], tn[t, 1], tn[t, 2] = n_bd, u, n_ab
+    tv[u, 0], tv[u, 1], tv[u, 2] = a, d, c
+    tn[u, 0], tn[u, 1], tn[u, 2] = n_dc, n_ca, t
+    _set_nbr(tn, n_bd, u, t)
+    _set_nbr(tn, n_ca, t, u)
+    t_sse[t] = s1
+    t_sse[u] = s2
+    vt[a] = t
+    vt[b] = t
+    vt[d] = t
+    vt[c] = u
+    return u
+
+
+@njit(cache=True)
+def lop(z, valid, bmap, x, y, h, tv, tn, vt, t_sse, stack, top, in_stack, floor, min_area,
+        max_flips):  # fmt: skip
+    """Flip edges while a flip lowers the SSE by more than ``floor``; ``stack[:top]`` holds
+    the ``3 t + e`` codes to examine (marked in ``in_stack``). Returns the flips made."""
+    flips = 0
+    while top > 0 and flips < max_flips:
+        top -= 1
+        code = stack[top]
+        in_stack[code] = 0
+        t = code // 3
+        e = code % 3
+        if tn[t, e] < 0:
+            continue
+        gain, s1, s2 = flip_gain(z, valid, bmap, x, y, h, tv, tn, t_sse, t, e, min_area)
+        if gain <= floor:
+            continue
+        u = do_flip(tv, tn, vt, t_sse, t, e, s1, s2)
+        flips += 1
+        for tt, ee in ((t, 0), (t, 2), (u, 0), (u, 1)):
+            if tn[tt, ee] < 0:
+                continue
+            cd = 3 * tt + ee
+            if not in_stack[cd]:
+                in_stack[cd] = 1
+                stack[top] = cd
+                top += 1
+    return flips
+
+
+# ---------------------------------------------------------------------------- moves
+
+
+@njit(cache=True)
+def _star_eval(z, valid, bmap, x, y, h, tv, tn, st, k, v, min_area):
+    """SSE of v's star at v's current position, and the quadratic in h_v (A, B); a star
+    triangle thinner than ``min_area`` makes the position invalid (returns inf)."""
+    S = 0.0
+    A = 0.0
+    B = 0.0
+    for i in range(k):
+        t = st[i]
+        if orient(x, y, tv[t, 0], tv[t, 1], tv[t, 2]) <= min_area:
+            return np.inf, 0.0, 0.0
+    for i in range(k):
+        t = st[i]
+        s, a2, b2, _ = tri_stats(
+            z, valid, bmap, x, y, h, tv[t, 0], tv[t, 1], tv[t, 2],
+            tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, v,
+        )  # fmt: skip
+        S += s
+        A += a2
+        B += b2
+    return S, A, B
+
+
+@njit(cache=True)
+def relocate(z, valid, bmap, movable, x, y, h, tv, tn, vt, t_sse, order, steps, dirs_x,
+             dirs_y, lsq, integer, flip, max_trials, min_area, tol, st, stack, in_stack):  # fmt: skip
+    """Move vertices one at a time to lower the SSE, heights and flips updated locally.
+
+    For each vertex of ``order`` (skipping those not ``movable``): first its height alone (the
+    exact 1-D least-squares step on its star, when ``lsq``), then trial positions
+    ``p + step * dir`` for each step of ``steps`` (largest first; a step is kept while it
+    pays); a position must keep every star triangle counter-clockwise with area above
+    ``min_area`` (so the mesh stays a fold-free tiling of the same hull), lie on a valid cell
+    (``integer``: be one; its height then the grid's unless ``lsq``), and the SSE of the star
+    with the best height there must drop by more than ``tol``. After a kept move the star's
+    edges are re-flipped (``flip``).
+
+    Returns
+    -------
+    trials, kept, flips, done : int
+        ``done`` is how many entries of ``order`` were finished (less than ``len(order)`` when
+        ``max_trials`` ran out first).
+    """
+    H, W = z.shape
+    trials = 0
+    kept = 0
+    flips = 0
+    nd = dirs_x.shape[0]
+    for oi in range(order.shape[0]):
+        if trials >= max_trials:
+            return trials, kept, flips, oi
+        v = order[oi]
+        if not movable[v]:
+            continue
+        k, closed = star(tv, tn, vt, v, st)
+        if not closed:
+            continue
+        S_old = 0.0
+        for i in range(k):
+            S_old += t_sse[st[i]]
+        x0, y0, h0 = x[v], y[v], h[v]
+        best_S = S_old
+        bx, by, bh = x0, y0, h0
+        if lsq:
+            S, A, B = _star_eval(z, valid, bmap, x, y, h, tv, tn, st, k, v, -1.0)
+            trials += 1
+            if A > 0.0 and S - B * B / A < best_S - tol:
+                best_S = S - B * B / A
+                bh = h0 + B / A
+        for si in range(steps.shape[0]):
+            step = steps[si]
+            improved = True
+            while improved and trials < max_trials:
+                improved = False
+                cx, cy = bx, by
+                for di in range(nd):
+                    nx = cx + step * dirs_x[di]
+                    ny = cy + step * dirs_y[di]
+                    ri = int(math.floor(ny + 0.5))
+                    ci = int(math.floor(nx + 0.5))
+                    if ri < 0 or ri >= H or ci < 0 or ci >= W or not valid[ri, ci]:
+                        continue
+                    x[v] = nx
+                    y[v] = ny
+                    if integer:
+                        h[v] = bh if lsq else z[ri, ci]
+                    else:
+                        h[v] = bh
+                    S, A, B = _star_eval(z, valid, bmap, x, y, h, tv, tn, st, k, v, min_area)
+                    trials += 1
+                    if lsq and A > 0.0 and S < np.inf:
+                        S = S - B * B / A
+                        hn = h[v] + B / A
+                    else:
+                        hn = h[v]
+                    if S < best_S - tol:
+                        best_S = S
+                        bx, by, bh = nx, ny, hn
+                        improved = True
+                        break
+                x[v] = x0
+                y[v] = y0
+                h[v] = h0
+        if best_S < S_old - tol:
+            x[v] = bx
+            y[v] = by
+            h[v] = bh
+            kept += 1
+            top = 0
+            for i in range(k):
+                t = st[i]
+                t_sse[t], _, _, _ = tri_stats(
+                    z, valid, bmap, x, y, h, tv[t, 0], tv[t, 1], tv[t, 2],
+                    tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, -1,
+                )  # fmt: skip
+                if flip:
+                    for e in range(3):
+                        cd = 3 * t + e
+                        if tn[t, e] >= 0 and not in_stack[cd]:
+                            in_stack[cd] = 1
+                            stack[top] = cd
+                            top += 1
+            if flip and top:
+                flips += lop(z, valid, bmap, x, y, h, tv, tn, vt, t_sse, stack, top, in_stack,
+                             tol, min_area, 1 << 20)  # fmt: skip
+    return trials, kept, flips, order.shape[0]
+
+
+@njit(cache=True)
+def height_sweep(z, valid, bmap, x, y, h, tv, tn, vt, t_sse, order, st, vterm):
+    """One Gauss-Seidel sweep of the heights: each vertex of ``order`` takes the exact
+    least-squares height on its star with the others fixed (plus its own grid point's term
+    when ``vterm[v]``, a boundary vertex on a valid cell). Returns the SSE gained."""
+    gained = 0.0
+    H, W = z.shape
+    for oi in range(order.shape[0]):
+        v = order[oi]
+        k, _ = star(tv, tn, vt, v, st)
+        S, A, B = _star_eval(z, valid, bmap, x, y, h, tv, tn, st, k, v, -1.0)
+        if vterm[v]:
+            r = z[int(y[v]), int(x[v])] - h[v]
+            A += 1.0
+            B += r
+        if A <= 0.0:
+            continue
+        d = B / A
+        h[v] += d
+        gained += B * B / A
+        for i in range(k):
+            t = st[i]
+            t_sse[t], _, _, _ = tri_stats(
+                z, valid, bmap, x, y, h, tv[t, 0], tv[t, 1], tv[t, 2],
+                tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, -1,
+            )  # fmt: skip
+    return gained
