@@ -305,3 +305,78 @@ def naive_cover_counts(vertices_rc, triangles, points_rc):
         inside = ((d1 > 0) & (d2 > 0) & (d3 > 0)) | ((d1 < 0) & (d2 < 0) & (d3 < 0))
         counts += inside
     return counts
+
+
+def naive_free_sse(z, valid, vertices_rc, triangles, vertices_z):
+    """Eq. (1) of a mesh with real vertex positions, by the ownership rule of
+    :mod:`surfopt.optimize._model_kernels`, in exact rational arithmetic.
+
+    Every valid grid point is tested against every triangle: a point at a boundary vertex (an
+    end of a hull edge) is that vertex's own term; otherwise a triangle owns it when, for each
+    edge a->b, ``E = (xb-xa)(py-ya) - (yb-ya)(px-xa) > 0``, or ``E == 0`` and the edge is on the
+    hull, or ``E == 0`` and the point nudged by (eps, eps^2) is on the inner side. Exact
+    fractions of the float coordinates, so no rounding decides ownership here.
+
+    Returns
+    -------
+    sse : float
+    owners : ndarray of shape (H, W), int64
+        Triangles owning each grid point (boundary-vertex points count 1 apart).
+    """
+    from fractions import Fraction
+
+    v = np.asarray(vertices_rc, dtype=np.float64).reshape(-1, 2)
+    tris = [list(map(int, t)) for t in np.asarray(triangles).reshape(-1, 3)]
+    X = [Fraction(float(c)) for c in v[:, 1]]
+    Y = [Fraction(float(r)) for r in v[:, 0]]
+    hz = np.asarray(vertices_z, dtype=np.float64)
+
+    def area(a, b, c):
+        return (X[b] - X[a]) * (Y[c] - Y[a]) - (X[c] - X[a]) * (Y[b] - Y[a])
+
+    tris = [t if area(*t) > 0 else [t[0], t[2], t[1]] for t in tris]
+    edges: dict = {}
+    for t in tris:
+        for e in range(3):
+            key = frozenset((t[(e + 1) % 3], t[(e + 2) % 3]))
+            edges[key] = edges.get(key, 0) + 1
+    boundary = {}
+    for key, count in edges.items():
+        if count == 1:
+            for w in key:
+                boundary[(int(v[w, 0]), int(v[w, 1]))] = w
+
+    def inside(a, b, px, py, hull):
+        e = (X[b] - X[a]) * (py - Y[a]) - (Y[b] - Y[a]) * (px - X[a])
+        if e != 0:
+            return e > 0
+        if hull:
+            return True
+        dy = Y[b] - Y[a]
+        return dy < 0 if dy != 0 else X[b] > X[a]
+
+    H, W = z.shape
+    owners = np.zeros((H, W), dtype=np.int64)
+    sse = 0.0
+    for r in range(H):
+        for c in range(W):
+            if not valid[r, c]:
+                continue
+            if (r, c) in boundary:
+                owners[r, c] += 1
+                sse += (z[r, c] - hz[boundary[(r, c)]]) ** 2
+                continue
+            px, py = Fraction(c), Fraction(r)
+            for a, b, cc in tris:
+                hull = [edges[frozenset((b, cc))] == 1, edges[frozenset((cc, a))] == 1,
+                        edges[frozenset((a, b))] == 1]  # fmt: skip
+                if not (inside(b, cc, px, py, hull[0]) and inside(cc, a, px, py, hull[1])
+                        and inside(a, b, px, py, hull[2])):  # fmt: skip
+                    continue
+                owners[r, c] += 1
+                A = area(a, b, cc)
+                wa = float(((X[cc] - X[b]) * (py - Y[b]) - (Y[cc] - Y[b]) * (px - X[b])) / A)
+                wb = float(((X[a] - X[cc]) * (py - Y[cc]) - (Y[a] - Y[cc]) * (px - X[cc])) / A)
+                wc = 1.0 - wa - wb
+                sse += (z[r, c] - (wa * hz[a] + wb * hz[b] + wc * hz[cc])) ** 2
+    return float(sse), owners

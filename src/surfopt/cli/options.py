@@ -46,7 +46,7 @@ def budget_options(fn):
 
 
 def model_options(fn):
-    """Beyond the paper's model: --triangulation, --heights, --in-loop, --target-rmse,
+    """Beyond the paper's model: --triangulation, --heights, --in-loop, --positions, --target-rmse,
     --target-max-error (part of :func:`budget_options`)."""
     return _compose(
         click.option(
@@ -69,6 +69,14 @@ def model_options(fn):
             default=None,
             metavar="SECONDS",
             help="Then move the selection under that model for this long (needs ddt or lsq).",
+        ),
+        click.option(
+            "--positions",
+            type=click.Choice(["grid", "free"]),
+            default="grid",
+            show_default=True,
+            help="free: vertices may leave the grid points (implies ddt, lsq and a search "
+            "under that model; vertices_rc is then fractional).",
         ),
         click.option(
             "--target-rmse",
@@ -318,6 +326,7 @@ def convert_options(params: dict, **extra):
         triangulation=params.pop("triangulation", "delaunay"),
         heights=params.pop("heights", "grid"),
         in_loop=params.pop("in_loop", None),
+        positions=params.pop("positions", "grid") or "grid",
         target_rmse=params.pop("target_rmse", None),
         target_max_error=params.pop("target_max_error", None),
         method_options=method_options,

@@ -220,11 +220,14 @@ def score_result(surface: GridSurface, result, *, error_map: bool = False) -> Me
 
 
 def grid_vertices(surface: GridSurface, result) -> np.ndarray:
-    """(n, 3) float64 ``(col, row, z)`` of a result's vertices."""
-    rc = np.asarray(result.vertices_rc, dtype=np.int64).reshape(-1, 2)
+    """(n, 3) float64 ``(col, row, z)`` of a result's vertices (fractional with free
+    positions, which always carry their heights)."""
+    rc = np.asarray(result.vertices_rc, dtype=np.float64).reshape(-1, 2)
     z = result.vertices_z
-    z = surface.z[rc[:, 0], rc[:, 1]] if z is None else np.asarray(z, dtype=np.float64)
-    return np.c_[rc[:, 1].astype(np.float64), rc[:, 0].astype(np.float64), z]
+    if z is None:
+        ri = rc.astype(np.int64)
+        z = surface.z[ri[:, 0], ri[:, 1]]
+    return np.c_[rc[:, 1], rc[:, 0], np.asarray(z, dtype=np.float64)]
 
 
 def _check_mesh(vertices, triangles) -> tuple[np.ndarray, np.ndarray]:

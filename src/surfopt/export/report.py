@@ -40,7 +40,7 @@ def build_report(surface, result, evaluation, *, input_path=None, extra=None) ->
         "stopped_by": result.info.get("stopped_by"),
         "spacing": [float(s) for s in surface.spacing],
         "origin": [float(o) for o in surface.origin],
-        "vertices_rc": np.asarray(result.vertices_rc, dtype=int).tolist(),
+        "vertices_rc": _rc_list(result.vertices_rc),
         "triangles": np.asarray(result.triangles, dtype=int).tolist(),
         "history": [[int(e), float(s), float(b)] for e, s, b in result.history],
     }
@@ -119,3 +119,9 @@ def report_bytes(report: dict) -> bytes:
         for k, v in report.items()
     ]
     return ("{\n" + ",\n".join(lines) + "\n}\n").encode("utf-8")
+
+
+def _rc_list(vertices_rc) -> list:
+    """Grid points as whole numbers; free positions (fractional) as they are."""
+    rc = np.asarray(vertices_rc)
+    return (rc.astype(float) if rc.dtype.kind == "f" else rc.astype(int)).tolist()

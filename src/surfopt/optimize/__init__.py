@@ -196,7 +196,7 @@ def _finalize_free(problem: Problem, result: Result) -> Result:
         raise RuntimeError(f"{result.method} returned {len(v)} vertices, not {problem.n}")
     if len(np.unique(v, axis=0)) != len(v):
         raise RuntimeError(f"{result.method} returned repeated vertices")
-    ri = np.rint(v).astype(np.int64)
+    ri = np.floor(v + 0.5).astype(np.int64)  # the nearest cell, halves up (as the search)
     if not problem.surface.valid[ri[:, 0], ri[:, 1]].all():
         raise RuntimeError(f"{result.method} placed vertices on no-data cells")
     order = np.lexsort((v[:, 1], v[:, 0]))

@@ -74,3 +74,28 @@ def evaluate_free(surface, vertices_rc, triangles, vertices_z) -> float:
     True
     """
     return free_mesh(surface, vertices_rc, triangles, vertices_z).sse()
+
+
+def evaluation_free(surface, vertices_rc, triangles, vertices_z, *, error_map=False):
+    """:class:`surfopt.evaluation.eq1.Evaluation` of a free-position mesh (for reports).
+
+    ``sse`` and ``per_triangle`` by the ownership rule above; ``max_error`` and the signed
+    ``error_map`` (``z - mesh``) from :func:`surfopt.evaluation.meshscore.score_mesh` (the same
+    interpolated heights). ``uncovered`` is 0: the mesh tiles the hull of the valid points.
+    """
+    from ..evaluation.eq1 import Evaluation
+    from ..evaluation.meshscore import score_mesh
+
+    mm = free_mesh(surface, vertices_rc, triangles, vertices_z)
+    v = np.asarray(vertices_rc, dtype=np.float64).reshape(-1, 2)
+    sc = score_mesh(
+        surface, np.c_[v[:, 1], v[:, 0], np.asarray(vertices_z, float)], triangles,
+        error_map=error_map,
+    )  # fmt: skip
+    sse = mm.sse()
+    nv = int(surface.n_valid)
+    return Evaluation(
+        sse=sse, rmse=float(np.sqrt(sse / max(nv, 1))), max_error=float(sc.max_error),
+        per_triangle=mm.t_sse.copy(), valid_points=nv, uncovered=int(sc.gaps),
+        error_map=sc.error_map if error_map else None,
+    )  # fmt: skip

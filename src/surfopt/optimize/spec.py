@@ -1,4 +1,8 @@
-"""Method spec strings of ``surfopt compare``: ``ega+ddt+lsq+loop`` -> a method and its options."""
+"""Method spec strings of ``surfopt compare``: ``ega+ddt+lsq+loop`` -> a method and its options.
+
+``+free`` is ``positions="free"`` (vertices off the grid, with DDT flips, least-squares heights
+and a model search after the method): ``ega+free`` is the ``--quality best`` combination.
+"""
 
 from __future__ import annotations
 
@@ -7,7 +11,7 @@ from ..exceptions import ParameterError
 __all__ = ["SPEC_MODIFIERS", "parse_spec"]
 
 #: Modifiers of a method spec string (``greedy+ddt+lsq+loop``).
-SPEC_MODIFIERS = ("ddt", "lsq", "loop", "paper")
+SPEC_MODIFIERS = ("ddt", "lsq", "loop", "paper", "free")
 
 
 def parse_spec(spec: str) -> tuple[str, dict]:
@@ -18,6 +22,8 @@ def parse_spec(spec: str) -> tuple[str, dict]:
     ('greedy', {'heights': 'lsq'})
     >>> parse_spec("ega+ddt+loop=3")
     ('ega', {'triangulation': 'ddt', 'in_loop': 3.0})
+    >>> parse_spec("ega+free")
+    ('ega', {'positions': 'free'})
     """
     parts = [p.strip() for p in str(spec).split("+")]
     base, mods = parts[0], parts[1:]
@@ -26,10 +32,13 @@ def parse_spec(spec: str) -> tuple[str, dict]:
         name, _, value = m.partition("=")
         if name not in SPEC_MODIFIERS or (value and name != "loop"):
             raise ParameterError(
-                f"method {spec!r}: unknown modifier {m!r}; use +ddt, +lsq, +loop, +loop=SECONDS or +paper"
+                f"method {spec!r}: unknown modifier {m!r}; use +ddt, +lsq, +loop, +loop=SECONDS, "
+                "+free or +paper"
             )
         if name == "paper":  # ega+paper: the paper's pure EGA preset
             opts["preset"] = "paper"
+        elif name == "free":
+            opts["positions"] = "free"
         elif name == "ddt":
             opts["triangulation"] = "ddt"
         elif name == "lsq":

@@ -40,6 +40,8 @@ class ConvertOptions:
     heights: str = "grid"
     #: Seconds of selection exchanges under that model, after the method (None: off).
     in_loop: float | None = None
+    #: "grid" or "free" (vertices off the grid points, :mod:`surfopt.optimize.free_positions`).
+    positions: str = "grid"
     #: Error bounds: the smallest n meeting them (:mod:`surfopt.optimize.target`); -n /
     #: --fraction, if given, cap n.
     target_rmse: float | None = None
@@ -57,6 +59,7 @@ class ConvertOptions:
             "triangulation": self.triangulation,
             "heights": self.heights,
             "in_loop": self.in_loop,
+            "positions": self.positions,
         }
 
     def budget(self, n_valid: int) -> int:
@@ -274,13 +277,20 @@ def encode_outputs(surface, result, options, paths: dict, *, input_path, t0=None
     from ..export import build_report, bundle, report_bytes
 
     picture = paths.get("picture")
-    ev = evaluate(
-        surface,
-        result.vertices_rc,
-        result.triangles,
-        vertices_z=result.vertices_z,
-        error_map=True,  # cheap, and the report's |error| percentiles come from it
-    )
+    if np.asarray(result.vertices_rc).dtype.kind == "f":  # free positions (--positions free)
+        from ..optimize.free_positions import evaluation_free
+
+        ev = evaluation_free(
+            surface, result.vertices_rc, result.triangles, result.vertices_z, error_map=True
+        )
+    else:
+        ev = evaluate(
+            surface,
+            result.vertices_rc,
+            result.triangles,
+            vertices_z=result.vertices_z,
+            error_map=True,  # cheap, and the report's |error| percentiles come from it
+        )
     exported = bundle(surface, result, paths["mesh"], export_options(options), evaluation=ev)
     files: dict = dict(exported.files)
     report = build_report(surface, result, ev, input_path=input_path)

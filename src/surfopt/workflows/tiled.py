@@ -63,6 +63,8 @@ def _unsupported(options, picture_path) -> list[str]:
         why.append("--heights lsq")
     if options.in_loop:
         why.append("--in-loop")
+    if getattr(options, "positions", "grid") != "grid":
+        why.append("--positions free")
     if options.baselines:
         why.append("--baselines")
     if picture_path is not None:

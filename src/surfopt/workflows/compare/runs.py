@@ -26,6 +26,7 @@ from ...grid import GridSurface
 EXTERNAL = tuple(external.DECIMATORS)
 DEFAULT_METHODS = (
     "ega",
+    "ega+free",  # --quality best: vertices off the grid, searched under DDT + LSQ
     "ega+paper",
     "fga",
     "greedy",
