@@ -12,6 +12,12 @@ ratio is on the same evaluator. Variants, each with the same time limit:
 - ``ega+ddt+lsq`` (the model fitted after the search, as before issue 14);
 - ``ega+ddt+lsq+loop`` (the search continued under the model with local updates);
 - ``ega+free`` (``positions="free"``: vertices off the grid; the ``--quality best`` preset).
+
+``--moves S``: instead, the in-loop search's speed on jacksboro from one start (greedy, then
+DDT + least squares): the exchanges that re-fit the whole model per trial
+(:func:`surfopt.optimize.exchange.exchange_loop`, the ``--in-loop`` of before) against the
+local-update search (:func:`surfopt.optimize.model_search.model_search`), S seconds each:
+trial moves per second and the SSE reached.
 """
 
 from __future__ import annotations
@@ -33,6 +39,7 @@ VARIANTS = {
     "ega": {},
     "ega+ddt+lsq": {"triangulation": "ddt", "heights": "lsq"},
     "ega+ddt+lsq+loop": {"triangulation": "ddt", "heights": "lsq", "in_loop": True},
+    "ega+ddt+loop": {"triangulation": "ddt", "in_loop": True},  # grid heights, DDT
     "ega+free": {"positions": "free"},
 }
 
@@ -61,12 +68,42 @@ def score(s, r):
     return score_mesh(s, np.c_[rc[:, 1], rc[:, 0], z], r.triangles)
 
 
+def moves(seconds):
+    from surfopt.optimize.budget import Termination
+    from surfopt.optimize.exchange import exchange_loop
+    from surfopt.optimize.model_search import model_search
+    from surfopt.optimize.problem import Problem
+    from surfopt.optimize.refine import fit_model
+
+    name, s, n = next(surfaces())
+    r = optimize(s, n, "greedy")
+    v = r.vertices_rc
+    tris, h, e0, _ = fit_model(s, v, None)
+    model_search(s, v, tris, h, seconds=0.2)  # compile outside the clock
+    print(f"{name}, n = {n}, start (greedy + ddt + lsq) SSE {e0:.4g}; {seconds:g} s each")
+    p = Problem(s, n)
+    exchange_loop(p, v, tris, h, e0, "ddt", "lsq", termination=Termination(time_limit=0.5))
+    *_, e1, st1 = exchange_loop(p, v, tris, h, e0, "ddt", "lsq",
+                                termination=Termination(time_limit=seconds))  # fmt: skip
+    rate1 = st1["iterations"] / seconds
+    print(f"  re-fit per trial (exchange_loop): {st1['iterations']} trials (batches), "
+          f"{rate1:.1f} trials/s, SSE {e1:.4g}")  # fmt: skip
+    *_, e2, st2 = model_search(s, v, tris, h, positions="grid", seconds=seconds)
+    rate2 = st2["trials_per_second"]
+    print(f"  local updates (model_search):     {st2['trials']} trials, "
+          f"{rate2:.0f} trials/s, SSE {e2:.4g}")  # fmt: skip
+    print(f"  speed-up {rate2 / max(rate1, 1e-9):.0f}x trials/s; SSE ratio {e2 / e1:.3f}")
+
+
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--time", type=float, default=9.0, help="time limit per run (s)")
     ap.add_argument("--only", default=None, help="comma-separated surface names")
-    ap.add_argument("--variants", default=",".join(VARIANTS))
+    ap.add_argument("--variants", default="ega,ega+ddt+lsq,ega+ddt+lsq+loop,ega+free")
+    ap.add_argument("--moves", type=float, default=None, metavar="S")
     args = ap.parse_args()
+    if args.moves:
+        return moves(args.moves)
     tiny = GridSurface.from_array(np.random.default_rng(0).normal(size=(16, 16)).cumsum(0))
     optimize(tiny, 12, "ega", time_limit=0.5, positions="free")  # compile outside the clock
     print("CGAL Lindstrom-Turk figures: constants quoted from issue 14, not run here.")

@@ -94,9 +94,9 @@ class ModelMesh:
         self.boundary = bnd
         self.bmap = np.zeros(surface.shape, np.uint8)
         self.bmap[br.astype(np.int64), bc.astype(np.int64)] = 1
-        self.vterm = bnd & surface.valid[
-            np.rint(self.y).astype(np.int64), np.rint(self.x).astype(np.int64)
-        ]
+        self.vterm = (
+            bnd & surface.valid[np.rint(self.y).astype(np.int64), np.rint(self.x).astype(np.int64)]
+        )
         self.movable = ~bnd if fixed is None else ~bnd & ~np.asarray(fixed, bool)
         if vertices_z is None:
             vz = surface.z[np.rint(self.y).astype(np.int64), np.rint(self.x).astype(np.int64)]
@@ -195,6 +195,7 @@ class ModelMesh:
         s = self.surface
         tol = 1e-12 * self.sse() + 1e-300
         dirs = np.asarray(dirs, float)
+        self._in[:] = 0  # a capped flip_all may have left edges marked
         return K.relocate(
             s.z, s.valid, self.bmap, self.movable, self.x, self.y, self.h, self.tv, self.tn,
             self.vt, self.t_sse, np.asarray(order, np.int64), np.asarray(steps, float),

@@ -241,7 +241,9 @@ def refine(
         elif left is not None:  # the run's time limit holds over the loop too
             loop = min(loop, left)
         if triangulation == "ddt":
-            v, tris, h, e, stats = _model_loop(problem, v, tris, h, e, loop, heights, positions, rng)
+            v, tris, h, e, stats = _model_loop(
+                problem, v, tris, h, e, loop, heights, positions, rng
+            )
         else:
             stats = {"iterations": 0, "accepted": 0, "exchanged": 0, "stopped_by": "time_limit"}
             if loop > 0:
