@@ -168,3 +168,31 @@ def test_options_checked():
         model_search(s, [[0, 0], [0, 9], [9, 0], [9, 9]], [[0, 1, 2], [1, 3, 2]], positions="free",
                      heights="grid")  # fmt: skip
     assert parse_spec("ega+free") == ("ega", {"positions": "free"})
+
+
+def test_cli_positions_free_report_and_mesh(tmp_path):
+    """--positions free: the report's vertices_rc are fractional with their vertices_z, its SSE
+    is that mesh's Eq. (1), and the exported OBJ's vertices are exactly those positions."""
+    import json
+
+    from conftest import run_cli
+
+    z = np.random.default_rng(8).normal(size=(30, 34)).cumsum(0).cumsum(1)
+    np.save(tmp_path / "z.npy", z)
+    out, rep = tmp_path / "m.obj", tmp_path / "r.json"
+    res = run_cli("convert", tmp_path / "z.npy", "-o", out, "-n", 30, "--positions", "free",
+                  "--time-limit", 1.5, "--report", rep)  # fmt: skip
+    assert res.exit_code == 0, res.output
+    r = json.loads(rep.read_text())
+    v = np.array(r["vertices_rc"], float)
+    h = np.array(r["vertices_z"], float)
+    t = np.array(r["triangles"], np.int64)
+    assert len(v) == 30 and r["info"]["refine"]["positions"] == "free"
+    assert (v != np.round(v)).any()
+    s = GridSurface.from_array(z)
+    assert r["sse"] == pytest.approx(naive_free_sse(s.z, s.valid, v, t, h)[0], rel=1e-9)
+    obj = [ln.split()[1:] for ln in out.read_text().splitlines() if ln.startswith("v ")]
+    xyz = np.array(obj, float)
+    # a plain .npy grid: x = col, y = row in grid units (unit spacing, origin 0)
+    assert np.allclose(np.sort(xyz[:, 0]), np.sort(v[:, 1]), atol=1e-6)
+    assert np.allclose(np.sort(xyz[:, 2]), np.sort(h), atol=1e-6)
