@@ -163,3 +163,199 @@ def _barycentric(corners, px, py):
     l1 = ((px - xa) * (yc - ya) - (xc - xa) * (py - ya)) / det
     l2 = ((xb - xa) * (py - ya) - (px - xa) * (yb - ya)) / det
     return 1.0 - l1 - l2, l1, l2
+
+
+def naive_orient(a, b, p):
+    """Twice the signed area, (x, y) = (col, row), in Python integers."""
+    return (b[1] - a[1]) * (p[0] - a[0]) - (b[0] - a[0]) * (p[1] - a[1])
+
+
+def hull_edges(tris):
+    """Directed edges (u, v) that no other triangle has reversed."""
+    edges = {(int(t[k]), int(t[(k + 1) % 3])) for t in tris for k in range(3)}
+    return {e for e in edges if (e[1], e[0]) not in edges}
+
+
+def naive_owned(surface, verts, tris):
+    """Per triangle: the grid points it owns, by the documented rule, tested point by point."""
+    H, W = surface.shape
+    hull = hull_edges(tris)
+    vset = {(int(r), int(c)) for r, c in verts}
+    owned = []
+    for t in tris:
+        P = [tuple(int(x) for x in verts[i]) for i in t]
+        rows = range(min(p[0] for p in P), max(p[0] for p in P) + 1)
+        cols = range(min(p[1] for p in P), max(p[1] for p in P) + 1)
+        mine = []
+        for r in rows:
+            for c in cols:
+                if (r, c) in vset and (r, c) in P:
+                    continue
+                ok = True
+                for k in range(3):
+                    a, b = P[k], P[(k + 1) % 3]
+                    e = naive_orient(a, b, (r, c))
+                    dy, dx = b[0] - a[0], b[1] - a[1]
+                    inc = (int(t[k]), int(t[(k + 1) % 3])) in hull or dy < 0 or (dy == 0 and dx > 0)
+                    if e < 0 or (e == 0 and not inc):
+                        ok = False
+                if ok:
+                    mine.append((r, c))
+        owned.append(mine)
+    return owned
+
+
+def naive_residual(surface, verts, tri, r, c):
+    """z - barycentric interpolation at (r, c) on triangle ``tri``."""
+    P = [verts[i] for i in tri]
+    zv = [surface.z[p[0], p[1]] for p in P]
+    area = naive_orient(P[0], P[1], P[2])
+    w0 = naive_orient(P[1], P[2], (r, c)) / area
+    w1 = naive_orient(P[2], P[0], (r, c)) / area
+    w2 = naive_orient(P[0], P[1], (r, c)) / area
+    return surface.z[r, c] - (w0 * zv[0] + w1 * zv[1] + w2 * zv[2])
+
+
+def assert_delaunay(verts, tris):
+    """Empty circumcircle: no vertex strictly inside any triangle's circumcircle (exact ints)."""
+    v = np.asarray(verts, dtype=object)  # Python ints: no overflow, no round-off
+    x, y = v[:, 1], v[:, 0]
+    for t in tris:
+        a, b, c = (int(i) for i in t)
+        ax, ay, bx, by, cx, cy = x[a], y[a], x[b], y[b], x[c], y[c]
+        assert (bx - ax) * (cy - ay) - (by - ay) * (cx - ax) > 0, "triangle not counter-clockwise"
+        adx, ady, bdx, bdy, cdx, cdy = ax - x, ay - y, bx - x, by - y, cx - x, cy - y
+        det = (
+            (adx * adx + ady * ady) * (bdx * cdy - cdx * bdy)
+            + (bdx * bdx + bdy * bdy) * (cdx * ady - adx * cdy)
+            + (cdx * cdx + cdy * cdy) * (adx * bdy - bdx * ady)
+        )
+        inside = np.flatnonzero(np.array([d > 0 for d in det]))
+        assert len(inside) == 0, f"vertices {inside} inside the circumcircle of {t}"
+
+
+def naive_weight(r, c):
+    """The tie-breaking weight, in Python integers (the kernel's twin)."""
+    m = (1 << 64) - 1
+    h = (r * 0x9E3779B97F4A7C15 + c * 0xC2B2AE3D27D4EB4F) & m
+    h ^= h >> 29
+    h = (h * 0xBF58476D1CE4E5B9) & m
+    h ^= h >> 32
+    return h & 0xFFFFF
+
+
+def assert_regular(verts, tris):
+    """Canonical empty circle: for every triangle and every other vertex, the lifted
+    determinant (exact, then its perturbation term) is never positive."""
+    v = [(int(r), int(c)) for r, c in verts]
+    w = [naive_weight(r, c) for r, c in v]
+    for t in tris:
+        a, b, c = (int(i) for i in t)
+        (ay, ax), (by, bx), (cy, cx) = v[a], v[b], v[c]
+        for d, (dy, dx) in enumerate(v):
+            if d in (a, b, c):
+                continue
+            adx, ady, bdx, bdy, cdx, cdy = ax - dx, ay - dy, bx - dx, by - dy, cx - dx, cy - dy
+            m0, m1, m2 = bdx * cdy - cdx * bdy, cdx * ady - adx * cdy, adx * bdy - bdx * ady
+            det = (adx**2 + ady**2) * m0 + (bdx**2 + bdy**2) * m1 + (cdx**2 + cdy**2) * m2
+            if det == 0:
+                det = (w[a] - w[d]) * m0 + (w[b] - w[d]) * m1 + (w[c] - w[d]) * m2
+            assert det <= 0, f"vertex {d} inside the (perturbed) circle of {t}"
+
+
+def naive_hilbert(x, y, order=16):
+    """xy2d of the Hilbert curve (Wikipedia's reference algorithm), Python integers."""
+    d = 0
+    s = 1 << (order - 1)
+    while s > 0:
+        rx = 1 if x & s else 0
+        ry = 1 if y & s else 0
+        d += s * s * ((3 * rx) ^ ry)
+        if ry == 0:
+            if rx == 1:
+                x, y = s - 1 - x, s - 1 - y
+            x, y = y, x
+        s >>= 1
+    return d
+
+
+def naive_owned_sse(z, valid, v, tris, hull, vz):
+    """Per-triangle SSE by the rule, point by point: a non-vertex point belongs to a triangle
+    when it is strictly inside, on a hull edge of it, or when the point nudged by
+    (1e-7, 1e-14) (x, y) lies strictly inside (a float nudge, not the kernel's exact cases)."""
+    H, W = z.shape
+    is_vertex = np.zeros((H, W), bool)
+    is_vertex[v[:, 0], v[:, 1]] = True
+    out = np.zeros(len(tris))
+    for t, (a, b, c) in enumerate(tris):
+        P = [(float(v[k, 1]), float(v[k, 0])) for k in (a, b, c)]
+        Z = [vz[a], vz[b], vz[c]]
+        det = (P[1][0] - P[0][0]) * (P[2][1] - P[0][1]) - (P[2][0] - P[0][0]) * (P[1][1] - P[0][1])
+        for y in range(H):
+            for x in range(W):
+                if is_vertex[y, x] or not valid[y, x]:
+                    continue
+                ok = True
+                for e in range(3):
+                    (xa, ya), (xb, yb) = P[(e + 1) % 3], P[(e + 2) % 3]
+                    E = (xb - xa) * (y - ya) - (yb - ya) * (x - xa)
+                    if hull[t, e]:
+                        ok &= E >= 0
+                    else:
+                        En = (xb - xa) * (y + 1e-14 - ya) - (yb - ya) * (x + 1e-7 - xa)
+                        ok &= E > 0 or (E == 0 and En > 0)
+                if not ok:
+                    continue
+                l1 = (
+                    (x - P[0][0]) * (P[2][1] - P[0][1]) - (P[2][0] - P[0][0]) * (y - P[0][1])
+                ) / det
+                l2 = (
+                    (P[1][0] - P[0][0]) * (y - P[0][1]) - (x - P[0][0]) * (P[1][1] - P[0][1])
+                ) / det
+                f = (1 - l1 - l2) * Z[0] + l1 * Z[1] + l2 * Z[2]
+                out[t] += (z[y, x] - f) ** 2
+    return out
+
+
+def naive_design(z, valid, v, tris):
+    """Dense design matrix, row by row: each valid point in the first triangle (closed) that
+    contains it, barycentric weights from a 3x3 solve; a vertex's own point is a unit row."""
+    H, W = z.shape
+    rows, rhs = [], []
+    vindex = {(int(r), int(c)): k for k, (r, c) in enumerate(v)}
+    for y in range(H):
+        for x in range(W):
+            if not valid[y, x]:
+                continue
+            row = np.zeros(len(v))
+            if (y, x) in vindex:
+                row[vindex[(y, x)]] = 1.0
+            else:
+                for a, b, c in tris:
+                    M = np.array(
+                        [[v[a, 1], v[b, 1], v[c, 1]], [v[a, 0], v[b, 0], v[c, 0]], [1.0, 1.0, 1.0]]
+                    )
+                    w = np.linalg.solve(M, [x, y, 1.0])
+                    if (w >= -1e-12).all():
+                        row[[a, b, c]] = w
+                        break
+                else:
+                    raise AssertionError(f"point {(y, x)} in no triangle")
+            rows.append(row)
+            rhs.append(z[y, x])
+    return np.array(rows), np.array(rhs)
+
+
+def naive_covered(shape, verts, tris):
+    """(H, W) int: 1 at every grid point in some closed triangle (exact integer tests)."""
+    H, W = shape
+    out = np.zeros((H, W), dtype=np.int64)
+    v = np.asarray(verts, dtype=np.int64)
+    for t in tris:
+        P = [tuple(int(x) for x in v[i]) for i in t]
+        for r in range(min(p[0] for p in P), max(p[0] for p in P) + 1):
+            for c in range(min(p[1] for p in P), max(p[1] for p in P) + 1):
+                o = [naive_orient(P[k], P[(k + 1) % 3], (r, c)) for k in range(3)]
+                if min(o) >= 0 or max(o) <= 0:
+                    out[r, c] = 1
+    return out

@@ -5,49 +5,13 @@ import pytest
 
 from conftest import random_selection, random_surface
 from surfopt import GridSurface
-from surfopt._ddt import Ddt, adjacency, ddt
-from surfopt._refine_kernels import all_tri_sse, owner_counts
+from naive import naive_owned_sse
+from surfopt.engine.ddt import Ddt, adjacency, ddt
+from surfopt.engine.fixed import all_tri_sse
+from surfopt.engine.raster import owner_counts
 from surfopt.evaluation.eq1 import delaunay, evaluate
 from surfopt.evaluation.meshscore import score_mesh
 from surfopt.exceptions import ParameterError
-
-
-def naive_owned_sse(z, valid, v, tris, hull, vz):
-    """Per-triangle SSE by the rule, point by point: a non-vertex point belongs to a triangle
-    when it is strictly inside, on a hull edge of it, or when the point nudged by
-    (1e-7, 1e-14) (x, y) lies strictly inside (a float nudge, not the kernel's exact cases)."""
-    H, W = z.shape
-    is_vertex = np.zeros((H, W), bool)
-    is_vertex[v[:, 0], v[:, 1]] = True
-    out = np.zeros(len(tris))
-    for t, (a, b, c) in enumerate(tris):
-        P = [(float(v[k, 1]), float(v[k, 0])) for k in (a, b, c)]
-        Z = [vz[a], vz[b], vz[c]]
-        det = (P[1][0] - P[0][0]) * (P[2][1] - P[0][1]) - (P[2][0] - P[0][0]) * (P[1][1] - P[0][1])
-        for y in range(H):
-            for x in range(W):
-                if is_vertex[y, x] or not valid[y, x]:
-                    continue
-                ok = True
-                for e in range(3):
-                    (xa, ya), (xb, yb) = P[(e + 1) % 3], P[(e + 2) % 3]
-                    E = (xb - xa) * (y - ya) - (yb - ya) * (x - xa)
-                    if hull[t, e]:
-                        ok &= E >= 0
-                    else:
-                        En = (xb - xa) * (y + 1e-14 - ya) - (yb - ya) * (x + 1e-7 - xa)
-                        ok &= E > 0 or (E == 0 and En > 0)
-                if not ok:
-                    continue
-                l1 = (
-                    (x - P[0][0]) * (P[2][1] - P[0][1]) - (P[2][0] - P[0][0]) * (y - P[0][1])
-                ) / det
-                l2 = (
-                    (P[1][0] - P[0][0]) * (y - P[0][1]) - (x - P[0][0]) * (P[1][1] - P[0][1])
-                ) / det
-                f = (1 - l1 - l2) * Z[0] + l1 * Z[1] + l2 * Z[2]
-                out[t] += (z[y, x] - f) ** 2
-    return out
 
 
 def _vmap(shape, v):
@@ -59,7 +23,7 @@ def _vmap(shape, v):
 def _scrambled(rng, s, v, flips=200):
     """A valid but far from Delaunay triangulation: random convex flips."""
     d = Ddt(s, v, delaunay(v))
-    from surfopt._ddt import do_flip
+    from surfopt.engine.ddt import do_flip
 
     for _ in range(flips):
         t = int(rng.integers(len(d.tv)))
@@ -107,15 +71,10 @@ def test_every_point_owned_once_on_any_triangulation():
     ):
         for tris in (delaunay(v), _scrambled(rng, s, v)):
             counts = np.zeros(s.shape, dtype=np.int64)
-            owner_counts(
-                s.valid,
-                _vmap(s.shape, v),
-                v[:, 0].copy(),
-                v[:, 1].copy(),
-                tris,
-                adjacency(tris) < 0,
-                counts,
-            )
+            tris = np.ascontiguousarray(tris)
+            # owner_counts indexes edge k (corner k -> k + 1): adjacency's entry k + 2.
+            hull = np.ascontiguousarray((adjacency(tris) < 0)[:, [2, 0, 1]])
+            owner_counts(v[:, 0].copy(), v[:, 1].copy(), tris, hull, counts)
             expect = np.ones(s.shape, dtype=np.int64)
             expect[v[:, 0], v[:, 1]] = 0
             np.testing.assert_array_equal(counts, expect)

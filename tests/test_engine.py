@@ -1,9 +1,5 @@
-"""The incremental engine: vertex removal and moves, canonical ties, local-search kernels.
-
-References: the evaluator (``surfopt.evaluate`` on the TIN's triangles), an exact Python-int
-empty-circle check (plain and with the canonical perturbation), TINs rebuilt from scratch, and
-brute-force neighbourhood scans.
-"""
+"""The engine (surfopt.engine) against slow, obvious twins: ownership, SSE, candidates,
+Delaunay, removal, moves, local search, the canonical triangulation."""
 
 from __future__ import annotations
 
@@ -11,43 +7,206 @@ import numpy as np
 import pytest
 
 from conftest import random_surface
-from surfopt import _tin, evaluate
-from surfopt._tin import Tin, _cell_weight
+from naive import (
+    assert_delaunay,
+    assert_regular,
+    hull_edges,
+    naive_covered,
+    naive_hilbert,
+    naive_owned,
+    naive_residual,
+    naive_weight,
+)
+from surfopt import engine as _tin
+from surfopt import evaluate
+from surfopt.engine import NT, Tin, _cell_weight, _incircle, _orient
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize.problem import hull_points
-from test_tin import check_invariants
 
 # ----------------------------------------------------------------------------- naive twins
 
 
-def naive_weight(r, c):
-    """The tie-breaking weight, in Python integers (the kernel's twin)."""
-    m = (1 << 64) - 1
-    h = (r * 0x9E3779B97F4A7C15 + c * 0xC2B2AE3D27D4EB4F) & m
-    h ^= h >> 29
-    h = (h * 0xBF58476D1CE4E5B9) & m
-    h ^= h >> 32
-    return h & 0xFFFFF
+def check_invariants(tin, *, naive=True):
+    """Everything a TIN promises, each against an independent reference."""
+    s = tin.surface
+    v, tris = tin.vertices_rc(), tin.triangles()
+    assert len(np.unique(v, axis=0)) == len(v)
+    assert_delaunay(v, tris)
+    # Each grid point of the hull is owned once: by a vertex or by exactly one triangle.
+    counts = tin.owner_counts()
+    vmask = np.zeros(s.shape, dtype=np.int64)
+    vmask[v[:, 0], v[:, 1]] = 1
+    np.testing.assert_array_equal(counts + vmask, naive_covered(s.shape, v, tris))
+    ev = evaluate(s, v, tris)
+    assert ev.uncovered == 0
+    assert tin.owned_points().sum() + len(v) == np.count_nonzero(s.valid & (counts + vmask > 0))
+    assert tin.sse() == pytest.approx(ev.sse, rel=1e-9, abs=1e-12)
+    assert float(tin.state.tot[0]) == pytest.approx(ev.sse, rel=1e-6, abs=1e-9)
+    if not naive:
+        return
+    owned = naive_owned(s, v, tris)
+    st = tin.state
+    alive = np.flatnonzero(st.tv[: 3 * st.cnt[NT] : 3] >= 0)
+    for k, (t, pts) in enumerate(zip(alive, owned)):
+        pts = [p for p in pts if s.valid[p]]
+        res = np.array([naive_residual(s, v, tris[k], r, c) for r, c in pts])
+        assert st.t_npts[t] == len(pts)
+        assert st.t_sse[t] == pytest.approx(float((res**2).sum()), rel=1e-9, abs=1e-12)
+        if pts:
+            worst = pts[int(np.argmax(np.abs(res)))]
+            assert (st.cand_r[t], st.cand_c[t]) == worst
+            assert st.t_err[t] == pytest.approx(np.abs(res).max(), rel=1e-9)
+        else:
+            assert st.hpos[t] == -1
 
 
-def assert_regular(verts, tris):
-    """Canonical empty circle: for every triangle and every other vertex, the lifted
-    determinant (exact, then its perturbation term) is never positive."""
-    v = [(int(r), int(c)) for r, c in verts]
-    w = [naive_weight(r, c) for r, c in v]
-    for t in tris:
-        a, b, c = (int(i) for i in t)
-        (ay, ax), (by, bx), (cy, cx) = v[a], v[b], v[c]
-        for d, (dy, dx) in enumerate(v):
-            if d in (a, b, c):
+# ----------------------------------------------------------------------------- tests
+
+
+def test_orient_and_incircle_against_float_geometry():
+    rng = np.random.default_rng(0)
+    for _ in range(300):
+        p = rng.integers(-50, 50, size=(4, 2))
+        o = _orient(p[0, 0], p[0, 1], p[1, 0], p[1, 1], p[2, 0], p[2, 1])
+        assert o == (p[1, 0] - p[0, 0]) * (p[2, 1] - p[0, 1]) - (p[1, 1] - p[0, 1]) * (
+            p[2, 0] - p[0, 0]
+        )
+        if o <= 0:
+            continue
+        # Circumcentre by solving the perpendicular-bisector equations in floats.
+        A = 2.0 * np.array([p[1] - p[0], p[2] - p[0]], dtype=float)
+        b = np.array([p[1] @ p[1] - p[0] @ p[0], p[2] @ p[2] - p[0] @ p[0]], dtype=float)
+        centre = np.linalg.solve(A, b)
+        rad2 = ((p[0] - centre) ** 2).sum()
+        d2 = ((p[3] - centre) ** 2).sum()
+        ic = _incircle(*p[0], *p[1], *p[2], *p[3])
+        if abs(d2 - rad2) > 1e-6 * rad2:
+            assert (ic > 0) == (d2 < rad2)
+    assert _incircle(0, 0, 2, 0, 2, 2, 0, 2) == 0  # a square's corners are cocircular
+
+
+def test_build_from_corners_and_sse_matches_evaluator():
+    rng = np.random.default_rng(1)
+    s = GridSurface.from_array(random_surface(rng, 9, 11))
+    tin = Tin(s, hull_points(s.valid), capacity=40)
+    assert (tin.n_vertices, tin.n_triangles) == (4, 2)
+    check_invariants(tin)
+
+
+def interior_edge_points(tin):
+    """Grid points strictly inside interior edges of the TIN."""
+    v, d = tin.vertices_rc(), tin.triangles()
+    hull = hull_edges(d)
+    out = []
+    for t in d:
+        for k in range(3):
+            u, w = int(t[k]), int(t[(k + 1) % 3])
+            if (u, w) in hull or u > w:
                 continue
-            adx, ady, bdx, bdy, cdx, cdy = ax - dx, ay - dy, bx - dx, by - dy, cx - dx, cy - dy
-            m0, m1, m2 = bdx * cdy - cdx * bdy, cdx * ady - adx * cdy, adx * bdy - bdx * ady
-            det = (adx**2 + ady**2) * m0 + (bdx**2 + bdy**2) * m1 + (cdx**2 + cdy**2) * m2
-            if det == 0:
-                det = (w[a] - w[d]) * m0 + (w[b] - w[d]) * m1 + (w[c] - w[d]) * m2
-            assert det <= 0, f"vertex {d} inside the (perturbed) circle of {t}"
+            step = (v[w] - v[u]) // np.gcd(*(v[w] - v[u]))
+            p = v[u] + step
+            while (p != v[w]).any():
+                out.append(tuple(int(x) for x in p))
+                p = p + step
+    return out
+
+
+def test_insert_on_interior_edge_hull_edge_and_inside():
+    rng = np.random.default_rng(2)
+    s = GridSurface.from_array(rng.random((7, 7)))
+    tin = Tin(s, [[0, 0], [0, 6], [6, 0], [6, 6]], capacity=20)
+    assert (3, 3) in interior_edge_points(tin)  # either diagonal holds the centre
+    tin.insert(3, 3)
+    assert tin.n_triangles == 4
+    check_invariants(tin)
+    tin.insert(0, 3)  # on the top hull edge
+    check_invariants(tin)
+    tin.insert(6, 2)  # bottom hull edge
+    tin.insert(3, 0)  # left hull edge
+    check_invariants(tin)
+    on_edges = [p for p in interior_edge_points(tin) if p not in {(3, 3), (0, 3), (6, 2), (3, 0)}]
+    assert on_edges
+    tin.insert(*on_edges[0])
+    check_invariants(tin)
+    tin.insert(2, 4)
+    check_invariants(tin)
+    with pytest.raises(ParameterError, match="already a vertex"):
+        tin.insert(2, 4)
+
+
+def test_random_insertions_keep_every_invariant():
+    rng = np.random.default_rng(3)
+    s = GridSurface.from_array(random_surface(rng, 13, 10))
+    tin = Tin(s, hull_points(s.valid), capacity=60)
+    order = rng.permutation(13 * 10)
+    for k, flat in enumerate(order[:50]):
+        r, c = divmod(int(flat), 10)
+        if any((tin.vertices_rc() == (r, c)).all(1)):
+            continue
+        tin.insert(r, c)
+        if k % 7 == 0:
+            check_invariants(tin)
+    check_invariants(tin)
+
+
+@pytest.mark.parametrize("seed", [4, 5, 6])
+def test_masked_grids_with_many_hull_vertices(seed):
+    rng = np.random.default_rng(seed)
+    H, W = 15, 17
+    z = random_surface(rng, H, W, holes=True)
+    yy, xx = np.mgrid[0:H, 0:W]
+    z[(yy - 7) ** 2 + (xx - 8) ** 2 > 60] = np.nan  # a disc: invalid corners, a many-sided hull
+    s = GridSurface.from_array(z)
+    fixed = hull_points(s.valid)
+    assert len(fixed) > 6
+    tin = Tin(s, fixed, capacity=80)
+    check_invariants(tin)
+    free = np.flatnonzero(s.valid.ravel())
+    for flat in rng.permutation(free)[:40]:
+        r, c = divmod(int(flat), W)
+        if not any((tin.vertices_rc() == (r, c)).all(1)):
+            tin.insert(r, c)
+    check_invariants(tin)
+    # Candidates are never no-data cells, and never vertices.
+    st = tin.state
+    alive = np.flatnonzero((st.tv[: 3 * st.cnt[NT] : 3] >= 0) & (st.t_npts[: st.cnt[NT]] > 0))
+    assert s.valid[st.cand_r[alive], st.cand_c[alive]].all()
+
+
+def test_build_with_interior_and_collinear_fixed_points():
+    rng = np.random.default_rng(7)
+    s = GridSurface.from_array(rng.random((10, 12)))
+    pts = [[0, 0], [0, 11], [9, 0], [9, 11], [0, 5], [0, 7], [4, 0], [5, 5], [3, 8], [9, 6]]
+    tin = Tin(s, pts, capacity=30)
+    assert tin.n_vertices == 10
+    check_invariants(tin)
+    assert {tuple(p) for p in tin.vertices_rc()} == {tuple(p) for p in pts}
+
+
+def test_bad_points_are_rejected():
+    s = GridSurface.from_array(np.zeros((5, 5)))
+    with pytest.raises(ParameterError, match="one line"):
+        Tin(s, [[0, 0], [2, 2], [4, 4]])
+    with pytest.raises(ParameterError, match="repeated"):
+        Tin(s, [[0, 0], [0, 4], [0, 4], [4, 0]])
+    tin = Tin(s, [[0, 0], [0, 4], [4, 0]], capacity=5)
+    with pytest.raises(ParameterError, match="outside the hull"):
+        tin.insert(4, 4)
+
+
+def test_plane_has_zero_error_and_valid_candidates():
+    z = np.add.outer(np.arange(8.0) * 0.5, np.arange(9.0) * 2.0)
+    s = GridSurface.from_array(z)
+    tin = Tin(s, hull_points(s.valid), capacity=20)
+    assert tin.sse() == pytest.approx(0.0, abs=1e-20)
+    tin.run(20)  # even with all errors ~0 it never picks a vertex again
+    v = tin.vertices_rc()
+    assert len(np.unique(v, axis=0)) == 20
+    check_invariants(tin, naive=False)
+
+
+# ----------------------------------------------------------------------------- helpers
 
 
 def tri_set(tin):
@@ -433,22 +592,6 @@ def test_relocate_queue_converges_to_a_local_optimum_and_logs_its_moves():
     assert tin.sse() == pytest.approx(e0, rel=1e-12)
 
 
-def naive_hilbert(x, y, order=16):
-    """xy2d of the Hilbert curve (Wikipedia's reference algorithm), Python integers."""
-    d = 0
-    s = 1 << (order - 1)
-    while s > 0:
-        rx = 1 if x & s else 0
-        ry = 1 if y & s else 0
-        d += s * s * ((3 * rx) ^ ry)
-        if ry == 0:
-            if rx == 1:
-                x, y = s - 1 - x, s - 1 - y
-            x, y = y, x
-        s >>= 1
-    return d
-
-
 def test_hilbert_keys_match_the_reference_and_walk_unit_steps():
     rng = np.random.default_rng(40)
     rows = rng.integers(0, 3000, 200)
@@ -469,6 +612,12 @@ def test_hilbert_keys_match_the_reference_and_walk_unit_steps():
 # ----------------------------------------------------------------------------- evaluation only
 
 
+def evaluate_points(s, v, return_triangles=False):
+    """The evaluator on the engine's triangulation (what surfopt.sse runs)."""
+    ev = evaluate(s, v)
+    return (ev.sse, ev.triangles) if return_triangles else ev.sse
+
+
 def hull_area2(verts):
     """Twice the area of the convex hull of (row, col) points (scipy's Qhull)."""
     from scipy.spatial import ConvexHull
@@ -482,8 +631,6 @@ def hull_area2(verts):
      (3, 40, 40, 200, True, True), (4, 12, 9, 4, False, False)],
 )  # fmt: skip
 def test_evaluate_points_is_delaunay_and_matches_the_evaluator(seed, H, W, n, holes, lattice):
-    from test_tin import assert_delaunay, naive_owned, naive_residual
-
     rng = np.random.default_rng(seed)
     s = plane_free_surface(rng, H, W, holes=holes)
     valid = s.valid.copy()
@@ -494,7 +641,7 @@ def test_evaluate_points_is_delaunay_and_matches_the_evaluator(seed, H, W, n, ho
     flat = np.flatnonzero(valid)
     pick = rng.choice(flat, size=min(n, len(flat)), replace=False)
     v = np.c_[pick // W, pick % W]
-    sse, tris = _tin.evaluate_points(s, v, return_triangles=True)
+    sse, tris = evaluate_points(s, v, return_triangles=True)
     assert tris.shape[1] == 3 and len(np.unique(tris)) == len(v)  # every vertex is used
     assert_delaunay(v, tris)
     p = v[tris][:, :, ::-1].astype(float)  # (x, y)
@@ -505,10 +652,10 @@ def test_evaluate_points_is_delaunay_and_matches_the_evaluator(seed, H, W, n, ho
     assert area2.sum() == pytest.approx(hull_area2(v), rel=1e-12)  # a tiling of the hull
     ref = evaluate(s, v, tris)
     assert sse == pytest.approx(ref.sse, rel=1e-9, abs=1e-12)
-    assert sse == pytest.approx(_tin.evaluate_points(s, v[::-1]), rel=1e-9, abs=1e-12)
+    assert sse == pytest.approx(evaluate_points(s, v[::-1]), rel=1e-9, abs=1e-12)
     # Vertex ownership: with vertex heights 1 above the grid, the evaluator counts each
     # vertex's point once (error 1); the kernel leaves them to the vertices (error 0 there).
-    st, order = _tin.build_delaunay(s, v)
+    st, order = _tin.build(s, v)
     st.vz[:] += 1.0
     lifted = evaluate(s, v[order], _tin.state_triangles(st), vertices_z=st.vz)
     assert _tin.sse_all(st) + len(v) == pytest.approx(lifted.sse, rel=1e-9)
@@ -534,18 +681,18 @@ def test_evaluate_points_on_the_full_grid_hull_and_bad_input():
     s = plane_free_surface(rng, 20, 24)
     v = hull_points(s.valid)
     v = np.unique(np.concatenate([v, [[5, 5], [10, 0], [0, 7], [19, 12], [7, 23]]]), axis=0)
-    sse, tris = _tin.evaluate_points(s, v, return_triangles=True)
+    sse, tris = evaluate_points(s, v, return_triangles=True)
     assert sse == pytest.approx(evaluate(s, v, tris).sse, rel=1e-9)
     on_border = (v[:, 0] % 19 == 0) | (v[:, 1] % 23 == 0)
     assert len(tris) == 2 * len(v) - 2 - on_border.sum()  # Euler, points on the hull count
     plane = GridSurface.from_array(np.add.outer(0.5 * np.arange(6.0), np.arange(7.0)))
-    assert _tin.evaluate_points(plane, [[0, 0], [0, 6], [5, 0], [5, 6], [2, 3]]) < 1e-24
+    assert evaluate_points(plane, [[0, 0], [0, 6], [5, 0], [5, 6], [2, 3]]) < 1e-24
     with pytest.raises(ParameterError, match="repeated"):
-        _tin.evaluate_points(s, [[0, 0], [0, 4], [0, 4], [4, 0]])
+        evaluate_points(s, [[0, 0], [0, 4], [0, 4], [4, 0]])
     with pytest.raises(ParameterError, match="one line"):
-        _tin.evaluate_points(s, [[0, 0], [2, 2], [4, 4]])
+        evaluate_points(s, [[0, 0], [2, 2], [4, 4]])
     with pytest.raises(ParameterError, match="outside"):
-        _tin.evaluate_points(s, [[0, 0], [0, 4], [20, 0]])
+        evaluate_points(s, [[0, 0], [0, 4], [20, 0]])
     holes = GridSurface.from_array(np.where(np.eye(6, dtype=bool), np.nan, 1.0))
     with pytest.raises(ParameterError, match="no-data"):
-        _tin.evaluate_points(holes, [[0, 0], [0, 4], [4, 1]])
+        evaluate_points(holes, [[0, 0], [0, 4], [4, 1]])

@@ -5,38 +5,10 @@ import pytest
 
 from conftest import random_selection, random_surface
 from surfopt import GridSurface
-from surfopt._ddt import ddt
+from naive import naive_design
+from surfopt.engine.ddt import ddt
 from surfopt.evaluation.eq1 import delaunay, evaluate
 from surfopt.optimize.lsq import lsq_heights, normal_equations
-
-
-def naive_design(z, valid, v, tris):
-    """Dense design matrix, row by row: each valid point in the first triangle (closed) that
-    contains it, barycentric weights from a 3x3 solve; a vertex's own point is a unit row."""
-    H, W = z.shape
-    rows, rhs = [], []
-    vindex = {(int(r), int(c)): k for k, (r, c) in enumerate(v)}
-    for y in range(H):
-        for x in range(W):
-            if not valid[y, x]:
-                continue
-            row = np.zeros(len(v))
-            if (y, x) in vindex:
-                row[vindex[(y, x)]] = 1.0
-            else:
-                for a, b, c in tris:
-                    M = np.array(
-                        [[v[a, 1], v[b, 1], v[c, 1]], [v[a, 0], v[b, 0], v[c, 0]], [1.0, 1.0, 1.0]]
-                    )
-                    w = np.linalg.solve(M, [x, y, 1.0])
-                    if (w >= -1e-12).all():
-                        row[[a, b, c]] = w
-                        break
-                else:
-                    raise AssertionError(f"point {(y, x)} in no triangle")
-            rows.append(row)
-            rhs.append(z[y, x])
-    return np.array(rows), np.array(rhs)
 
 
 @pytest.mark.parametrize("seed,holes", [(0, False), (1, True), (2, False)])

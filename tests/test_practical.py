@@ -8,15 +8,14 @@ import pytest
 
 import surfopt
 from conftest import random_surface
-from surfopt._tin import Tin
+from surfopt.engine import Tin
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize.greedy import greedy_insert
 from surfopt.optimize.oax import OAX, orthogonal_array
 from surfopt.optimize.practical import Individual, Practical, _Budget
 from surfopt.optimize.problem import Problem, Termination, hull_points
-from test_engine import assert_regular
-from test_tin import assert_delaunay
+from naive import assert_delaunay, assert_regular
 
 
 def smooth_surface(seed, H=26, W=30):

@@ -1,9 +1,11 @@
 """The approximation error of the paper, Eq. (1), and the figures derived from it.
 
 The mesh of a set of selected grid points is the 2-D Delaunay triangulation of those points in
-the (col, row) plane. Its error is the sum, over every valid grid point, of the squared
-difference between the grid height and the linear interpolation on the triangle that contains
-the point, each point counted once.
+the (col, row) plane, with cocircular ties broken canonically (:func:`surfopt.engine.build`),
+so a vertex set has exactly one mesh and one SSE. Its error is the sum, over every valid grid
+point, of the squared difference between the grid height and the linear interpolation on the
+triangle that owns the point (:mod:`surfopt.engine.raster`: each point counted once; a vertex
+owns its own point).
 """
 
 from __future__ import annotations
@@ -11,9 +13,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import Delaunay, QhullError
-
-from .. import _kernels
+from ..engine import build, check_points, state_hull, state_triangles
+from ..engine.ddt import adjacency
+from ..engine.raster import rasterize
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 
@@ -39,6 +41,8 @@ class Evaluation:
         selected, as every surfopt method does).
     error_map : ndarray of shape (H, W), float64, or None
         Signed error ``z - mesh`` at valid covered points, NaN elsewhere (when asked for).
+    triangles : ndarray of shape (m, 3), int64, or None
+        The triangles measured, aligned with ``per_triangle`` (indices into the vertices).
     """
 
     sse: float
@@ -48,29 +52,16 @@ class Evaluation:
     valid_points: int
     uncovered: int
     error_map: np.ndarray | None = None
-
-
-def _as_vertices(surface: GridSurface, vertices_rc, *, need_valid: bool) -> np.ndarray:
-    v = np.asarray(vertices_rc)
-    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
-        raise ParameterError(f"vertices_rc must have shape (n >= 3, 2), got {v.shape}")
-    if not np.issubdtype(v.dtype, np.integer):
-        if not np.all(np.asarray(v) == np.round(v)):
-            raise ParameterError("vertices_rc must hold integer grid coordinates")
-    v = v.astype(np.int64)
-    H, W = surface.shape
-    if v[:, 0].min() < 0 or v[:, 0].max() >= H or v[:, 1].min() < 0 or v[:, 1].max() >= W:
-        raise ParameterError(f"vertices_rc has points outside the {H}x{W} grid")
-    if need_valid and not surface.valid[v[:, 0], v[:, 1]].all():
-        raise ParameterError("vertices_rc has points on no-data grid cells")
-    return v
+    triangles: np.ndarray | None = None
 
 
 def delaunay(vertices_rc) -> np.ndarray:
-    """2-D Delaunay triangulation of grid points, reproducible whatever their order.
+    """The Delaunay triangulation of grid points: the engine's, canonical tie-break.
 
-    Grid points are often cocircular, so the triangulation is not unique. Qhull is given the
-    points in row-major order, so the same set always gets the same triangles.
+    Grid points are often cocircular, so a Delaunay triangulation is not unique; ties are
+    broken by a fixed per-cell perturbation (:mod:`surfopt.engine.predicates`), so the same set
+    gets the same triangles whatever the points' order, and every method, the evaluator and
+    the optimizers agree on them.
 
     Parameters
     ----------
@@ -82,28 +73,33 @@ def delaunay(vertices_rc) -> np.ndarray:
     triangles : ndarray of shape (m, 3), int64
         Indices into ``vertices_rc``, counter-clockwise in the (col, row) plane.
     """
-    v = np.asarray(vertices_rc, dtype=np.int64)
-    order = np.lexsort((v[:, 1], v[:, 0]))
-    pts = v[order][:, ::-1].astype(np.float64)  # (x, y) = (col, row)
-    if len(np.unique(v, axis=0)) != len(v):
-        raise ParameterError("vertices_rc has repeated grid points")
-    try:
-        tri = Delaunay(pts)
-    except QhullError as exc:
-        raise ParameterError(
-            "the selected points lie on one line; no triangle can be formed"
-        ) from exc
-    if len(tri.coplanar):
-        raise ParameterError("Qhull dropped selected points from the triangulation")
-    simp = tri.simplices.astype(np.int64)
-    p = pts[simp]
-    area2 = (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1]) - (p[:, 2, 0] - p[:, 0, 0]) * (
-        p[:, 1, 1] - p[:, 0, 1]
-    )
-    cw = area2 < 0
-    simp[cw] = simp[cw][:, [0, 2, 1]]
-    simp = simp[area2 != 0]
-    return order[simp]
+    v = np.asarray(vertices_rc)
+    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
+        raise ParameterError(f"vertices_rc: must have shape (n >= 3, 2), got {v.shape}")
+    v = v.astype(np.int64)
+    if v.min() < 0:
+        raise ParameterError("vertices_rc: points outside the grid (negative coordinates)")
+    shape = (int(v[:, 0].max()) + 1, int(v[:, 1].max()) + 1)
+    st, order = build(_Shape(shape), v, name="vertices_rc")
+    return order[state_triangles(st)]
+
+
+def same_triangles(a, b) -> bool:
+    """Whether two (m, 3) triangle arrays hold the same triangles, in any order and rotation."""
+    a = np.sort(np.asarray(a, dtype=np.int64).reshape(-1, 3), axis=1)
+    b = np.sort(np.asarray(b, dtype=np.int64).reshape(-1, 3), axis=1)
+    if a.shape != b.shape:
+        return False
+    return bool((a[np.lexsort(a.T[::-1])] == b[np.lexsort(b.T[::-1])]).all())
+
+
+class _Shape:
+    """A stand-in surface for :func:`delaunay`, which has only points (geometry needs no z)."""
+
+    def __init__(self, shape):
+        self.shape = shape
+        self.z = np.zeros(shape)
+        self.valid = np.ones((1, 1), dtype=bool)
 
 
 def evaluate(
@@ -140,36 +136,59 @@ def evaluate(
     >>> evaluate(s, [[0, 0], [0, 4], [3, 0], [3, 4]]).sse
     0.0
     """
-    v = _as_vertices(surface, vertices_rc, need_valid=vertices_z is None)
-    if triangles is None:
-        tris = delaunay(v)
-    else:
-        tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
-        if len(tris) and (tris.min() < 0 or tris.max() >= len(v)):
-            raise ParameterError("triangles index vertices that do not exist")
+    v = check_points(
+        surface.shape, vertices_rc, surface.valid if vertices_z is None else None, "vertices_rc"
+    )
     if vertices_z is None:
         vz = surface.z[v[:, 0], v[:, 1]]
     else:
         vz = np.asarray(vertices_z, dtype=np.float64).reshape(-1)
         if vz.shape != (len(v),) or not np.isfinite(vz).all():
-            raise ParameterError(f"vertices_z must hold {len(v)} finite heights")
-    H, W = surface.shape
-    covered = np.zeros((H, W), dtype=np.uint8)
-    resid = np.full((H, W), np.nan) if error_map else np.empty((0, 0))
-    per_tri, max_abs = _kernels.rasterize_sse(
-        surface.z, surface.valid, v[:, 0].copy(), v[:, 1].copy(), vz, tris, resid, covered
-    )
-    total = float(per_tri.sum())
+            raise ParameterError(f"vertices_z: must hold {len(v)} finite heights")
+    if triangles is None:
+        st, order = build(surface, v, name="vertices_rc")
+        tris = state_triangles(st)
+        hull = state_hull(st)
+        vr, vc, vz_in = st.vr, st.vc, vz[order]
+        back = order
+    else:
+        tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+        if len(tris) and (tris.min() < 0 or tris.max() >= len(v)):
+            raise ParameterError("triangles: index vertices that do not exist")
+        vr, vc, vz_in = v[:, 0].copy(), v[:, 1].copy(), vz
+        a, b, c = tris[:, 0], tris[:, 1], tris[:, 2]
+        cw = (vc[b] - vc[a]) * (vr[c] - vr[a]) - (vc[c] - vc[a]) * (vr[b] - vr[a]) < 0
+        tris = tris.copy()
+        tris[cw] = tris[cw][:, [0, 2, 1]]
+        # hull[t, k]: edge k (corner k -> k + 1) has no triangle beyond; adjacency() indexes
+        # the edge opposite each corner, i.e. edge k is its entry k + 2.
+        hull = (adjacency(tris) < 0)[:, [2, 0, 1]] if len(tris) else np.zeros((0, 3), bool)
+        back = None
+    per_tri = np.empty(len(tris))
+    resid = np.full(surface.shape, np.nan) if error_map else np.empty((0, 0))
+    max_abs, owned = rasterize(surface.z, surface.valid, vr, vc, vz_in, tris, hull, per_tri, resid)
+    # Each vertex a triangle uses owns its own point (error 0 with the grid's heights).
+    used = np.zeros(len(v), dtype=bool)
+    used[tris.ravel()] = True
+    if back is not None:
+        used = used[np.argsort(back)]
+    on = used & surface.valid[v[:, 0], v[:, 1]]
+    d = surface.z[v[on, 0], v[on, 1]] - vz[on]
+    total = float(per_tri.sum()) + float(d @ d)
+    if len(d):
+        max_abs = max(float(max_abs), float(np.abs(d).max()))
+        if error_map:
+            resid[v[on, 0], v[on, 1]] = d
     n_valid = surface.n_valid
-    uncovered = int(np.count_nonzero(surface.valid & (covered == 0)))
     return Evaluation(
         sse=total,
         rmse=float(np.sqrt(total / n_valid)),
         max_error=float(max_abs),
         per_triangle=per_tri,
         valid_points=n_valid,
-        uncovered=uncovered,
+        uncovered=int(n_valid - owned - int(on.sum())),
         error_map=resid if error_map else None,
+        triangles=tris if back is None else back[tris],
     )
 
 

@@ -7,7 +7,7 @@ a height field may lack:
 
 Coverage
     Each triangle's (x, y) = (col, row) projection is rasterised over the grid
-    (:func:`surfopt._kernels.rasterize_mesh`). A grid point within ``tol`` grid units of a
+    (:func:`surfopt.engine.raster_mesh.rasterize_mesh`). A grid point within ``tol`` grid units of a
     triangle is *covered* and takes that triangle's linearly interpolated height.
 Overlaps (pessimistic)
     Where several triangles cover a point (a fold or overlap, not a shared edge or vertex:
@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .. import _kernels
+from ..engine.raster_mesh import rasterize_mesh
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 
@@ -131,7 +131,7 @@ def mesh_heights(surface: GridSurface, vertices, triangles, *, tol: float = BORD
     height = np.full((H, W), np.nan)
     count = np.zeros((H, W), dtype=np.int32)
     closed = np.zeros((H, W), dtype=np.uint8)
-    n_deg = _kernels.rasterize_mesh(
+    n_deg = rasterize_mesh(
         surface.z,
         surface.valid,
         v[:, 0].copy(),

@@ -10,7 +10,7 @@ import time
 
 import numpy as np
 
-from ..evaluation.eq1 import delaunay, evaluate
+from ..evaluation.eq1 import evaluate, same_triangles
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 from . import registry
@@ -119,11 +119,14 @@ def finalize(problem: Problem, result: Result) -> Result:
     rank[order] = np.arange(len(order))
     v = v[order]
     vz = None if result.vertices_z is None else np.asarray(result.vertices_z, float)[order]
-    if result.triangles is None or len(result.triangles) == 0:
-        tris = delaunay(v)
-    else:
+    # The vertex set's one triangulation, measured the one way, unless the method's mesh is
+    # another triangulation (data-dependent flips).
+    ev = evaluate(problem.surface, v, vertices_z=vz)
+    if result.triangles is not None and len(result.triangles):
         tris = rank[np.asarray(result.triangles, dtype=np.int64)]
-    ev = evaluate(problem.surface, v, tris, vertices_z=vz)
+        if not same_triangles(tris, ev.triangles):
+            ev = evaluate(problem.surface, v, tris, vertices_z=vz)
+    tris = ev.triangles
     result.vertices_rc, result.triangles, result.vertices_z = v, tris, vz
     result.sse = ev.sse
     if not result.history or result.history[-1][2] != ev.sse:

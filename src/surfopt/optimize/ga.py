@@ -18,10 +18,8 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.spatial import Delaunay
 
-from .. import _kernels
-from ..evaluation.eq1 import delaunay
+from ..evaluation.eq1 import sse as eq1_sse
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 from .problem import Problem, Result, Termination
@@ -40,9 +38,8 @@ __all__ = [
 class SurfaceFitness:
     """Eq. (1) of a surface as a GA fitness: the lean path of :func:`surfopt.evaluation.eq1.sse`.
 
-    Validation is skipped (the GA only makes feasible masks) and buffers are reused. The
-    points of a mask come out row-major, the order :func:`surfopt.evaluation.eq1.delaunay` gives Qhull,
-    so the triangulation and the error are those of the evaluator.
+    The engine's canonical triangulation, so the triangulation and the error are those of the
+    evaluator (a vertex set has one SSE).
 
     Parameters
     ----------
@@ -62,11 +59,6 @@ class SurfaceFitness:
         fx = np.asarray(fixed, dtype=np.int64).reshape(-1, 2)
         self.fixed[fx[:, 0], fx[:, 1]] = True
         self.allowed = surface.valid.copy()
-        self._z = np.ascontiguousarray(surface.z, dtype=np.float64)
-        self._zflat = self._z.ravel()
-        self._valid = np.ascontiguousarray(surface.valid)
-        self._covered = np.zeros((H, W), dtype=np.uint8)
-        self._noresid = np.empty((0, 0))
 
     @classmethod
     def from_problem(cls, problem: Problem) -> SurfaceFitness:
@@ -87,16 +79,7 @@ class SurfaceFitness:
         idx = np.flatnonzero(mask)
         r = idx // W
         c = idx - r * W
-        tri = Delaunay(np.column_stack((c, r)).astype(np.float64))
-        if len(tri.coplanar):  # never on distinct grid points in practice; the evaluator decides
-            simp = delaunay(np.column_stack((r, c)))
-        else:
-            simp = tri.simplices.astype(np.int64)
-        self._covered.fill(0)
-        per_tri, _ = _kernels.rasterize_sse(
-            self._z, self._valid, r, c, self._zflat[idx], simp, self._noresid, self._covered
-        )
-        return float(per_tri.sum())
+        return eq1_sse(self.surface, np.column_stack((r, c)))
 
 
 class MatchingFitness:

@@ -1,7 +1,7 @@
 """Greedy insertion (Garland & Heckbert 1995): add the worst grid point until n vertices.
 
 Start from the fixed points (the hull of the valid points), keep the Delaunay triangulation and
-each triangle's candidate in a :class:`surfopt._tin.Tin`, and repeatedly insert the candidate
+each triangle's candidate in a :class:`surfopt.engine.Tin`, and repeatedly insert the candidate
 of the triangle with the highest priority. Each insertion re-rasterises only the triangles it
 creates, so a run costs O((N + n) log n) for N grid points, as in hmm / pydelatin / delatin.
 
@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-from .._tin import Tin
+from ..engine import Tin
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 from .problem import Problem, Result
@@ -70,7 +70,7 @@ def run_greedy(problem: Problem, variant: str = "max_error", max_error=None, pro
 
     Returns
     -------
-    tin : surfopt._tin.Tin
+    tin : surfopt.engine.Tin
         The final TIN (vertices in insertion order: fixed points first).
     history : list of [inserted, seconds, sse]
         At about 24 checkpoints, SSE summed from the TIN's per-triangle sums.
@@ -93,6 +93,9 @@ def run_greedy(problem: Problem, variant: str = "max_error", max_error=None, pro
         raise ParameterError(
             f"n = {problem.n} exceeds the {tin.n_vertices} valid points the fixed points' hull covers"
         )
+    # Insertion keeps cocircular ties as they come (pydelatin's picks); the mesh reported is
+    # the vertex set's one triangulation (surfopt.evaluation.eq1.delaunay).
+    tin.canonicalize()
     return tin, history
 
 

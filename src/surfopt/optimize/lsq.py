@@ -8,7 +8,7 @@ Eq. (1) is then a linear least-squares problem,
 
 whose normal equations ``G h = b`` are sparse (G couples only vertices sharing a triangle) and
 symmetric positive definite: every vertex on a valid cell contributes its own point, a unit row.
-The blocks of G and b are summed per triangle by :func:`surfopt._refine_kernels.tri_blocks`
+The blocks of G and b are summed per triangle by :func:`surfopt.engine.raster.tri_blocks`
 (each grid point counted once, whatever the triangulation) and the system is solved by a sparse
 LU factorisation (SuperLU via :func:`scipy.sparse.linalg.spsolve`): the graph of a planar
 triangulation has small separators, so this is a few milliseconds for thousands of vertices.
@@ -25,8 +25,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-from .._ddt import adjacency, oriented
-from .._refine_kernels import tri_blocks
+from ..engine.ddt import adjacency, oriented
+from ..engine.raster import tri_blocks
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 
@@ -62,7 +62,9 @@ def normal_equations(surface: GridSurface, vertices_rc, triangles, hull=None):
     m = len(tris)
     Gt = np.empty((m, 3, 3))
     bt = np.empty((m, 3))
-    tri_blocks(surface.z, surface.valid, vmap, vr, vc, tris, np.asarray(hull, bool), Gt, bt)
+    # tri_blocks indexes edge k (corner k -> k + 1); ``hull`` the edge opposite each corner.
+    own = np.ascontiguousarray(np.asarray(hull, bool)[:, [2, 0, 1]])
+    tri_blocks(surface.z, surface.valid, vr, vc, tris, own, Gt, bt)
     n = len(vr)
     on_valid = surface.valid[vr, vc]
     rows = np.concatenate([np.repeat(tris, 3, axis=1).ravel(), np.flatnonzero(on_valid)])

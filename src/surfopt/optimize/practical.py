@@ -1,7 +1,7 @@
 """The practical optimizer: greedy seeds, exact-delta local search and OAX recombination.
 
 The default preset of method ``ega``. It is the paper's EGA skeleton run on the
-incremental engine of :mod:`surfopt._tin` instead of from random starts:
+incremental engine of :mod:`surfopt.engine` instead of from random starts:
 
 1. **Seeds.** Greedy insertion with both priorities (``sse`` and ``max_error``) and mixtures
    of them (the first part of the points by one rule, the rest by the other), so the
@@ -15,7 +15,7 @@ incremental engine of :mod:`surfopt._tin` instead of from random starts:
    removal costs least jumps to the worst point of the triangle with the largest SSE.
    A converged individual then gets iterated local search: a vertex and two of its
    neighbours are kicked up to 3 cells, the queue relocation repairs the region, and the
-   result is kept only if better, otherwise undone exactly (:func:`surfopt._tin.ils_batch`).
+   result is kept only if better, otherwise undone exactly (:func:`surfopt.engine.ils_batch`).
 3. **Crossover = OAX** (:mod:`surfopt.optimize.oax`) of the best individual with another:
    the parents are cut into segments with equal point counts, each OA experiment is built
    from parent 1's TIN by moving only the points of the segments it takes from parent 2
@@ -57,8 +57,8 @@ from collections import namedtuple
 
 import numpy as np
 
-from .. import _tin
-from .._tin import Tin
+from .. import engine as _tin
+from ..engine import Tin
 from ..exceptions import ParameterError
 from .oax import OAX, best_levels, main_effects, orthogonal_array, pick_factor
 from .problem import Problem, Result
@@ -126,7 +126,7 @@ class Individual:
 
     @property
     def queue(self):
-        """Work-queue arrays of :func:`surfopt._tin.relocate_queue` (made on first use)."""
+        """Work-queue arrays of :func:`surfopt.engine.relocate_queue` (made on first use)."""
         if self._queue is None:
             cap = len(self.tin.state.vr)
             self._queue = _Queue(
@@ -411,7 +411,7 @@ class Practical:
     def ils(self, ind: Individual):
         """A slice (about 0.3 s) of iterated local search on a converged individual: kick a
         vertex and its neighbours, repair by queue relocation, keep only if better (exact undo
-        otherwise, see :func:`surfopt._tin.ils_batch`); never makes it worse."""
+        otherwise, see :func:`surfopt.engine.ils_batch`); never makes it worse."""
         q = ind.queue
         st = ind.tin.state
         k, R = self.kick_size, self.kick_radius

@@ -6,7 +6,7 @@ vertices. Two relaxations keep the mesh a fold-free height field with exactly th
 vertices, and lower Eq. (1) at the same n:
 
 ``triangulation="ddt"``
-    Edge flips that lower the SSE (:mod:`surfopt._ddt`, Dyn-Levin-Rippa), started from
+    Edge flips that lower the SSE (:mod:`surfopt.engine.ddt`, Dyn-Levin-Rippa), started from
     Delaunay.
 ``heights="lsq"``
     Vertex heights solving the least-squares problem on the triangulation
@@ -19,7 +19,7 @@ can only lower Eq. (1), so the result is never worse than either alone from the 
 ``in_loop`` (seconds) also moves the selection under that model, instead of only polishing the
 method's selection at the end: repeated exchanges remove the vertices whose removal costs least
 (their star re-triangulated by least-SSE ear clipping, neighbours' heights kept:
-:func:`surfopt._refine_kernels.removal_cost`) and insert the worst point of the triangles of
+:func:`surfopt.engine.fixed.removal_cost`) and insert the worst point of the triangles of
 largest SSE, the model is re-fitted (Delaunay -> flips <-> heights), and the exchange is kept
 only when Eq. (1) went down; otherwise the batch is halved and, at one pair, the pair is put on
 a tabu list for a while. So the loop is anytime and never worse than the polished start.
@@ -35,8 +35,8 @@ import time
 
 import numpy as np
 
-from .._ddt import Ddt
-from .._refine_kernels import removal_costs, worst_points
+from ..engine.ddt import Ddt
+from ..engine.fixed import removal_costs, worst_points
 from ..evaluation.eq1 import delaunay
 from ..exceptions import ParameterError
 from .lsq import lsq_heights

@@ -13,7 +13,7 @@ set is exactly the one given: the mesh is a fold-free height field.
 
 State in flat arrays (:class:`Ddt`): ``tv`` (m, 3) vertex ids, counter-clockwise; ``tn`` (m, 3)
 the triangle across edge e (the edge opposite corner e), -1 on the hull; ``t_sse`` (m,) each
-triangle's SSE under the order-free ownership rule of :mod:`surfopt._refine_kernels`, so that
+triangle's SSE under the order-free ownership rule of :mod:`surfopt.engine.raster`, so that
 re-rasterising the two triangles of a quad gives the exact change a flip makes: the points of
 the quad's outer edges keep their owner and their interpolated value, the points inside (the
 diagonal included) are each counted once before and once after.
@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from ._refine_kernels import all_tri_sse, tri_sse
-from .exceptions import ParameterError
+from .fixed import all_tri_sse, tri_sse
+from ..exceptions import ParameterError
 
 
 def adjacency(tris: np.ndarray) -> np.ndarray:
@@ -170,7 +170,7 @@ def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_st
     Parameters
     ----------
     z, valid, vmap, vr, vc, vz
-        As :func:`surfopt._refine_kernels.tri_sse`.
+        As :func:`surfopt.engine.fixed.tri_sse`.
     tv, tn : ndarray of shape (m, 3), int64
         In/out: the triangulation.
     t_sse : ndarray of shape (m,), float64

@@ -5,7 +5,9 @@ import pytest
 
 import surfopt
 from conftest import random_selection, random_surface
-from naive import naive_sse, scipy_sse
+from scipy.spatial import Delaunay
+
+from naive import assert_delaunay, naive_sse, scipy_sse
 from surfopt.evaluation.eq1 import delaunay, evaluate
 from surfopt.exceptions import ParameterError
 from surfopt.optimize.problem import hull_points
@@ -27,9 +29,13 @@ def test_matches_naive_and_scipy_on_random_meshes(seed):
     assert uncovered == 0 and ev.uncovered == 0
     assert rel(ev.sse, want) < 1e-9
     assert rel(ev.max_error, want_max) < 1e-9
+    assert_delaunay(v, ev.triangles)
+    # Qhull breaks cocircular ties its own way: the evaluator on Qhull's triangles is scipy.
     sp, sp_uncovered = scipy_sse(s.z, s.valid, v)
     assert sp_uncovered == 0
-    assert rel(ev.sse, sp) < 1e-9
+    vs = v[np.lexsort((v[:, 1], v[:, 0]))]
+    qhull = Delaunay(vs[:, ::-1].astype(float)).simplices
+    assert rel(evaluate(s, vs, qhull).sse, sp) < 1e-9
     assert rel(surfopt.sse(s, v), want) < 1e-9
     assert ev.per_triangle.sum() == pytest.approx(ev.sse, rel=1e-12)
     assert (ev.per_triangle >= 0).all()
@@ -160,3 +166,46 @@ def test_bad_selections_are_named():
     z[2, 2] = np.nan
     with pytest.raises(ParameterError, match="no-data"):
         evaluate(surfopt.GridSurface.from_array(z), [[0, 0], [0, 4], [4, 0], [2, 2]])
+
+
+# One triangulation of a vertex set: every method reports the SSE and triangles of the
+# evaluator's canonical Delaunay triangulation, on the paper's 30 x 30 function, whose grid
+# points are cocircular everywhere.
+METHOD_RUNS = [
+    ("greedy", {}),
+    ("greedy", {"variant": "sse"}),
+    ("ega", {"max_evaluations": 300}),
+    ("ega", {"preset": "paper", "generations": 2}),
+    ("fga", {"generations": 2}),
+    ("uniform", {}),
+    ("random", {}),
+    ("pydelatin", {}),
+]
+
+
+def tri_set(vertices_rc, tris):
+    """Triangles as a set of sorted (row, col) triples (vertex ids do not matter)."""
+    v = np.asarray(vertices_rc)
+    return {tuple(sorted(map(tuple, v[t].tolist()))) for t in np.asarray(tris)}
+
+
+def test_every_registered_method_is_covered():
+    from surfopt.optimize import registry
+
+    assert {m for m, _ in METHOD_RUNS} == set(registry.names())
+
+
+@pytest.mark.parametrize("method, options", METHOD_RUNS)
+def test_a_vertex_set_has_one_sse_whatever_the_method(method, options):
+    from surfopt.optimize import optimize
+    from surfopt.workflows.paper import function_surface
+
+    s = function_surface(30)
+    res = optimize(s, 60, method=method, seed=1, **options)
+    assert surfopt.sse(s, res.vertices_rc) == res.sse
+    assert tri_set(res.vertices_rc, res.triangles) == tri_set(
+        res.vertices_rc, delaunay(res.vertices_rc)
+    )
+    # ... and whatever the points' order.
+    perm = np.random.default_rng(0).permutation(len(res.vertices_rc))
+    assert surfopt.sse(s, res.vertices_rc[perm]) == res.sse

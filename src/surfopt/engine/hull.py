@@ -1,0 +1,63 @@
+"""The convex hull of grid points (the one hull computation of surfopt)."""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from .predicates import _orient
+
+
+@njit(cache=True)
+def _chain(xs, ys, order, out):
+    """Andrew's monotone chain over points sorted by (x, y); strict corners only.
+
+    Writes point indices counter-clockwise in (x, y) into ``out`` (shape (n + 1,)) and returns
+    their count (< 3 when the points lie on one line).
+    """
+    n = order.shape[0]
+    k = 0
+    for i in range(n):  # lower chain
+        p = order[i]
+        while k >= 2 and _orient(
+            xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p]
+        ) <= 0:
+            k -= 1
+        out[k] = p
+        k += 1
+    lower = k + 1
+    for i in range(n - 2, -1, -1):  # upper chain
+        p = order[i]
+        while k >= lower and _orient(
+            xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p]
+        ) <= 0:
+            k -= 1
+        out[k] = p
+        k += 1
+    return k - 1  # the last point is the first again
+
+
+def convex_hull(rows, cols) -> np.ndarray:
+    """Strict corners of the convex hull of grid points, counter-clockwise in (col, row).
+
+    Parameters
+    ----------
+    rows, cols : array_like of shape (n,), int
+
+    Returns
+    -------
+    ndarray of shape (h,), int64
+        Indices of the corners, starting at the one of least (col, row); fewer than 3 when the
+        points lie on one line (then the two extreme points, or the one point).
+    """
+    r = np.ascontiguousarray(rows, dtype=np.int64)
+    c = np.ascontiguousarray(cols, dtype=np.int64)
+    n = len(r)
+    if n < 3:
+        return np.lexsort((r, c))[: max(n, 0)].astype(np.int64)
+    order = np.lexsort((r, c)).astype(np.int64)
+    out = np.empty(2 * n + 1, np.int64)
+    h = _chain(c, r, order, out)
+    if h < 3:  # on one line: the extreme points
+        return np.array([order[0], order[-1]], np.int64) if n > 1 else order[:1]
+    return out[:h].copy()

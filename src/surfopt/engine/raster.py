@@ -1,0 +1,398 @@
+"""The rasteriser: which grid points a triangle owns, row by row, and what they add up to.
+
+Every Eq. (1) figure in surfopt on grid vertices (the evaluator, greedy insertion, local
+search, the data-dependent flips and the least-squares assembly) walks a triangle's grid
+points with :func:`span_start` / :func:`span_next`, so they all count the same points, and
+interpolates with :func:`plane`.
+
+Ownership rule (the one rule; each valid grid point of a triangulated region counted once):
+
+- a grid point that is a corner of the triangle is owned by no triangle: it belongs to its
+  vertex (its error, ``z - h_v``, does not depend on the triangulation and is added once,
+  apart; it is 0 with the grid's heights);
+- any other point belongs to the triangle containing it strictly, or, on an edge, to the
+  triangle that contains the point nudged by an infinitesimal ``(eps, eps**2)`` in (x, y) =
+  (col, row): for an edge traversed counter-clockwise from a to b, the triangle owns the
+  edge's points when ``dy < 0 or (dy == 0 and dx > 0)`` (``dx, dy = b - a``); the two triangles
+  sharing an edge traverse it in opposite directions, so exactly one owns it;
+- a hull edge (no triangle beyond; a border edge of the mesh) is owned whole by its one
+  triangle.
+
+So the rule is order-free: any planar triangulation of a region owns each of the region's
+grid points exactly once, whatever the triangles' order, and re-rasterising only the
+triangles an operation changed gives the exact change of the total.
+
+The column bounds are exact integer arithmetic: each edge's bound is solved once per
+triangle (a float64 floor that is exact on integers, :func:`_bound`) and then stepped from row
+to row with integer carries, so no point is tested twice or missed, and no row costs a
+division.
+
+Conventions: x = col, y = row; a triangle's corners (x0, y0), (x1, y1), (x2, y2) run
+counter-clockwise in (x, y) (``orient > 0``); edge k runs from corner k to corner k + 1, and
+``i0, i1, i2`` say whether the triangle owns the points on edges 0, 1, 2 (:func:`owns_edge`);
+coordinates are integers (grid points).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def owns_edge(hull, dx, dy):
+    """Whether a triangle owns the points on its edge of direction (dx, dy) (the rule above)."""
+    if hull:
+        return True
+    return dy < 0 or (dy == 0 and dx > 0)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def plane(x0, y0, z0, x1, y1, z1, x2, y2, z2):
+    """Gradient (gx, gy) of the plane through three points (any non-zero-area triangle):
+    its height at (x, y) is ``z0 + gx (x - x0) + gy (y - y0)``."""
+    inv = 1.0 / ((x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0))
+    gx = ((z1 - z0) * (y2 - y0) - (z2 - z0) * (y1 - y0)) * inv
+    gy = ((x1 - x0) * (z2 - z0) - (x2 - x0) * (z1 - z0)) * inv
+    return gx, gy
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _bound(xa, ya, xb, yb, inc, y):
+    """One edge's column bound at row y, as a walker stepped row by row without dividing.
+
+    The bound is ``xa + q`` with ``q = floor(k / m)``, ``m = |dy|``, ``k = (xb - xa)(y - ya)
+    - (0 if inc else 1)`` (inside is ``E >= 0``, or ``E >= 1`` on integers when the edge is not
+    owned): an upper bound when dy > 0, a lower one ``xa - floor(k / m)`` (kept negated) when
+    dy < 0. The
+    float64 division is exact here: for |k| < 2^52 and |dy| < 2^26 a quotient of integers that
+    is not an integer is at least 1/|dy| away from one, so rounding never crosses it.
+    Returns (x, q, r, m, qs, rs): k grows by xb - xa a row, so q grows by qs and its remainder
+    r by rs, carrying at m = |dy|.
+    """
+    k = (xb - xa) * (y - ya)
+    if not inc:
+        k -= 1
+    dy = yb - ya
+    dxe = xb - xa
+    m = dy if dy > 0 else -dy
+    q = np.int64(np.floor(k / m))
+    qs = np.int64(np.floor(dxe / m))
+    r = k - q * m
+    rs = dxe - qs * m
+    if dy > 0:
+        return xa, q, r, m, qs, rs
+    # x >= xa + ceil(k / dy) = xa - floor(k / m): the same walk, negated (carries downwards).
+    return xa, -q, -r, m, -qs, -rs
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def span_start(x0, y0, x1, y1, x2, y2, i0, i1, i2, H, W):
+    """Set up the row walk of a triangle's owned grid points (see :func:`span_next`).
+
+    Returns (ylo, yhi, walker): the rows to visit, clipped to the grid, and the state
+    :func:`span_next` steps. At most two edges bound a row from above and two from below;
+    a horizontal edge the triangle does not own removes its whole row (its top or bottom).
+    """
+    ylo = min(y0, min(y1, y2))
+    yhi = max(y0, max(y1, y2))
+    if y0 == y1 and not i0:
+        if y0 == ylo:
+            ylo += 1
+        else:
+            yhi -= 1
+    if y1 == y2 and not i1:
+        if y1 == ylo:
+            ylo += 1
+        else:
+            yhi -= 1
+    if y2 == y0 and not i2:
+        if y2 == ylo:
+            ylo += 1
+        else:
+            yhi -= 1
+    ylo = max(ylo, 0)
+    yhi = min(yhi, H - 1)
+    # Unused bound slots never bind: upper W - 1 + 0, lower 0 - 0, steps 0.
+    u0 = (W - 1, 0, 0, 1, 0, 0)
+    u1 = u0
+    l0 = (0, 0, 0, 1, 0, 0)
+    l1 = l0
+    nu = 0
+    nl = 0
+    for k3 in range(3):
+        if k3 == 0:
+            xa, ya, xb, yb, inc = x0, y0, x1, y1, i0
+        elif k3 == 1:
+            xa, ya, xb, yb, inc = x1, y1, x2, y2, i1
+        else:
+            xa, ya, xb, yb, inc = x2, y2, x0, y0, i2
+        if yb == ya:
+            continue
+        w = _bound(xa, ya, xb, yb, inc, ylo)
+        if yb > ya:
+            if nu == 0:
+                u0 = w
+            else:
+                u1 = w
+            nu += 1
+        else:
+            if nl == 0:
+                l0 = w
+            else:
+                l1 = w
+            nl += 1
+    return ylo, yhi, (u0, u1, l0, l1)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _up(w):
+    x, q, r, m, qs, rs = w
+    q += qs
+    r += rs
+    if r >= m:
+        r -= m
+        q += 1
+    return (x, q, r, m, qs, rs)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _down(w):
+    x, q, r, m, qs, rs = w
+    q += qs
+    r += rs
+    if r <= -m:
+        r += m
+        q -= 1
+    return (x, q, r, m, qs, rs)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def span_next(x0, y0, x1, y1, x2, y2, y, walker):
+    """Columns [lo, hi] the triangle owns on row y (lo > hi: none), and the walker for y + 1.
+
+    Rows must be visited in order from the ``ylo`` of :func:`span_start`. The corners, which
+    their vertices own, are cut off the span ends (a corner is an extreme point of the
+    triangle, so it can only end its row's span).
+    """
+    u0, u1, l0, l1 = walker
+    hi = min(u0[0] + u0[1], u1[0] + u1[1])
+    lo = max(l0[0] + l0[1], l1[0] + l1[1])
+    walker = (_up(u0), _up(u1), _down(l0), _down(l1))
+    if lo <= hi and (y == y0 or y == y1 or y == y2):
+        for _ in range(2):  # twice: two corners can end one row (a horizontal edge)
+            if y == y0:
+                if lo == x0:
+                    lo += 1
+                elif hi == x0:
+                    hi -= 1
+            if y == y1:
+                if lo == x1:
+                    lo += 1
+                elif hi == x1:
+                    hi -= 1
+            if y == y2:
+                if lo == x2:
+                    lo += 1
+                elif hi == x2:
+                    hi -= 1
+    return lo, hi, walker
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def tri_sum(z, valid, x0, y0, z0, x1, y1, z1, x2, y2, z2, i0, i1, i2, resid):
+    """Squared residuals of the valid grid points a triangle owns, and its worst point.
+
+    Parameters
+    ----------
+    z : ndarray of shape (H, W), float64
+    valid : ndarray of shape (H, W), bool
+    x0, y0, z0, x1, y1, z1, x2, y2, z2 : number
+        Counter-clockwise corners (col, row, height).
+    i0, i1, i2 : bool
+        Owned edges (:func:`owns_edge`).
+    resid : ndarray of shape (H, W) or (0, 0), float64
+        Output: the signed residual ``z - plane`` at every owned valid point (skipped when
+        empty).
+
+    Returns
+    -------
+    sse : float
+    npts : int
+        Owned valid points.
+    worst, wr, wc : float, int, int
+        Largest abs residual and its point; (-1.0, -1, -1) when no valid point is owned.
+    """
+    H, W = z.shape
+    gx, gy = plane(x0, y0, z0, x1, y1, z1, x2, y2, z2)
+    want = resid.shape[0] > 0
+    ylo, yhi, w = span_start(x0, y0, x1, y1, x2, y2, i0, i1, i2, H, W)
+    ssum = 0.0
+    npts = 0
+    best = -1.0
+    br = -1
+    bc = -1
+    for y in range(ylo, yhi + 1):
+        lo, hi, w = span_next(x0, y0, x1, y1, x2, y2, y, w)
+        if lo > hi:
+            continue
+        base = z0 + gy * (y - y0) - gx * x0
+        uy = np.uint64(y)  # unsigned indices: no wraparound checks in the pixel loop
+        for x in range(np.uint64(lo), np.uint64(hi + 1)):
+            if valid[uy, x]:
+                d = z[uy, x] - (base + gx * x)
+                ssum += d * d
+                npts += 1
+                if want:
+                    resid[uy, x] = d
+                ad = abs(d)
+                if ad > best:
+                    best = ad
+                    br = y
+                    bc = x
+    return ssum, npts, best, br, bc
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def tri_setup(vr, vc, a, b, c, h0, h1, h2):
+    """Corners (col, row) of counter-clockwise triangle (a, b, c) and the edges it owns.
+
+    ``h0, h1, h2``: whether its edges a -> b, b -> c, c -> a are on the hull (or the mesh
+    border).
+    """
+    x0, y0, x1, y1, x2, y2 = vc[a], vr[a], vc[b], vr[b], vc[c], vr[c]
+    i0 = owns_edge(h0, x1 - x0, y1 - y0)
+    i1 = owns_edge(h1, x2 - x1, y2 - y1)
+    i2 = owns_edge(h2, x0 - x2, y0 - y2)
+    return x0, y0, x1, y1, x2, y2, i0, i1, i2
+
+
+@njit(cache=True)
+def rasterize(z, valid, vr, vc, vz, tris, hull, per_tri, resid):
+    """Eq. (1) of a triangulation of grid points, triangle by triangle (the module's rule).
+
+    Parameters
+    ----------
+    z : ndarray of shape (H, W), float64
+    valid : ndarray of shape (H, W), bool
+    vr, vc : ndarray of shape (n,), int64
+        Vertex rows and columns.
+    vz : ndarray of shape (n,), float64
+        Vertex heights.
+    tris : ndarray of shape (m, 3), int64
+        Counter-clockwise in (col, row); zero-area triangles own nothing.
+    hull : ndarray of shape (m, 3), bool
+        ``hull[t, k]``: edge k (corner k -> k + 1) of t has no triangle beyond.
+    per_tri : ndarray of shape (m,), float64
+        Output: each triangle's SSE (vertex points excluded).
+    resid : ndarray of shape (H, W) or (0, 0), float64
+        Output: signed residual at every owned valid point (skipped when empty).
+
+    Returns
+    -------
+    max_abs : float
+        Largest abs residual over the owned valid points (0 if none).
+    owned : int
+        Valid points owned by the triangles.
+    """
+    max_abs = 0.0
+    owned = 0
+    for t in range(tris.shape[0]):
+        a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
+        x0, y0, x1, y1, x2, y2, i0, i1, i2 = tri_setup(
+            vr, vc, a, b, c, hull[t, 0], hull[t, 1], hull[t, 2]
+        )
+        per_tri[t] = 0.0
+        if (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0) <= 0:
+            continue
+        ssum, npts, worst, _, _ = tri_sum(
+            z, valid, x0, y0, vz[a], x1, y1, vz[b], x2, y2, vz[c], i0, i1, i2, resid
+        )
+        per_tri[t] = ssum
+        owned += npts
+        if worst > max_abs:
+            max_abs = worst
+    return max_abs, owned
+
+
+@njit(cache=True)
+def owner_counts(vr, vc, tris, hull, counts):
+    """``counts[y, x] += 1`` at every grid point (valid or not) each triangle owns.
+
+    For tests and checks: over a planar triangulation every non-vertex grid point of the
+    region gets exactly 1. Arguments as :func:`rasterize`; ``counts`` (H, W) int64.
+    """
+    H, W = counts.shape
+    for t in range(tris.shape[0]):
+        a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
+        x0, y0, x1, y1, x2, y2, i0, i1, i2 = tri_setup(
+            vr, vc, a, b, c, hull[t, 0], hull[t, 1], hull[t, 2]
+        )
+        if (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0) <= 0:
+            continue
+        ylo, yhi, w = span_start(x0, y0, x1, y1, x2, y2, i0, i1, i2, H, W)
+        for y in range(ylo, yhi + 1):
+            lo, hi, w = span_next(x0, y0, x1, y1, x2, y2, y, w)
+            for x in range(lo, hi + 1):
+                counts[y, x] += 1
+
+
+@njit(cache=True)
+def tri_blocks(z, valid, vr, vc, tris, hull, G, bvec):
+    """Per-triangle blocks of the least-squares normal equations (the module's rule).
+
+    For each owned valid point p with barycentric weights ``w`` (corners a, b, c) this adds
+    ``w w^T`` to ``G[t]`` and ``z_p w`` to ``bvec[t]``; the global system is the scatter of the
+    blocks plus one unit row per vertex on a valid cell (its own point).
+
+    Parameters
+    ----------
+    z, valid, vr, vc, tris, hull
+        As :func:`rasterize`.
+    G : ndarray of shape (m, 3, 3), float64
+        Output (overwritten).
+    bvec : ndarray of shape (m, 3), float64
+        Output (overwritten).
+    """
+    H, W = z.shape
+    for t in range(tris.shape[0]):
+        a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
+        for i in range(3):
+            bvec[t, i] = 0.0
+            for j in range(3):
+                G[t, i, j] = 0.0
+        x0, y0, x1, y1, x2, y2, i0, i1, i2 = tri_setup(
+            vr, vc, a, b, c, hull[t, 0], hull[t, 1], hull[t, 2]
+        )
+        area2 = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
+        if area2 <= 0:
+            continue
+        # The weights of corners b and c are the planes through (0, 1, 0) and (0, 0, 1).
+        g1x, g1y = plane(x0, y0, 0.0, x1, y1, 1.0, x2, y2, 0.0)
+        g2x, g2y = plane(x0, y0, 0.0, x1, y1, 0.0, x2, y2, 1.0)
+        g00 = g01 = g02 = g11 = g12 = g22 = 0.0
+        b0 = b1 = b2 = 0.0
+        ylo, yhi, w = span_start(x0, y0, x1, y1, x2, y2, i0, i1, i2, H, W)
+        for y in range(ylo, yhi + 1):
+            lo, hi, w = span_next(x0, y0, x1, y1, x2, y2, y, w)
+            for x in range(lo, hi + 1):
+                if not valid[y, x]:
+                    continue
+                w1 = g1x * (x - x0) + g1y * (y - y0)
+                w2 = g2x * (x - x0) + g2y * (y - y0)
+                w0 = 1.0 - w1 - w2
+                zp = z[y, x]
+                g00 += w0 * w0
+                g01 += w0 * w1
+                g02 += w0 * w2
+                g11 += w1 * w1
+                g12 += w1 * w2
+                g22 += w2 * w2
+                b0 += w0 * zp
+                b1 += w1 * zp
+                b2 += w2 * zp
+        G[t, 0, 0], G[t, 1, 1], G[t, 2, 2] = g00, g11, g22
+        G[t, 0, 1] = G[t, 1, 0] = g01
+        G[t, 0, 2] = G[t, 2, 0] = g02
+        G[t, 1, 2] = G[t, 2, 1] = g12
+        bvec[t, 0], bvec[t, 1], bvec[t, 2] = b0, b1, b2

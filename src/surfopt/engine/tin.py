@@ -1,0 +1,307 @@
+"""Building a Delaunay triangulation of grid points, and the :class:`Tin` Python face.
+
+:func:`build` is the one triangulation of a vertex set in surfopt: the incremental engine
+(hull corners as a fan, then the rest in Hilbert order, exact predicates), canonical by
+default, so the triangles depend on the vertex set alone. :func:`surfopt.evaluation.eq1.delaunay`,
+the evaluator, every method's reported mesh and the optimizers' states all come from it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..exceptions import ParameterError
+from .hull import convex_hull
+from .ops import (
+    add_vertex_raw,
+    greedy_run,
+    hilbert_keys,
+    init_fan,
+    insert_at,
+    insert_points,
+    legalize_all,
+    mark_owned,
+    move_vertex,
+    remove_vertex,
+    resum,
+)
+from .state import MODE_GEOM, MODE_MAX_ERROR, MODE_SSE, NT, NV, TIE, TinState, allocate
+
+
+def check_points(shape, points_rc, valid=None, name="points_rc") -> np.ndarray:
+    """Validate grid points for a triangulation: (n >= 3, 2) integers, in the grid, distinct,
+    on valid cells (when ``valid`` is given). Returns them as (n, 2) int64.
+
+    Collinear points are caught by :func:`build_into`. Raises ParameterError naming ``name``.
+    """
+    v = np.asarray(points_rc)
+    if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
+        raise ParameterError(f"{name}: must have shape (n >= 3, 2), got {v.shape}")
+    if not np.issubdtype(v.dtype, np.integer):
+        if not np.issubdtype(v.dtype, np.number) or not np.all(v == np.round(v)):
+            raise ParameterError(f"{name}: must hold integer grid coordinates")
+    v = v.astype(np.int64)
+    H, W = shape
+    r, c = v[:, 0], v[:, 1]
+    if r.min() < 0 or r.max() >= H or c.min() < 0 or c.max() >= W:
+        raise ParameterError(f"{name}: points outside the {H}x{W} grid")
+    if valid is not None and not valid[r, c].all():
+        raise ParameterError(f"{name}: points on no-data cells")
+    key = np.sort(r * W + c)
+    if (key[1:] == key[:-1]).any():
+        raise ParameterError(f"{name}: repeated grid points")
+    return v
+
+
+def build_into(s, pts, name="points_rc"):
+    """Triangulate distinct grid points ``pts`` (n, 2) into the empty state ``s``.
+
+    Returns (order, h): state vertex i is ``pts[order[i]]``; the first h are the hull's strict
+    corners. Raises ParameterError when the points lie on one line.
+    """
+    rows = np.ascontiguousarray(pts[:, 0])
+    cols = np.ascontiguousarray(pts[:, 1])
+    hull = convex_hull(rows, cols)
+    h = len(hull)
+    if h < 3:
+        raise ParameterError(f"{name}: the points lie on one line")
+    n = len(pts)
+    keys = np.empty(n, np.int64)
+    # Along a Hilbert curve: each point lands next to the last one, and the mesh stays well
+    # shaped on the way (fewer flips than row-major order); deterministic.
+    hilbert_keys(rows, cols, keys)
+    keys[hull] = -1  # the corners sort first, and are dropped: they go in hull order
+    order = np.concatenate((hull, np.argsort(keys, kind="stable")[h:]))
+    r_in = rows[order]
+    c_in = cols[order]
+    for i in range(h):
+        add_vertex_raw(s, r_in[i], c_in[i])
+    init_fan(s, np.arange(h, dtype=np.int64))
+    got = insert_points(s, r_in[h:], c_in[h:])
+    if got < 0:  # cannot happen for distinct points inside their own hull
+        raise RuntimeError(f"triangulation failed at point {pts[order[h - got - 1]]}")
+    return order, h
+
+
+def build(surface, points_rc, *, canonical=True, name="points_rc"):
+    """The Delaunay triangulation of grid points in an evaluation-only state (MODE_GEOM).
+
+    Parameters
+    ----------
+    surface : GridSurface
+    points_rc : array_like of shape (n, 2), int
+        Distinct (row, col) grid points, not all on one line (no-data cells allowed: only the
+        geometry is built).
+    canonical : bool
+        Break cocircular ties canonically (the default; the triangulation of the vertex set).
+
+    Returns
+    -------
+    state : TinState
+    order : ndarray of shape (n,), int64
+        State vertex i is input point ``order[i]``.
+    """
+    pts = check_points(surface.shape, points_rc, None, name)
+    s = allocate(surface.z, surface.valid, len(pts), MODE_GEOM, canonical)
+    order, _ = build_into(s, pts, name)
+    return s, order
+
+
+def state_triangles(s) -> np.ndarray:
+    """(m, 3) int64 live triangles of a state, as vertex ids, counter-clockwise in (col, row)."""
+    nt = int(s.cnt[NT])
+    tris = s.tv[: 3 * nt].reshape(nt, 3)
+    return tris[tris[:, 0] >= 0].copy()
+
+
+def state_hull(s) -> np.ndarray:
+    """(m, 3) bool aligned with :func:`state_triangles`: edge k (corner k -> k + 1) of the
+    triangle is on the hull."""
+    nt = int(s.cnt[NT])
+    alive = s.tv[: 3 * nt : 3] >= 0
+    return (s.he[: 3 * nt].reshape(nt, 3) < 0)[alive]
+
+
+# --------------------------------------------------------------------------- Python face
+
+
+class Tin:
+    """A Delaunay TIN of grid points with per-triangle SSE and candidates (see module doc).
+
+    Parameters
+    ----------
+    surface : GridSurface
+    points_rc : array_like of shape (k, 2), int
+        Initial vertices: distinct valid grid points, not all on one line. Their convex hull is
+        the domain for ever after (greedy passes the hull of the valid points).
+    capacity : int, optional
+        Most vertices the TIN will hold (default ``k``); inserting past it fails.
+    variant : {"max_error", "sse"}
+        Heap priority: a triangle's largest abs error, or its SSE.
+    fixed : array_like of shape (j, 2), int, optional
+        Points among ``points_rc`` that :meth:`remove` and :meth:`move` must refuse (the strict
+        corners of the hull are refused in any case).
+    canonical : bool
+        Break cocircular ties by a fixed perturbation, so the mesh depends only on the vertex
+        set (optimizers); the default keeps the current diagonal, as greedy insertion does.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from surfopt.grid import GridSurface
+    >>> s = GridSurface.from_array(np.add.outer(np.arange(5.0) ** 2, np.arange(6.0)))
+    >>> tin = Tin(s, [[0, 0], [0, 5], [4, 0], [4, 5]], capacity=10)
+    >>> tin.n_vertices, tin.n_triangles
+    (4, 2)
+    """
+
+    def __init__(
+        self, surface, points_rc, capacity=None, variant="max_error", fixed=None, canonical=False
+    ):
+        if variant not in ("max_error", "sse"):
+            raise ParameterError(f"variant: must be 'max_error' or 'sse', got {variant!r}")
+        pts = check_points(surface.shape, points_rc, surface.valid)
+        capacity = len(pts) if capacity is None else max(int(capacity), len(pts))
+        self.surface = surface
+        self.variant = variant
+        mode = MODE_SSE if variant == "sse" else MODE_MAX_ERROR
+        self.state = s = allocate(surface.z, surface.valid, capacity, mode, canonical)
+        _, h = build_into(s, pts)
+        s.vfix[:h] = 1
+        if fixed is not None:
+            W = surface.shape[1]
+            f = np.asarray(fixed, dtype=np.int64).reshape(-1, 2)
+            ids = s.vmap[f[:, 0] * W + f[:, 1]]
+            if (ids < 0).any():
+                raise ParameterError("fixed: points that are not among points_rc")
+            s.vfix[ids] = 1
+
+    def canonicalize(self) -> None:
+        """Break every cocircular tie canonically from now on (flipping the ties kept so far),
+        so the mesh becomes the one :func:`delaunay` gives the vertex set."""
+        s = self.state
+        s.cnt[TIE] = 1
+        legalize_all(s)
+
+    def copy(self) -> Tin:
+        """An independent copy (the surface arrays are shared, read-only)."""
+        new = object.__new__(Tin)
+        new.surface = self.surface
+        new.variant = self.variant
+        st = self.state
+        new.state = TinState(
+            *(a if name in ("z", "valid") else a.copy() for name, a in zip(st._fields, st))
+        )
+        return new
+
+    # -- sizes and arrays
+    @property
+    def n_vertices(self) -> int:
+        return int(self.state.cnt[NV])
+
+    @property
+    def n_triangles(self) -> int:
+        return int(np.count_nonzero(self._alive()))
+
+    def _alive(self) -> np.ndarray:
+        s = self.state
+        return s.tv[: 3 * s.cnt[NT] : 3] >= 0
+
+    def vertices_rc(self) -> np.ndarray:
+        """(n, 2) int64 (row, col) of the vertices, in insertion order."""
+        s = self.state
+        nv = s.cnt[NV]
+        return np.c_[s.vr[:nv], s.vc[:nv]]
+
+    def triangles(self) -> np.ndarray:
+        """(m, 3) int64 vertex ids, counter-clockwise in (col, row)."""
+        s = self.state
+        return s.tv[: 3 * s.cnt[NT]].reshape(-1, 3)[self._alive()].copy()
+
+    def per_triangle_sse(self) -> np.ndarray:
+        """(m,) float64, aligned with :meth:`triangles`."""
+        s = self.state
+        return s.t_sse[: s.cnt[NT]][self._alive()].copy()
+
+    def owned_points(self) -> np.ndarray:
+        """(m,) int64 valid points each triangle owns, aligned with :meth:`triangles`."""
+        s = self.state
+        return s.t_npts[: s.cnt[NT]][self._alive()].copy()
+
+    def sse(self) -> float:
+        """Eq. (1) of the current mesh, summed afresh over the triangles."""
+        return float(resum(self.state))
+
+    def max_error(self) -> float:
+        """Largest abs error over the valid grid points (0 when all are vertices)."""
+        s = self.state
+        e = s.t_err[: s.cnt[NT]][self._alive()]
+        return float(max(e.max(), 0.0)) if len(e) else 0.0
+
+    def owner_counts(self) -> np.ndarray:
+        """(H, W) int64: how many triangles own each grid point (vertices: 0). For tests."""
+        counts = np.zeros(self.surface.shape, dtype=np.int64)
+        mark_owned(self.state, counts)
+        return counts
+
+    def vertex_at(self, r: int, c: int) -> int:
+        """Vertex id at grid point (r, c), or -1."""
+        return int(self.state.vmap[int(r) * self.surface.shape[1] + int(c)])
+
+    def is_fixed(self) -> np.ndarray:
+        """(n,) bool: vertices :meth:`remove` and :meth:`move` refuse."""
+        s = self.state
+        return s.vfix[: s.cnt[NV]].astype(bool)
+
+    @property
+    def last_delta(self) -> float:
+        """Exact change of the total SSE made by the last :meth:`remove` or :meth:`move`."""
+        return float(self.state.tot[1])
+
+    # -- operations
+    def remove(self, v: int) -> float:
+        """Remove vertex v (the last vertex takes its id); returns the SSE change."""
+        self._check_vertex(v)
+        code = int(remove_vertex(self.state, int(v)))
+        if code == -1:
+            raise ParameterError(f"vertex {v} is a corner of the hull and cannot be removed")
+        if code == -2:
+            raise ParameterError(f"vertex {v} is fixed")
+        return self.last_delta
+
+    def move(self, v: int, r: int, c: int) -> float:
+        """Move vertex v to grid point (r, c), keeping its id; returns the SSE change."""
+        self._check_vertex(v)
+        if not (0 <= r < self.surface.shape[0] and 0 <= c < self.surface.shape[1]):
+            raise ParameterError(f"point ({r}, {c}) is outside the grid")
+        code = int(move_vertex(self.state, int(v), int(r), int(c)))
+        why = {
+            -1: f"point ({r}, {c}) is already a vertex",
+            -2: f"vertex {v} is fixed",
+            -3: f"vertex {v} is a corner of the hull and cannot move",
+            -4: f"point ({r}, {c}) is outside the hull or a no-data cell",
+        }
+        if code < 0:
+            raise ParameterError(why[code])
+        return self.last_delta
+
+    def _check_vertex(self, v):
+        if not (0 <= int(v) < self.n_vertices):
+            raise ParameterError(f"vertex {v} does not exist ({self.n_vertices} vertices)")
+
+    def insert(self, r: int, c: int) -> int:
+        """Insert grid point (r, c) (any valid point inside the hull); returns its vertex id."""
+        if not (0 <= r < self.surface.shape[0] and 0 <= c < self.surface.shape[1]):
+            raise ParameterError(f"point ({r}, {c}) is outside the grid")
+        if not self.surface.valid[r, c]:
+            raise ParameterError(f"point ({r}, {c}) is a no-data cell")
+        v = int(insert_at(self.state, int(r), int(c)))
+        if v < 0:
+            why = {-1: "is already a vertex", -3: "exceeds the capacity", -4: "is outside the hull"}
+            raise ParameterError(f"point ({r}, {c}) {why.get(v, 'cannot be inserted')}")
+        return v
+
+    def run(self, n: int, max_error: float | None = None) -> int:
+        """Greedy insertion until ``n`` vertices (or ``max_error`` reached); returns the count."""
+        stop = -1.0 if max_error is None else float(max_error)
+        return int(greedy_run(self.state, int(min(n, len(self.state.vr))), stop))
