@@ -4,13 +4,13 @@ Run: ``.venv/bin/python benchmarks/bench_engine.py [--repeat 7] [--skip-memory]`
 
 1. Full evaluation of a 512x512 surface at n = 2,621 (1 %): scipy's ``Delaunay`` +
    ``LinearNDInterpolator`` over every grid point (the obvious way), against
-   ``surfopt.evaluate`` (Qhull + our rasteriser), against building a canonical
-   :class:`surfopt._tin.Tin` from scratch (what an optimizer does for a new point set: it gets
-   the per-triangle state for later incremental moves with it), and against
-   :func:`surfopt._tin.evaluate_points` (the engine's evaluation-only path: the same
-   incremental Delaunay build without accounting, then one lean rasterisation; single-threaded;
-   the issue-5 target is >= 15x). Medians and ratios from one process; all SSEs are printed so
-   they can be compared (cocircular ties may pick other diagonals, so they differ slightly).
+   ``surfopt.sse`` (the public evaluator: the engine's canonical incremental Delaunay build
+   without accounting, then one rasterisation; single-threaded; the target is >= 15x),
+   ``surfopt.evaluate`` (the same, with per-triangle figures and the triangles), and building a
+   canonical :class:`surfopt.engine.Tin` from scratch (what an optimizer does for a new point
+   set: it gets the per-triangle state for later incremental moves with it). Medians and
+   ratios from one process; the SSEs are printed so they can be compared (scipy's Qhull breaks
+   cocircular ties its own way, so its figure differs slightly; ours are one figure).
 2. One incremental vertex move on that mesh (remove + Delaunay re-insert + re-rasterise the
    changed triangles + update the total): the median over single moves called from Python
    (including numba's argument dispatch, ~7 us), and the mean per move inside the kernel in
@@ -33,8 +33,8 @@ import time
 import numpy as np
 
 import surfopt
-from surfopt import _tin
-from surfopt._tin import Tin
+from surfopt import engine as _tin
+from surfopt.engine import Tin
 from surfopt.grid import GridSurface
 from surfopt.optimize.greedy import greedy_insert
 
@@ -63,28 +63,27 @@ def bench_full(repeat):
     v, _, _ = greedy_insert(s, 2621)
     Tin(s, v, canonical=True)  # load the numba cache
     surfopt.evaluate(s, v)
-    _tin.evaluate_points(s, v)
+    surfopt.sse(s, v)
     ts_sp, e_sp = timings(lambda: scipy_sse(z, v), max(3, repeat // 2))
     t_sp = float(np.median(ts_sp))
     t_ev, ev = median_time(lambda: surfopt.evaluate(s, v), repeat)
     t_tin, tin = median_time(lambda: Tin(s, v, canonical=True), repeat)
-    t_fast, e_fast = median_time(lambda: _tin.evaluate_points(s, v), repeat)
+    t_fast, e_fast = median_time(lambda: surfopt.sse(s, v), repeat)
     print("1. full evaluation, 512x512, n = 2621")
     print(f"   {'method':<42}{'median ms':>10}{'speed-up':>10}{'SSE':>14}")
     print(
         f"   {'scipy Delaunay + LinearNDInterpolator':<42}{t_sp * 1e3:>10.1f}{1.0:>10.1f}{e_sp:>14.6f}"
     )
-    print(
-        f"   {'surfopt.evaluate (Qhull + rasteriser)':<42}{t_ev * 1e3:>10.1f}{t_sp / t_ev:>10.1f}{ev.sse:>14.6f}"
-    )
+    print(f"   {'surfopt.sse (engine build + rasteriser)':<42}{t_fast * 1e3:>10.1f}{t_sp / t_fast:>10.1f}{e_fast:>14.6f}")  # fmt: skip
+    print(f"   {'surfopt.evaluate (the same, all figures)':<42}{t_ev * 1e3:>10.1f}{t_sp / t_ev:>10.1f}{ev.sse:>14.6f}")  # fmt: skip
     print(f"   {'Tin from scratch (canonical, incremental)':<42}{t_tin * 1e3:>10.1f}{t_sp / t_tin:>10.1f}{tin.sse():>14.6f}")  # fmt: skip
-    print(f"   {'_tin.evaluate_points (evaluation only)':<42}{t_fast * 1e3:>10.1f}{t_sp / t_fast:>10.1f}{e_fast:>14.6f}")  # fmt: skip
+    print(f"   surfopt.sse vs naive scipy (median of repeats): {t_sp / t_fast:.1f}x (target >= 15x)")
     # scipy's point location sometimes falls back to a brute-force search and takes seconds
     # instead of ~0.1 s on these (cocircular) grid points: show the spread, and the ratio
     # against its fastest run as the conservative figure.
     print(
         f"   scipy runs {ts_sp.min() * 1e3:.1f} .. {ts_sp.max() * 1e3:.1f} ms; against its fastest"
-        f" run: evaluate {ts_sp.min() / t_ev:.1f}x, evaluate_points {ts_sp.min() / t_fast:.1f}x"
+        f" run: sse {ts_sp.min() / t_fast:.1f}x, evaluate {ts_sp.min() / t_ev:.1f}x"
     )
     return s, tin
 

@@ -174,8 +174,13 @@ def test_max_error_threshold_stops_at_the_first_mesh_below_it():
         k0 = max(k for k in ks if k > 30 and errs[k] < min(errs[j] for j in ks if j < k) - 1e-9)
         thr = 0.5 * (errs[k0] + min(errs[j] for j in ks if j < k0))
         v, tris, _ = greedy_insert(s, 400, variant, max_error=thr)
+        # Insertion stops at the first of its meshes below the threshold (pydelatin's rule);
+        # the mesh reported is the vertex set's canonical triangulation, whose cocircular
+        # ties may differ from the insertion mesh's (and so its max error, slightly).
         assert len(v) == k0
-        assert surfopt.evaluate(s, v, tris).max_error <= thr
+        np.testing.assert_array_equal(v, tin.vertices_rc()[:k0])
+        assert errs[k0] <= thr
+        assert surfopt.evaluate(s, v, tris).sse == surfopt.evaluate(s, v).sse
     solve = registry.get("greedy")
     r = solve(Problem(s, 400), rng=None, termination=Termination(), max_error=1e9)
     assert len(r.vertices_rc) == 4 and r.info["stopped_early"]

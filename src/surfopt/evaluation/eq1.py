@@ -205,4 +205,13 @@ def sse(surface: GridSurface, vertices_rc) -> float:
     -------
     float
     """
-    return evaluate(surface, vertices_rc).sse
+    v = check_points(surface.shape, vertices_rc, surface.valid, "vertices_rc")
+    st, _ = build(surface, v, name="vertices_rc")
+    tris = state_triangles(st)
+    per_tri = np.empty(len(tris))
+    rasterize(surface.z, surface.valid, st.vr, st.vc, st.vz, tris, state_hull(st), per_tri, _NO_MAP)
+    # As evaluate() sums it (the vertex points add exactly 0 with the grid's heights).
+    return float(per_tri.sum()) + 0.0
+
+
+_NO_MAP = np.empty((0, 0))
