@@ -77,7 +77,9 @@ def bench_full(repeat):
     print(f"   {'surfopt.sse (engine build + rasteriser)':<42}{t_fast * 1e3:>10.1f}{t_sp / t_fast:>10.1f}{e_fast:>14.6f}")  # fmt: skip
     print(f"   {'surfopt.evaluate (the same, all figures)':<42}{t_ev * 1e3:>10.1f}{t_sp / t_ev:>10.1f}{ev.sse:>14.6f}")  # fmt: skip
     print(f"   {'Tin from scratch (canonical, incremental)':<42}{t_tin * 1e3:>10.1f}{t_sp / t_tin:>10.1f}{tin.sse():>14.6f}")  # fmt: skip
-    print(f"   surfopt.sse vs naive scipy (median of repeats): {t_sp / t_fast:.1f}x (target >= 15x)")
+    print(
+        f"   surfopt.sse vs naive scipy (median of repeats): {t_sp / t_fast:.1f}x (target >= 15x)"
+    )
     # scipy's point location sometimes falls back to a brute-force search and takes seconds
     # instead of ~0.1 s on these (cocircular) grid points: show the spread, and the ratio
     # against its fastest run as the conservative figure.

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import random_selection, random_surface
-from surfopt import GridSurface
 from naive import naive_owned_sse
+from surfopt import GridSurface
 from surfopt.engine.ddt import Ddt, adjacency, ddt
 from surfopt.engine.fixed import all_tri_sse
 from surfopt.engine.raster import owner_counts

@@ -2,11 +2,10 @@
 
 import numpy as np
 import pytest
+from scipy.spatial import Delaunay
 
 import surfopt
 from conftest import random_selection, random_surface
-from scipy.spatial import Delaunay
-
 from naive import assert_delaunay, naive_sse, scipy_sse
 from surfopt.evaluation.eq1 import delaunay, evaluate
 from surfopt.exceptions import ParameterError

@@ -10,13 +10,13 @@ from scipy.spatial import Delaunay
 
 import surfopt
 from conftest import random_surface
+from naive import assert_delaunay, naive_owned, naive_residual
 from surfopt.engine import Tin
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize import registry
 from surfopt.optimize.greedy import greedy_insert
 from surfopt.optimize.problem import Problem, Termination, hull_points
-from naive import assert_delaunay, naive_owned, naive_residual
 
 # ----------------------------------------------------------------------------- naive greedy
 

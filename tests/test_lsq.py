@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 from conftest import random_selection, random_surface
-from surfopt import GridSurface
 from naive import naive_design
+from surfopt import GridSurface
 from surfopt.engine.ddt import ddt
 from surfopt.evaluation.eq1 import delaunay, evaluate
 from surfopt.optimize.lsq import lsq_heights, normal_equations

@@ -8,6 +8,7 @@ import pytest
 
 import surfopt
 from conftest import random_surface
+from naive import assert_delaunay, assert_regular
 from surfopt.engine import Tin
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
@@ -15,7 +16,6 @@ from surfopt.optimize.greedy import greedy_insert
 from surfopt.optimize.oax import OAX, orthogonal_array
 from surfopt.optimize.practical import Individual, Practical, _Budget
 from surfopt.optimize.problem import Problem, Termination, hull_points
-from naive import assert_delaunay, assert_regular
 
 
 def smooth_surface(seed, H=26, W=30):

@@ -177,7 +177,17 @@ def test_motorcycle_convert_no_data(motorcycle_pfm, motorcycle, tmp_path):
     z = np.where(finite, motorcycle, np.nan).astype(np.float64)
     sse, uncovered = scipy_sse(z, finite, v)
     assert uncovered == 0
-    assert report["sse"] == pytest.approx(sse, rel=1e-6)
+    # scipy triangulates with Qhull, whose cocircular tie-break differs from the canonical
+    # one on these lattice points: our evaluator on Qhull's triangles must give scipy's SSE.
+    from scipy.spatial import Delaunay
+
+    from surfopt import evaluate
+
+    gs = GridSurface.from_array(z)
+    vs = v[np.lexsort((v[:, 1], v[:, 0]))]
+    qhull = Delaunay(vs[:, ::-1].astype(float)).simplices
+    assert evaluate(gs, vs, qhull).sse == pytest.approx(sse, rel=1e-6)
+    assert report["sse"] == pytest.approx(evaluate(gs, v).sse, rel=1e-9)
     mesh = trimesh.load(out, process=False)
     surface = read_surface(motorcycle_pfm)
     v, faces = _faces_rc(report, mesh, surface)

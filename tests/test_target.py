@@ -8,7 +8,6 @@ from surfopt import GridSurface
 from surfopt.evaluation.eq1 import evaluate
 from surfopt.exceptions import ParameterError
 from surfopt.optimize import optimize
-from surfopt.optimize.greedy import greedy_insert
 from surfopt.optimize.target import smallest_n
 
 
@@ -41,8 +40,8 @@ def test_rmse_target_smallest_n(surface, model):
 def test_max_error_target_matches_greedy_threshold(surface):
     bound = 0.6 * float(np.abs(surface.z - surface.z.mean()).max())
     r = smallest_n(surface, target_max_error=bound, method="greedy")
-    v, _, _ = greedy_insert(surface, surface.n_valid, max_error=bound)
-    assert r.n_vertices == len(v)  # greedy's threshold stop is its smallest n exactly
+    # (greedy's own threshold stop judges its insertion mesh, whose cocircular ties differ
+    # from the canonical mesh the target is measured on, so the counts need not agree)
     assert _measure(surface, r.n_vertices, method="greedy").max_error <= bound
     assert _measure(surface, r.n_vertices - 1, method="greedy").max_error > bound
 

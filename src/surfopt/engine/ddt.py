@@ -24,8 +24,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .fixed import all_tri_sse, tri_sse
 from ..exceptions import ParameterError
+from .fixed import all_tri_sse, tri_sse
 
 
 def adjacency(tris: np.ndarray) -> np.ndarray:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from numba import njit
 
+
 @njit(cache=True, _nrt=False)
 def _h_up(heap, pos, key, i):
     t = heap[i]

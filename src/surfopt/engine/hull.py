@@ -19,18 +19,26 @@ def _chain(xs, ys, order, out):
     k = 0
     for i in range(n):  # lower chain
         p = order[i]
-        while k >= 2 and _orient(
-            xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p]
-        ) <= 0:
+        while (
+            k >= 2
+            and _orient(
+                xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p]
+            )
+            <= 0
+        ):
             k -= 1
         out[k] = p
         k += 1
     lower = k + 1
     for i in range(n - 2, -1, -1):  # upper chain
         p = order[i]
-        while k >= lower and _orient(
-            xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p]
-        ) <= 0:
+        while (
+            k >= lower
+            and _orient(
+                xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p]
+            )
+            <= 0
+        ):
             k -= 1
         out[k] = p
         k += 1

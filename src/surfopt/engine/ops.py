@@ -19,6 +19,7 @@ from .topology import (
     _set_tri,
 )
 
+
 @njit(cache=True, _nrt=False, inline="always")
 def _tri_corners(s, t):
     """Corners of triangle t (ids and col, row) and which of its edges it owns."""

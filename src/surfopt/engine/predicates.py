@@ -12,6 +12,7 @@ from numba import njit
 
 from .state import TIE
 
+
 @njit(cache=True, _nrt=False)
 def _orient(ax, ay, bx, by, cx, cy):
     """Twice the signed area of (a, b, c); > 0 when counter-clockwise in (x, y). Exact on ints."""

@@ -13,6 +13,7 @@ from .ops import _flush, move_vertex
 from .state import HEAP_N, NV
 from .topology import _insert_as, _locate, _move_geom, _remove_geom, _star
 
+
 @njit(cache=True, _nrt=False)
 def try_move(s, v, r, c, tol):
     """Move v to (r, c) if that lowers the total by more than ``tol``; otherwise undo.

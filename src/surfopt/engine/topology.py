@@ -12,6 +12,7 @@ from .heap import _h_remove
 from .predicates import _incircle_v, _orient
 from .state import EHEAP_N, FREE_N, HEAP_N, MODE, MODE_GEOM, NT, NV, PEND_N, STACK_N
 
+
 @njit(cache=True, _nrt=False, inline="always")
 def _new_tri(s):
     if s.cnt[FREE_N] > 0:

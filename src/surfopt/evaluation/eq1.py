@@ -13,6 +13,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+
 from ..engine import build, check_points, state_hull, state_triangles
 from ..engine.ddt import adjacency
 from ..engine.raster import rasterize

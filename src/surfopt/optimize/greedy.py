@@ -96,6 +96,7 @@ def run_greedy(problem: Problem, variant: str = "max_error", max_error=None, pro
     # Insertion keeps cocircular ties as they come (pydelatin's picks); the mesh reported is
     # the vertex set's one triangulation (surfopt.evaluation.eq1.delaunay).
     tin.canonicalize()
+    history[-1][2] = tin.sse()
     return tin, history
 
 
