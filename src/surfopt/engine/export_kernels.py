@@ -1,12 +1,45 @@
 """numba kernels that decide which triangles of a grid mesh to export (see :mod:`surfopt.mesh`).
 
-Their slow, obvious twins live in ``tests/test_range.py``.
+Their slow, obvious twins live in ``tests/test_range.py``. Triangles are walked by the one
+rasteriser (:mod:`surfopt.engine.raster`).
 """
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
+
+from .raster import span_next, span_start
+
+
+@njit(cache=True)
+def _segment_counts(mask, x0, y0, x1, y1, x2, y2):
+    """Grid points (in the grid, and in ``mask``) on the segment spanned by three collinear
+    points."""
+    H, W = mask.shape
+    ax, ay, bx, by = x0, y0, x0, y0
+    for k in range(1, 3):
+        x, y = (x1, y1) if k == 1 else (x2, y2)
+        if x < ax or (x == ax and y < ay):
+            ax, ay = x, y
+        if x > bx or (x == bx and y > by):
+            bx, by = x, y
+    dx = bx - ax
+    dy = by - ay
+    g = np.gcd(abs(dx), abs(dy))
+    steps = g if g > 0 else 0
+    sx = dx // g if g > 0 else 0
+    sy = dy // g if g > 0 else 0
+    n_in = 0
+    n_mask = 0
+    for i in range(steps + 1):
+        x = ax + i * sx
+        y = ay + i * sy
+        if 0 <= y < H and 0 <= x < W:
+            n_in += 1
+            if mask[y, x]:
+                n_mask += 1
+    return n_in, n_mask
 
 
 @njit(cache=True)
@@ -31,24 +64,32 @@ def triangle_counts(mask, rows, cols, tris):
     out = np.zeros((m, 2), dtype=np.int64)
     for t in range(m):
         a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
-        xa, ya, xb, yb, xc, yc = cols[a], rows[a], cols[b], rows[b], cols[c], rows[c]
-        area = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
-        sgn = 1 if area >= 0 else -1
-        r0 = max(min(ya, yb, yc), 0)
-        r1 = min(max(ya, yb, yc), H - 1)
-        c0 = max(min(xa, xb, xc), 0)
-        c1 = min(max(xa, xb, xc), W - 1)
+        area = (cols[b] - cols[a]) * (rows[c] - rows[a]) - (cols[c] - cols[a]) * (rows[b] - rows[a])
+        if area < 0:
+            b, c = c, b
+        x0, y0, x1, y1, x2, y2 = cols[a], rows[a], cols[b], rows[b], cols[c], rows[c]
+        if area == 0:  # degenerate: the closed triangle is the segment between its extremes
+            n_in, n_mask = _segment_counts(mask, x0, y0, x1, y1, x2, y2)
+            out[t, 0] = n_in
+            out[t, 1] = n_mask
+            continue
         n_in = 0
         n_mask = 0
-        for y in range(r0, r1 + 1):
-            for x in range(c0, c1 + 1):
-                e0 = sgn * ((xb - xa) * (y - ya) - (x - xa) * (yb - ya))
-                e1 = sgn * ((xc - xb) * (y - yb) - (x - xb) * (yc - yb))
-                e2 = sgn * ((xa - xc) * (y - yc) - (x - xc) * (ya - yc))
-                if e0 >= 0 and e1 >= 0 and e2 >= 0:
-                    n_in += 1
-                    if mask[y, x]:
-                        n_mask += 1
+        # The closed triangle: what the rasteriser gives a triangle that owns all its edges,
+        # plus its corners.
+        ylo, yhi, w = span_start(x0, y0, x1, y1, x2, y2, True, True, True, H, W)
+        for y in range(ylo, yhi + 1):
+            lo, hi, w = span_next(x0, y0, x1, y1, x2, y2, y, w)
+            for x in range(max(lo, 0), min(hi, W - 1) + 1):  # corners may be off the grid
+                n_in += 1
+                if mask[y, x]:
+                    n_mask += 1
+        for k in range(3):
+            y, x = (y0, x0) if k == 0 else ((y1, x1) if k == 1 else (y2, x2))
+            if 0 <= y < H and 0 <= x < W:
+                n_in += 1
+                if mask[y, x]:
+                    n_mask += 1
         out[t, 0] = n_in
         out[t, 1] = n_mask
     return out

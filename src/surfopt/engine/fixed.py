@@ -17,6 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .predicates import _orient, ear_ok
 from .raster import tri_setup, tri_sum
 
 
@@ -84,18 +85,13 @@ def tri_worst(z, valid, vmap, vr, vc, vz, a, b, c, h0, h1, h2):
 
 
 @njit(cache=True)
-def _orient3(vr, vc, a, b, c):
-    return (vc[b] - vc[a]) * (vr[c] - vr[a]) - (vc[c] - vc[a]) * (vr[b] - vr[a])
-
-
-@njit(cache=True)
 def removal_cost(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, v, t0, ring, rflag, tris_out):
     """Change of Eq. (1) if vertex v were removed and its star re-triangulated.
 
     The star polygon (v's neighbours in counter-clockwise order; an open chain closed by a hull
-    edge when v is on the hull) is triangulated by ear clipping, taking at each step the ear of
-    least SSE (a data-dependent choice, as the flips would make); the neighbours keep their
-    heights. The removed vertex's own point becomes an ordinary grid point.
+    edge when v is on the hull) is triangulated by ear clipping with the one ear rule of vertex
+    removal (:func:`surfopt.engine.predicates.ear_ok`: the Delaunay criterion, canonical ties,
+    as the engine's own removal); the neighbours keep their heights. The removed vertex's own point becomes an ordinary grid point.
 
     Parameters
     ----------
@@ -157,7 +153,10 @@ def removal_cost(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, v, t0, ring, rflag, 
         t = nxt
         if t == start:
             break
-    if not closed and (k < 3 or _orient3(vr, vc, ring[k - 1], v, ring[0]) != 0):
+    if not closed and (
+        k < 3
+        or _orient(vc[ring[k - 1]], vr[ring[k - 1]], vc[v], vr[v], vc[ring[0]], vr[ring[0]]) != 0
+    ):
         return np.inf, 0  # a hull corner: removing it would shrink the hull
     if valid[vr[v], vc[v]]:
         d = z[vr[v], vc[v]] - vz[v]
@@ -166,45 +165,32 @@ def removal_cost(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, v, t0, ring, rflag, 
     nt = 0
     ok = True
     while k > 3:
-        best = np.inf
-        bj = -1
-        for j in range(k):
-            p, q, r = ring[(j - 1) % k], ring[j], ring[(j + 1) % k]
-            if _orient3(vr, vc, p, q, r) <= 0:
-                continue
-            inside = False
-            for o in range(k):
-                w = ring[o]
-                if w == p or w == q or w == r:
-                    continue
-                if (
-                    _orient3(vr, vc, p, q, w) >= 0
-                    and _orient3(vr, vc, q, r, w) >= 0
-                    and _orient3(vr, vc, r, p, w) >= 0
-                ):
-                    inside = True
+        j = -1
+        for strict in (True, False):
+            for i in range(k):
+                if ear_ok(vr, vc, 1, ring, k, i, strict):
+                    j = i
                     break
-            if inside:
-                continue
-            s, _ = tri_sse(z, valid, vmap, vr, vc, vz, p, q, r, rflag[j], False, rflag[(j - 1) % k])
-            if s < best:
-                best, bj = s, j
-        if bj < 0:
+            if j >= 0:
+                break
+        if j < 0:
             ok = False
             break
-        jp = (bj - 1) % k
-        tris_out[nt, 0], tris_out[nt, 1], tris_out[nt, 2] = ring[jp], ring[bj], ring[(bj + 1) % k]
-        tris_out[nt, 3] = (1 if rflag[bj] else 0) | (4 if rflag[jp] else 0)
+        j1 = (j + 1) % k
+        a, b, c = ring[j], ring[j1], ring[(j + 2) % k]
+        s, _ = tri_sse(z, valid, vmap, vr, vc, vz, a, b, c, rflag[j1], False, rflag[j])
+        tris_out[nt, 0], tris_out[nt, 1], tris_out[nt, 2] = a, b, c
+        tris_out[nt, 3] = (1 if rflag[j1] else 0) | (4 if rflag[j] else 0)
         nt += 1
-        new += best
-        rflag[jp] = False  # the new diagonal ring[jp] -> ring[bj+1] is interior
-        for j in range(bj, k - 1):
-            ring[j] = ring[j + 1]
-            rflag[j] = rflag[j + 1]
+        new += s
+        for i in range(j1, k - 1):  # drop ring vertex b and its edge
+            ring[i] = ring[i + 1]
+            rflag[i] = rflag[i + 1]
         k -= 1
+        rflag[j if j1 > j else j - 1] = False  # the new diagonal a -> c is interior
     if ok:
         p, q, r = ring[0], ring[1], ring[2]
-        if _orient3(vr, vc, p, q, r) <= 0:
+        if _orient(vc[p], vr[p], vc[q], vr[q], vc[r], vr[r]) <= 0:
             ok = False
         else:
             s, _ = tri_sse(z, valid, vmap, vr, vc, vz, p, q, r, rflag[1], rflag[2], rflag[0])

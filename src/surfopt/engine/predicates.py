@@ -19,6 +19,15 @@ def _orient(ax, ay, bx, by, cx, cy):
     return (bx - ax) * (cy - ay) - (by - ay) * (cx - ax)
 
 
+@njit(cache=True, _nrt=False, inline="always")
+def _lift_det(adx, ady, bdx, bdy, cdx, cdy, la, lb, lc):
+    """The in-circle determinant of a, b, c against d (coordinates relative to d) for the
+    liftings la, lb, lc (relative to d's)."""
+    return (
+        la * (bdx * cdy - cdx * bdy) + lb * (cdx * ady - adx * cdy) + lc * (adx * bdy - bdx * ady)
+    )
+
+
 @njit(cache=True, _nrt=False)
 def _incircle(ax, ay, bx, by, cx, cy, dx, dy):
     """> 0 when d is strictly inside the circle through the counter-clockwise a, b, c.
@@ -31,12 +40,10 @@ def _incircle(ax, ay, bx, by, cx, cy, dx, dy):
     bdy = by - dy
     cdx = cx - dx
     cdy = cy - dy
-    ad = adx * adx + ady * ady
-    bd = bdx * bdx + bdy * bdy
-    cd = cdx * cdx + cdy * cdy
-    return (
-        ad * (bdx * cdy - cdx * bdy) + bd * (cdx * ady - adx * cdy) + cd * (adx * bdy - bdx * ady)
-    )
+    return _lift_det(
+        adx, ady, bdx, bdy, cdx, cdy, adx * adx + ady * ady, bdx * bdx + bdy * bdy,
+        cdx * cdx + cdy * cdy,
+    )  # fmt: skip
 
 
 @njit(cache=True, _nrt=False)
@@ -50,26 +57,55 @@ def _cell_weight(r, c):
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def _incircle_v(s, a, b, c, d):
+def incircle_ids(vr, vc, tie, a, b, c, d):
     """In-circle test of vertex d against counter-clockwise a, b, c (> 0: strictly inside).
 
-    In a canonical TIN an exact zero (cocircular) is resolved by lifting each point to
-    ``x^2 + y^2 + eps * w(point)`` with :func:`_cell_weight`: the sign of the ``eps`` term.
+    With ``tie`` (a canonical mesh) an exact zero (cocircular) is resolved by lifting each
+    point to ``x^2 + y^2 + eps * w(point)`` with :func:`_cell_weight`: the sign of the ``eps``
+    term.
     """
-    vr, vc = s.vr, s.vc
     ax, ay, bx, by, cx, cy, dx, dy = vc[a], vr[a], vc[b], vr[b], vc[c], vr[c], vc[d], vr[d]
     det = _incircle(ax, ay, bx, by, cx, cy, dx, dy)
-    if det != 0 or s.cnt[TIE] == 0:
+    if det != 0 or tie == 0:
         return det
     wd = _cell_weight(dy, dx)
-    adx = ax - dx
-    ady = ay - dy
-    bdx = bx - dx
-    bdy = by - dy
-    cdx = cx - dx
-    cdy = cy - dy
-    return (
-        (_cell_weight(ay, ax) - wd) * (bdx * cdy - cdx * bdy)
-        + (_cell_weight(by, bx) - wd) * (cdx * ady - adx * cdy)
-        + (_cell_weight(cy, cx) - wd) * (adx * bdy - bdx * ady)
-    )
+    return _lift_det(
+        ax - dx, ay - dy, bx - dx, by - dy, cx - dx, cy - dy,
+        _cell_weight(ay, ax) - wd, _cell_weight(by, bx) - wd, _cell_weight(cy, cx) - wd,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _incircle_v(s, a, b, c, d):
+    """:func:`incircle_ids` on a state's vertices, with its tie rule."""
+    return incircle_ids(s.vr, s.vc, s.cnt[TIE], a, b, c, d)
+
+
+@njit(cache=True, _nrt=False)
+def ear_ok(vr, vc, tie, P, k, j, strict):
+    """Whether polygon vertices P[j], P[j+1], P[j+2] (cyclic, k of them, counter-clockwise)
+    form a clippable ear: the one ear rule of every vertex removal.
+
+    The ear must turn left; with ``strict`` no other polygon vertex may lie strictly inside its
+    circumcircle (the Delaunay criterion, ties by ``tie`` as :func:`incircle_ids`), otherwise
+    none may lie in the closed triangle (a fallback that exact arithmetic never needs).
+    """
+    a = P[j]
+    b = P[(j + 1) % k]
+    c = P[(j + 2) % k]
+    ax, ay, bx, by, cx, cy = vc[a], vr[a], vc[b], vr[b], vc[c], vr[c]
+    if _orient(ax, ay, bx, by, cx, cy) <= 0:
+        return False
+    for i in range(k - 3):
+        q = P[(j + 3 + i) % k]
+        qx, qy = vc[q], vr[q]
+        if strict:
+            if incircle_ids(vr, vc, tie, a, b, c, q) > 0:
+                return False
+        elif (
+            _orient(ax, ay, bx, by, qx, qy) >= 0
+            and _orient(bx, by, cx, cy, qx, qy) >= 0
+            and _orient(cx, cy, ax, ay, qx, qy) >= 0
+        ):
+            return False
+    return True

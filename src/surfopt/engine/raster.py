@@ -91,7 +91,8 @@ def span_start(x0, y0, x1, y1, x2, y2, i0, i1, i2, H, W):
     """Set up the row walk of a triangle's owned grid points (see :func:`span_next`).
 
     Returns (ylo, yhi, walker): the rows to visit, clipped to the grid, and the state
-    :func:`span_next` steps. At most two edges bound a row from above and two from below;
+    :func:`span_next` steps. Spans are clipped to the columns [0, W - 1] only when an edge
+    leaves them unbounded on that side: corners off the grid's columns need the caller to clip. At most two edges bound a row from above and two from below;
     a horizontal edge the triangle does not own removes its whole row (its top or bottom).
     """
     ylo = min(y0, min(y1, y2))

@@ -9,8 +9,8 @@ from __future__ import annotations
 from numba import njit
 
 from .heap import _h_remove
-from .predicates import _incircle_v, _orient
-from .state import EHEAP_N, FREE_N, HEAP_N, MODE, MODE_GEOM, NT, NV, PEND_N, STACK_N
+from .predicates import _incircle_v, _orient, ear_ok
+from .state import EHEAP_N, FREE_N, HEAP_N, MODE, MODE_GEOM, NT, NV, PEND_N, STACK_N, TIE
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -326,35 +326,6 @@ def _legalize_any(s):
 
 
 @njit(cache=True, _nrt=False)
-def _ear_ok(s, P, k, j, strict):
-    """Whether hole vertices j, j+1, j+2 (cyclic) form a clippable ear.
-
-    The ear must turn left; with ``strict`` no other hole vertex may lie strictly inside its
-    circumcircle (the Delaunay criterion), otherwise none may lie in the closed triangle.
-    """
-    vr, vc = s.vr, s.vc
-    a = P[j]
-    b = P[(j + 1) % k]
-    c = P[(j + 2) % k]
-    ax, ay, bx, by, cx, cy = vc[a], vr[a], vc[b], vr[b], vc[c], vr[c]
-    if _orient(ax, ay, bx, by, cx, cy) <= 0:
-        return False
-    for i in range(k - 3):
-        q = P[(j + 3 + i) % k]
-        qx, qy = vc[q], vr[q]
-        if strict:
-            if _incircle_v(s, a, b, c, q) > 0:
-                return False
-        elif (
-            _orient(ax, ay, bx, by, qx, qy) >= 0
-            and _orient(bx, by, cx, cy, qx, qy) >= 0
-            and _orient(cx, cy, ax, ay, qx, qy) >= 0
-        ):
-            return False
-    return True
-
-
-@njit(cache=True, _nrt=False)
 def _remove_geom(s, v):
     """Detach vertex v and fill the hole of its star with Delaunay triangles.
 
@@ -397,12 +368,12 @@ def _remove_geom(s, v):
     while k > 3:
         j = -1
         for i in range(k):
-            if _ear_ok(s, P, k, i, True):
+            if ear_ok(s.vr, s.vc, s.cnt[TIE], P, k, i, True):
                 j = i
                 break
         if j < 0:  # cannot happen in exact arithmetic; the flips below repair the choice
             for i in range(k):
-                if _ear_ok(s, P, k, i, False):
+                if ear_ok(s.vr, s.vc, s.cnt[TIE], P, k, i, False):
                     j = i
                     break
         j1 = (j + 1) % k

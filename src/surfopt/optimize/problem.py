@@ -6,8 +6,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import ConvexHull, QhullError
 
+from ..engine.hull import convex_hull
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 
@@ -38,12 +38,8 @@ def hull_points(valid: np.ndarray) -> np.ndarray:
     cand = np.unique(np.concatenate([np.c_[rows, first], np.c_[rows, last]]), axis=0)
     if len(cand) < 3:
         return cand.astype(np.int64)
-    try:
-        hull = ConvexHull(cand[:, ::-1].astype(np.float64))
-        idx = np.sort(hull.vertices)
-    except QhullError:  # all on one line: the extreme points are enough
-        idx = np.unique([np.lexsort(cand.T[::-1])[0], np.lexsort(cand.T[::-1])[-1]])
-    pts = cand[idx]
+    # On one line, convex_hull gives the two extreme points, which are enough.
+    pts = cand[np.sort(convex_hull(cand[:, 0], cand[:, 1]))]
     return pts[np.lexsort((pts[:, 1], pts[:, 0]))].astype(np.int64)
 
 

@@ -18,7 +18,7 @@ can only lower Eq. (1), so the result is never worse than either alone from the 
 
 ``in_loop`` (seconds) also moves the selection under that model, instead of only polishing the
 method's selection at the end: repeated exchanges remove the vertices whose removal costs least
-(their star re-triangulated by least-SSE ear clipping, neighbours' heights kept:
+(their star re-triangulated by the engine's Delaunay ear clipping, neighbours' heights kept:
 :func:`surfopt.engine.fixed.removal_cost`) and insert the worst point of the triangles of
 largest SSE, the model is re-fitted (Delaunay -> flips <-> heights), and the exchange is kept
 only when Eq. (1) went down; otherwise the batch is halved and, at one pair, the pair is put on
