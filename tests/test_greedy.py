@@ -12,6 +12,7 @@ import surfopt
 from conftest import random_surface
 from naive import assert_delaunay, naive_owned, naive_residual
 from surfopt.engine import Tin
+from surfopt.evaluation.eq1 import same_triangles
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize import registry
@@ -180,7 +181,7 @@ def test_max_error_threshold_stops_at_the_first_mesh_below_it():
         assert len(v) == k0
         np.testing.assert_array_equal(v, tin.vertices_rc()[:k0])
         assert errs[k0] <= thr
-        assert surfopt.evaluate(s, v, tris).sse == surfopt.evaluate(s, v).sse
+        assert same_triangles(tris, surfopt.evaluate(s, v).triangles)
     solve = registry.get("greedy")
     r = solve(Problem(s, 400), rng=None, termination=Termination(), max_error=1e9)
     assert len(r.vertices_rc) == 4 and r.info["stopped_early"]

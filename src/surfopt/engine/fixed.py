@@ -49,7 +49,7 @@ def tri_sse(z, valid, vmap, vr, vc, vz, a, b, c, h0, h1, h2):
     if (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0) <= 0:
         return 0.0, 0
     s, n, _, _, _ = tri_sum(
-        z, valid, x0, y0, vz[a], x1, y1, vz[b], x2, y2, vz[c], i0, i1, i2, np.empty((0, 0))
+        z, valid, x0, y0, vz[a], x1, y1, vz[b], x2, y2, vz[c], i0, i1, i2, np.empty((0, 0)), False
     )
     return s, n
 
@@ -79,7 +79,7 @@ def tri_worst(z, valid, vmap, vr, vc, vz, a, b, c, h0, h1, h2):
     if (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0) <= 0:
         return -1.0, -1, -1
     _, _, best, br, bc = tri_sum(
-        z, valid, x0, y0, vz[a], x1, y1, vz[b], x2, y2, vz[c], i0, i1, i2, np.empty((0, 0))
+        z, valid, x0, y0, vz[a], x1, y1, vz[b], x2, y2, vz[c], i0, i1, i2, np.empty((0, 0)), True
     )
     return best, br, bc
 

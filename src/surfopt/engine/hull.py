@@ -63,7 +63,8 @@ def convex_hull(rows, cols) -> np.ndarray:
     n = len(r)
     if n < 3:
         return np.lexsort((r, c))[: max(n, 0)].astype(np.int64)
-    order = np.lexsort((r, c)).astype(np.int64)
+    rr = r - r.min()
+    order = np.argsort(c * (int(rr.max()) + 1) + rr).astype(np.int64)  # by (col, row)
     out = np.empty(2 * n + 1, np.int64)
     h = _chain(c, r, order, out)
     if h < 3:  # on one line: the extreme points

@@ -100,7 +100,22 @@ def _sse_all(s, empty):
         if s.tv[3 * t] >= 0:
             a, b, c, x0, y0, x1, y1, x2, y2, i0, i1, i2 = _tri_corners(s, t)
             ssum, _, _, _, _ = tri_sum(
-                s.z, s.valid, x0, y0, s.vz[a], x1, y1, s.vz[b], x2, y2, s.vz[c], i0, i1, i2, empty
+                s.z,
+                s.valid,
+                x0,
+                y0,
+                s.vz[a],
+                x1,
+                y1,
+                s.vz[b],
+                x2,
+                y2,
+                s.vz[c],
+                i0,
+                i1,
+                i2,
+                empty,
+                False,
             )
             total += ssum
     return total
@@ -165,6 +180,13 @@ def add_vertex_raw(s, r, c):
     s.vz[v] = s.z[r, c]
     s.vmap[r * s.z.shape[1] + c] = v
     return v
+
+
+@njit(cache=True, _nrt=False)
+def add_vertices(s, rows, cols):
+    """:func:`add_vertex_raw` of each point (the hull polygon before :func:`init_fan`)."""
+    for i in range(rows.shape[0]):
+        add_vertex_raw(s, rows[i], cols[i])
 
 
 @njit(cache=True, _nrt=False)

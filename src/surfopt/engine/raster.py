@@ -201,7 +201,7 @@ def span_next(x0, y0, x1, y1, x2, y2, y, walker):
 
 
 @njit(cache=True, _nrt=False, inline="always")
-def tri_sum(z, valid, x0, y0, z0, x1, y1, z1, x2, y2, z2, i0, i1, i2, resid):
+def tri_sum(z, valid, x0, y0, z0, x1, y1, z1, x2, y2, z2, i0, i1, i2, resid, track):
     """Squared residuals of the valid grid points a triangle owns, and its worst point.
 
     Parameters
@@ -215,6 +215,9 @@ def tri_sum(z, valid, x0, y0, z0, x1, y1, z1, x2, y2, z2, i0, i1, i2, resid):
     resid : ndarray of shape (H, W) or (0, 0), float64
         Output: the signed residual ``z - plane`` at every owned valid point (skipped when
         empty).
+    track : bool
+        Find the worst point (pass a constant: the pixel loop is compiled without it when
+        False, and then worst, wr, wc stay -1).
 
     Returns
     -------
@@ -246,11 +249,12 @@ def tri_sum(z, valid, x0, y0, z0, x1, y1, z1, x2, y2, z2, i0, i1, i2, resid):
                 npts += 1
                 if want:
                     resid[uy, x] = d
-                ad = abs(d)
-                if ad > best:
-                    best = ad
-                    br = y
-                    bc = x
+                if track:
+                    ad = abs(d)
+                    if ad > best:
+                        best = ad
+                        br = y
+                        bc = x
     return ssum, npts, best, br, bc
 
 
@@ -291,11 +295,14 @@ def rasterize(z, valid, vr, vc, vz, tris, hull, per_tri, resid):
 
     Returns
     -------
+    total : float
+        The sum of ``per_tri``, in triangle order (as :func:`surfopt.engine.sse_all` sums it).
     max_abs : float
         Largest abs residual over the owned valid points (0 if none).
     owned : int
         Valid points owned by the triangles.
     """
+    total = 0.0
     max_abs = 0.0
     owned = 0
     for t in range(tris.shape[0]):
@@ -307,13 +314,14 @@ def rasterize(z, valid, vr, vc, vz, tris, hull, per_tri, resid):
         if (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0) <= 0:
             continue
         ssum, npts, worst, _, _ = tri_sum(
-            z, valid, x0, y0, vz[a], x1, y1, vz[b], x2, y2, vz[c], i0, i1, i2, resid
+            z, valid, x0, y0, vz[a], x1, y1, vz[b], x2, y2, vz[c], i0, i1, i2, resid, True
         )
         per_tri[t] = ssum
+        total += ssum
         owned += npts
         if worst > max_abs:
             max_abs = worst
-    return max_abs, owned
+    return total, max_abs, owned
 
 
 @njit(cache=True)

@@ -13,7 +13,7 @@ import numpy as np
 from ..exceptions import ParameterError
 from .hull import convex_hull
 from .ops import (
-    add_vertex_raw,
+    add_vertices,
     greedy_run,
     hilbert_keys,
     init_fan,
@@ -29,10 +29,11 @@ from .state import MODE_GEOM, MODE_MAX_ERROR, MODE_SSE, NT, NV, TIE, TinState, a
 
 
 def check_points(shape, points_rc, valid=None, name="points_rc") -> np.ndarray:
-    """Validate grid points for a triangulation: (n >= 3, 2) integers, in the grid, distinct,
-    on valid cells (when ``valid`` is given). Returns them as (n, 2) int64.
+    """Validate grid points for a triangulation: (n >= 3, 2) integers, in the grid, on valid
+    cells (when ``valid`` is given). Returns them as (n, 2) int64.
 
-    Collinear points are caught by :func:`build_into`. Raises ParameterError naming ``name``.
+    Repeated and collinear points are caught by :func:`build_into` (the insertion sees them at
+    no extra cost). Raises ParameterError naming ``name``.
     """
     v = np.asarray(points_rc)
     if v.ndim != 2 or v.shape[1] != 2 or v.shape[0] < 3:
@@ -47,17 +48,14 @@ def check_points(shape, points_rc, valid=None, name="points_rc") -> np.ndarray:
         raise ParameterError(f"{name}: points outside the {H}x{W} grid")
     if valid is not None and not valid[r, c].all():
         raise ParameterError(f"{name}: points on no-data cells")
-    key = np.sort(r * W + c)
-    if (key[1:] == key[:-1]).any():
-        raise ParameterError(f"{name}: repeated grid points")
     return v
 
 
 def build_into(s, pts, name="points_rc"):
-    """Triangulate distinct grid points ``pts`` (n, 2) into the empty state ``s``.
+    """Triangulate grid points ``pts`` (n, 2) int64 into the empty state ``s``.
 
     Returns (order, h): state vertex i is ``pts[order[i]]``; the first h are the hull's strict
-    corners. Raises ParameterError when the points lie on one line.
+    corners. Raises ParameterError when the points lie on one line or repeat.
     """
     rows = np.ascontiguousarray(pts[:, 0])
     cols = np.ascontiguousarray(pts[:, 1])
@@ -71,19 +69,21 @@ def build_into(s, pts, name="points_rc"):
     # shaped on the way (fewer flips than row-major order); deterministic.
     hilbert_keys(rows, cols, keys)
     keys[hull] = -1  # the corners sort first, and are dropped: they go in hull order
-    order = np.concatenate((hull, np.argsort(keys, kind="stable")[h:]))
+    # Distinct points have distinct keys (only the corners' -1s tie, and they are dropped).
+    order = np.concatenate((hull, np.argsort(keys)[h:]))
     r_in = rows[order]
     c_in = cols[order]
-    for i in range(h):
-        add_vertex_raw(s, r_in[i], c_in[i])
+    add_vertices(s, r_in[:h], c_in[:h])
     init_fan(s, np.arange(h, dtype=np.int64))
     got = insert_points(s, r_in[h:], c_in[h:])
-    if got < 0:  # cannot happen for distinct points inside their own hull
-        raise RuntimeError(f"triangulation failed at point {pts[order[h - got - 1]]}")
+    if got < 0:  # the point is already a vertex (every point is inside its own hull)
+        raise ParameterError(
+            f"{name}: repeated grid points, e.g. {pts[order[h - got - 1]].tolist()}"
+        )
     return order, h
 
 
-def build(surface, points_rc, *, canonical=True, name="points_rc"):
+def build(surface, points_rc, *, canonical=True, name="points_rc", checked=False):
     """The Delaunay triangulation of grid points in an evaluation-only state (MODE_GEOM).
 
     Parameters
@@ -94,6 +94,8 @@ def build(surface, points_rc, *, canonical=True, name="points_rc"):
         geometry is built).
     canonical : bool
         Break cocircular ties canonically (the default; the triangulation of the vertex set).
+    checked : bool
+        ``points_rc`` is already an (n, 2) int64 array that :func:`check_points` accepted.
 
     Returns
     -------
@@ -101,7 +103,7 @@ def build(surface, points_rc, *, canonical=True, name="points_rc"):
     order : ndarray of shape (n,), int64
         State vertex i is input point ``order[i]``.
     """
-    pts = check_points(surface.shape, points_rc, None, name)
+    pts = points_rc if checked else check_points(surface.shape, points_rc, None, name)
     s = allocate(surface.z, surface.valid, len(pts), MODE_GEOM, canonical)
     order, _ = build_into(s, pts, name)
     return s, order

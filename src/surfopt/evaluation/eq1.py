@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine import build, check_points, state_hull, state_triangles
+from ..engine import build, check_points, sse_all, state_hull, state_triangles
 from ..engine.ddt import adjacency
 from ..engine.raster import rasterize
 from ..exceptions import ParameterError
@@ -147,7 +147,7 @@ def evaluate(
         if vz.shape != (len(v),) or not np.isfinite(vz).all():
             raise ParameterError(f"vertices_z: must hold {len(v)} finite heights")
     if triangles is None:
-        st, order = build(surface, v, name="vertices_rc")
+        st, order = build(surface, v, name="vertices_rc", checked=True)
         tris = state_triangles(st)
         hull = state_hull(st)
         vr, vc, vz_in = st.vr, st.vc, vz[order]
@@ -167,7 +167,9 @@ def evaluate(
         back = None
     per_tri = np.empty(len(tris))
     resid = np.full(surface.shape, np.nan) if error_map else np.empty((0, 0))
-    max_abs, owned = rasterize(surface.z, surface.valid, vr, vc, vz_in, tris, hull, per_tri, resid)
+    total, max_abs, owned = rasterize(
+        surface.z, surface.valid, vr, vc, vz_in, tris, hull, per_tri, resid
+    )
     # Each vertex a triangle uses owns its own point (error 0 with the grid's heights).
     used = np.zeros(len(v), dtype=bool)
     used[tris.ravel()] = True
@@ -175,7 +177,7 @@ def evaluate(
         used = used[np.argsort(back)]
     on = used & surface.valid[v[:, 0], v[:, 1]]
     d = surface.z[v[on, 0], v[on, 1]] - vz[on]
-    total = float(per_tri.sum()) + float(d @ d)
+    total = float(total) + float(d @ d)  # in triangle order, as sse() sums it
     if len(d):
         max_abs = max(float(max_abs), float(np.abs(d).max()))
         if error_map:
@@ -207,12 +209,6 @@ def sse(surface: GridSurface, vertices_rc) -> float:
     float
     """
     v = check_points(surface.shape, vertices_rc, surface.valid, "vertices_rc")
-    st, _ = build(surface, v, name="vertices_rc")
-    tris = state_triangles(st)
-    per_tri = np.empty(len(tris))
-    rasterize(surface.z, surface.valid, st.vr, st.vc, st.vz, tris, state_hull(st), per_tri, _NO_MAP)
+    st, _ = build(surface, v, name="vertices_rc", checked=True)
     # As evaluate() sums it (the vertex points add exactly 0 with the grid's heights).
-    return float(per_tri.sum()) + 0.0
-
-
-_NO_MAP = np.empty((0, 0))
+    return float(sse_all(st)) + 0.0
