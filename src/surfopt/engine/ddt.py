@@ -264,9 +264,10 @@ class Ddt:
     ----------
     surface : GridSurface
     vertices_rc : ndarray of shape (n, 2), int
-        Distinct grid points.
+        Distinct grid points, the vertices.
     triangles : ndarray of shape (m, 3), int
-        A planar triangulation of them (any orientation; made counter-clockwise).
+        Any planar triangulation of those vertices, either orientation (turned to
+        counter-clockwise).
     vertices_z : ndarray of shape (n,), float64, optional
         Vertex heights (default: the grid's).
 

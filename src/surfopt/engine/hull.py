@@ -8,40 +8,34 @@ from numba import njit
 from .predicates import _orient
 
 
+@njit(cache=True, inline="always")
+def _push(xs, ys, out, k, floor, p):
+    """Append point p to the chain ``out[:k]``, first dropping points that do not turn
+    strictly left (never below ``floor``); returns the new length."""
+    while (
+        k >= floor
+        and _orient(xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p])
+        <= 0
+    ):
+        k -= 1
+    out[k] = p
+    return k + 1
+
+
 @njit(cache=True)
 def _chain(xs, ys, order, out):
     """Andrew's monotone chain over points sorted by (x, y); strict corners only.
 
-    Writes point indices counter-clockwise in (x, y) into ``out`` (shape (n + 1,)) and returns
-    their count (< 3 when the points lie on one line).
+    Writes point indices counter-clockwise in (x, y) into ``out`` (shape (2 n + 1,)) and
+    returns their count (< 3 when the points lie on one line).
     """
     n = order.shape[0]
     k = 0
     for i in range(n):  # lower chain
-        p = order[i]
-        while (
-            k >= 2
-            and _orient(
-                xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p]
-            )
-            <= 0
-        ):
-            k -= 1
-        out[k] = p
-        k += 1
+        k = _push(xs, ys, out, k, 2, order[i])
     lower = k + 1
     for i in range(n - 2, -1, -1):  # upper chain
-        p = order[i]
-        while (
-            k >= lower
-            and _orient(
-                xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p]
-            )
-            <= 0
-        ):
-            k -= 1
-        out[k] = p
-        k += 1
+        k = _push(xs, ys, out, k, lower, order[i])
     return k - 1  # the last point is the first again
 
 

@@ -11,7 +11,7 @@ from numba import njit
 
 from .ops import _flush, move_vertex
 from .state import HEAP_N, NV
-from .topology import _insert_as, _locate, _move_geom, _remove_geom, _star
+from .topology import _insert_as, _locate, _move_geom, _remove_geom, star_of
 
 
 @njit(cache=True, _nrt=False)
@@ -42,7 +42,6 @@ def relocate_pass(s, order, dr, dc, tol_rel, max_steps, max_trials):
 
     Returns (trials, accepted, delta).
     """
-    H, W = s.z.shape
     trials = 0
     acc = 0
     total = 0.0
@@ -54,9 +53,7 @@ def relocate_pass(s, order, dr, dc, tol_rel, max_steps, max_trials):
             for k in range(dr.shape[0]):
                 r = s.vr[v] + dr[k]
                 c = s.vc[v] + dc[k]
-                if r < 0 or r >= H or c < 0 or c >= W:
-                    continue
-                if not s.valid[r, c] or s.vmap[r * W + c] >= 0:
+                if not _free_cell(s, r, c):
                     continue
                 trials += 1
                 st, d = try_move(s, v, r, c, tol_rel * abs(s.tot[0]))
@@ -86,9 +83,7 @@ def _enqueue(queue, inq, qh, v):
 @njit(cache=True, _nrt=False)
 def _neighbours(s, v, out):
     """The vertices joined to v by an edge, into ``out``; returns their count."""
-    cap = s.ring.shape[0] // 4
-    buf = s.ring[:cap]
-    n, on_hull = _star(s, v, buf)
+    buf, n, on_hull = star_of(s, v)
     for i in range(n):
         e = buf[i]
         out[i] = s.tv[e - e % 3 + (e + 1) % 3]
@@ -99,11 +94,36 @@ def _neighbours(s, v, out):
     return n
 
 
+@njit(cache=True, _nrt=False, inline="always")
+def _kept(s, v, r0, c0, m, nb, queue, inq, qh, log, logn):
+    """After a kept move of v from (r0, c0): log it (when ``log`` has rows) and queue v, its
+    old neighbours ``nb[:m]`` and its new ones (``nb`` is overwritten)."""
+    if log.shape[0] > 0:
+        log[logn[0], 0] = v
+        log[logn[0], 1] = r0
+        log[logn[0], 2] = c0
+        logn[0] += 1
+    for i in range(m):
+        _enqueue(queue, inq, qh, nb[i])
+    m = _neighbours(s, v, nb)
+    for i in range(m):
+        _enqueue(queue, inq, qh, nb[i])
+    _enqueue(queue, inq, qh, v)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _free_cell(s, r, c):
+    """Whether grid point (r, c) is in the grid, valid and not a vertex (a move target)."""
+    H, W = s.z.shape
+    if r < 0 or r >= H or c < 0 or c >= W:
+        return False
+    return s.valid[r, c] and s.vmap[r * W + c] < 0
+
+
 @njit(cache=True, _nrt=False)
 def _relocate_q(s, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, log, logn):
     """:func:`relocate_queue`, also appending each kept move (v, old row, old col) to ``log``
     (shape (k, 3); ``logn[0]`` entries used) while there is room."""
-    H, W = s.z.shape
     n = queue.shape[0]
     trials = 0
     acc = 0
@@ -121,9 +141,7 @@ def _relocate_q(s, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, log, logn):
             c0 = s.vc[v]
             r = r0 + dr[k]
             c = c0 + dc[k]
-            if r < 0 or r >= H or c < 0 or c >= W:
-                continue
-            if not s.valid[r, c] or s.vmap[r * W + c] >= 0:
+            if not _free_cell(s, r, c):
                 continue
             if logn[0] >= log.shape[0] and log.shape[0] > 0:
                 qh[1] = 0  # the log is full: stop, so that everything stays undoable
@@ -135,17 +153,7 @@ def _relocate_q(s, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, log, logn):
             if st == 1:
                 acc += 1
                 total += d
-                if log.shape[0] > 0:
-                    log[logn[0], 0] = v
-                    log[logn[0], 1] = r0
-                    log[logn[0], 2] = c0
-                    logn[0] += 1
-                for i in range(m):
-                    _enqueue(queue, inq, qh, nb[i])
-                m = _neighbours(s, v, nb)
-                for i in range(m):
-                    _enqueue(queue, inq, qh, nb[i])
-                _enqueue(queue, inq, qh, v)
+                _kept(s, v, r0, c0, m, nb, queue, inq, qh, log, logn)
                 break
     return trials, acc, total
 
@@ -183,7 +191,6 @@ def ils_batch(
 
     Returns (iterations, improved, trials, delta).
     """
-    H, W = s.z.shape
     trials = 0
     improved = 0
     total = 0.0
@@ -211,25 +218,14 @@ def ils_batch(
             c0 = s.vc[v]
             r = r0 + kick_dr[b, j]
             c = c0 + kick_dc[b, j]
-            if r < 0 or r >= H or c < 0 or c >= W:
-                continue
-            if not s.valid[r, c] or s.vmap[r * W + c] >= 0:
+            if not _free_cell(s, r, c):
                 continue
             mm = _neighbours(s, v, nb)
             if _move_geom(s, v, r, c) < 0:
                 continue
             _flush(s)
             trials += 1
-            log[logn[0], 0] = v
-            log[logn[0], 1] = r0
-            log[logn[0], 2] = c0
-            logn[0] += 1
-            for i in range(mm):
-                _enqueue(queue, inq, qh, nb[i])
-            mm = _neighbours(s, v, nb)
-            for i in range(mm):
-                _enqueue(queue, inq, qh, nb[i])
-            _enqueue(queue, inq, qh, v)
+            _kept(s, v, r0, c0, mm, nb, queue, inq, qh, log, logn)
         tr, _, _ = _relocate_q(
             s, dr, dc, tol_rel, max_trials - trials, queue, inq, qh, nb, log, logn
         )

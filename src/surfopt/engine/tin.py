@@ -11,20 +11,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import ParameterError
+from . import ops
 from .hull import convex_hull
-from .ops import (
-    add_vertices,
-    greedy_run,
-    hilbert_keys,
-    init_fan,
-    insert_at,
-    insert_points,
-    legalize_all,
-    mark_owned,
-    move_vertex,
-    remove_vertex,
-    resum,
-)
 from .state import MODE_GEOM, MODE_MAX_ERROR, MODE_SSE, NT, NV, TIE, TinState, allocate
 
 
@@ -67,15 +55,15 @@ def build_into(s, pts, name="points_rc"):
     keys = np.empty(n, np.int64)
     # Along a Hilbert curve: each point lands next to the last one, and the mesh stays well
     # shaped on the way (fewer flips than row-major order); deterministic.
-    hilbert_keys(rows, cols, keys)
+    ops.hilbert_keys(rows, cols, keys)
     keys[hull] = -1  # the corners sort first, and are dropped: they go in hull order
     # Distinct points have distinct keys (only the corners' -1s tie, and they are dropped).
     order = np.concatenate((hull, np.argsort(keys)[h:]))
     r_in = rows[order]
     c_in = cols[order]
-    add_vertices(s, r_in[:h], c_in[:h])
-    init_fan(s, np.arange(h, dtype=np.int64))
-    got = insert_points(s, r_in[h:], c_in[h:])
+    ops.add_vertices(s, r_in[:h], c_in[:h])
+    ops.init_fan(s, np.arange(h, dtype=np.int64))
+    got = ops.insert_points(s, r_in[h:], c_in[h:])
     if got < 0:  # the point is already a vertex (every point is inside its own hull)
         raise ParameterError(
             f"{name}: repeated grid points, e.g. {pts[order[h - got - 1]].tolist()}"
@@ -183,7 +171,7 @@ class Tin:
         so the mesh becomes the one :func:`delaunay` gives the vertex set."""
         s = self.state
         s.cnt[TIE] = 1
-        legalize_all(s)
+        ops.legalize_all(s)
 
     def copy(self) -> Tin:
         """An independent copy (the surface arrays are shared, read-only)."""
@@ -232,7 +220,7 @@ class Tin:
 
     def sse(self) -> float:
         """Eq. (1) of the current mesh, summed afresh over the triangles."""
-        return float(resum(self.state))
+        return float(ops.resum(self.state))
 
     def max_error(self) -> float:
         """Largest abs error over the valid grid points (0 when all are vertices)."""
@@ -243,7 +231,7 @@ class Tin:
     def owner_counts(self) -> np.ndarray:
         """(H, W) int64: how many triangles own each grid point (vertices: 0). For tests."""
         counts = np.zeros(self.surface.shape, dtype=np.int64)
-        mark_owned(self.state, counts)
+        ops.mark_owned(self.state, counts)
         return counts
 
     def vertex_at(self, r: int, c: int) -> int:
@@ -264,7 +252,7 @@ class Tin:
     def remove(self, v: int) -> float:
         """Remove vertex v (the last vertex takes its id); returns the SSE change."""
         self._check_vertex(v)
-        code = int(remove_vertex(self.state, int(v)))
+        code = int(ops.remove_vertex(self.state, int(v)))
         if code == -1:
             raise ParameterError(f"vertex {v} is a corner of the hull and cannot be removed")
         if code == -2:
@@ -276,7 +264,7 @@ class Tin:
         self._check_vertex(v)
         if not (0 <= r < self.surface.shape[0] and 0 <= c < self.surface.shape[1]):
             raise ParameterError(f"point ({r}, {c}) is outside the grid")
-        code = int(move_vertex(self.state, int(v), int(r), int(c)))
+        code = int(ops.move_vertex(self.state, int(v), int(r), int(c)))
         why = {
             -1: f"point ({r}, {c}) is already a vertex",
             -2: f"vertex {v} is fixed",
@@ -297,7 +285,7 @@ class Tin:
             raise ParameterError(f"point ({r}, {c}) is outside the grid")
         if not self.surface.valid[r, c]:
             raise ParameterError(f"point ({r}, {c}) is a no-data cell")
-        v = int(insert_at(self.state, int(r), int(c)))
+        v = int(ops.insert_at(self.state, int(r), int(c)))
         if v < 0:
             why = {-1: "is already a vertex", -3: "exceeds the capacity", -4: "is outside the hull"}
             raise ParameterError(f"point ({r}, {c}) {why.get(v, 'cannot be inserted')}")
@@ -306,4 +294,4 @@ class Tin:
     def run(self, n: int, max_error: float | None = None) -> int:
         """Greedy insertion until ``n`` vertices (or ``max_error`` reached); returns the count."""
         stop = -1.0 if max_error is None else float(max_error)
-        return int(greedy_run(self.state, int(min(n, len(self.state.vr))), stop))
+        return int(ops.greedy_run(self.state, int(min(n, len(self.state.vr))), stop))

@@ -76,6 +76,25 @@ def _push_edge(s, e):
 
 
 @njit(cache=True, _nrt=False, inline="always")
+def _around(tv, a):
+    """Half-edge a's triangle: its first slot a0, the next two half-edges al, ar, and the
+    vertices p0 opposite a, pr where a starts, pl where it ends."""
+    a0 = a - a % 3
+    al = a0 + (a + 1) % 3
+    ar = a0 + (a + 2) % 3
+    return a0, al, ar, tv[ar], tv[a], tv[al]
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def star_of(s, v):
+    """The half-edges leaving v (:func:`_star`) in the first quarter of ``s.ring``:
+    (buffer, count, on_hull)."""
+    buf = s.ring[: s.ring.shape[0] // 4]
+    n, on_hull = _star(s, v, buf)
+    return buf, n, on_hull
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def _flip_if_illegal(s, a):
     """Flip half-edge a's edge if the opposite vertex is strictly inside the circumcircle.
 
@@ -86,15 +105,10 @@ def _flip_if_illegal(s, a):
     b = he[a]
     if b < 0:
         return False
-    a0 = a - a % 3
+    a0, al, ar, p0, pr, pl = _around(tv, a)
     b0 = b - b % 3
-    al = a0 + (a + 1) % 3
-    ar = a0 + (a + 2) % 3
     bl = b0 + (b + 2) % 3
     br = b0 + (b + 1) % 3
-    p0 = tv[ar]
-    pr = tv[a]
-    pl = tv[al]
     p1 = tv[bl]
     if _incircle_v(s, p0, pr, pl, p1) <= 0:
         return False
@@ -138,12 +152,7 @@ def _legalize_all(s):
 def _split_edge(s, pn, a):
     """Insert vertex pn lying strictly inside half-edge a (of a hull or an interior edge)."""
     tv, he = s.tv, s.he
-    a0 = a - a % 3
-    al = a0 + (a + 1) % 3
-    ar = a0 + (a + 2) % 3
-    p0 = tv[ar]
-    pr = tv[a]
-    pl = tv[al]
+    a0, al, ar, p0, pr, pl = _around(tv, a)
     hal = he[al]
     har = he[ar]
     b = he[a]
@@ -400,9 +409,7 @@ def _remove_geom(s, v):
 @njit(cache=True, _nrt=False)
 def _relabel(s, u, v):
     """Give vertex u the id v (slot v is detached): copy its data and rename it in its star."""
-    cap = s.ring.shape[0] // 4
-    buf = s.ring[:cap]
-    n, _ = _star(s, u, buf)
+    buf, n, _ = star_of(s, u)
     for i in range(n):
         s.tv[buf[i]] = v
     s.vr[v] = s.vr[u]

@@ -83,13 +83,9 @@ def lsq_heights(surface: GridSurface, vertices_rc, triangles, *, hull=None) -> n
 
     Parameters
     ----------
-    surface : GridSurface
-    vertices_rc : ndarray of shape (n, 2), int
-        Distinct grid points.
-    triangles : ndarray of shape (m, 3), int
-        A planar triangulation of them (e.g. :func:`surfopt.evaluation.eq1.delaunay`).
-    hull : ndarray of shape (m, 3), bool, optional
-        Hull edges (see :func:`normal_equations`).
+    surface, vertices_rc, triangles, hull
+        As :func:`normal_equations` (the triangles e.g. from
+        :func:`surfopt.evaluation.eq1.delaunay`).
 
     Returns
     -------
