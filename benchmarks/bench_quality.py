@@ -61,6 +61,14 @@ def surfaces():
     return out
 
 
+def qhull_sse(s, v):
+    """Eq. (1) of the points on Qhull's Delaunay triangulation (its own cocircular tie-break)."""
+    from scipy.spatial import Delaunay
+
+    v = v[np.lexsort((v[:, 1], v[:, 0]))]
+    return surfopt.evaluate(s, v, Delaunay(v[:, ::-1].astype(np.float64)).simplices).sse
+
+
 def real_pydelatin(s, n):
     r = surfopt.optimize(s, n, method="pydelatin")
     return r.sse
@@ -93,7 +101,7 @@ def main():
         r = surfopt.optimize(s, n, method="ega", seed=args.seed, time_limit=args.time_limit, **opts)
         dt = time.perf_counter() - t0
         e = surfopt.evaluate(s, r.vertices_rc, r.triangles).sse
-        e_q = surfopt.evaluate(s, r.vertices_rc).sse
+        e_q = qhull_sse(s, r.vertices_rc)
         assert r.n_vertices == n
         ratios.append(e / e_max)
         shape = f"{s.shape[0]}x{s.shape[1]}"
