@@ -612,7 +612,7 @@ def test_hilbert_keys_match_the_reference_and_walk_unit_steps():
 # ----------------------------------------------------------------------------- evaluation only
 
 
-def evaluate_points(s, v, return_triangles=False):
+def engine_evaluation(s, v, return_triangles=False):
     """The evaluator on the engine's triangulation (what surfopt.sse runs)."""
     ev = evaluate(s, v)
     return (ev.sse, ev.triangles) if return_triangles else ev.sse
@@ -641,7 +641,7 @@ def test_evaluate_points_is_delaunay_and_matches_the_evaluator(seed, H, W, n, ho
     flat = np.flatnonzero(valid)
     pick = rng.choice(flat, size=min(n, len(flat)), replace=False)
     v = np.c_[pick // W, pick % W]
-    sse, tris = evaluate_points(s, v, return_triangles=True)
+    sse, tris = engine_evaluation(s, v, return_triangles=True)
     assert tris.shape[1] == 3 and len(np.unique(tris)) == len(v)  # every vertex is used
     assert_delaunay(v, tris)
     p = v[tris][:, :, ::-1].astype(float)  # (x, y)
@@ -652,7 +652,7 @@ def test_evaluate_points_is_delaunay_and_matches_the_evaluator(seed, H, W, n, ho
     assert area2.sum() == pytest.approx(hull_area2(v), rel=1e-12)  # a tiling of the hull
     ref = evaluate(s, v, tris)
     assert sse == pytest.approx(ref.sse, rel=1e-9, abs=1e-12)
-    assert sse == pytest.approx(evaluate_points(s, v[::-1]), rel=1e-9, abs=1e-12)
+    assert sse == pytest.approx(engine_evaluation(s, v[::-1]), rel=1e-9, abs=1e-12)
     # Vertex ownership: with vertex heights 1 above the grid, the evaluator counts each
     # vertex's point once (error 1); the kernel leaves them to the vertices (error 0 there).
     st, order = _tin.build(s, v)
@@ -681,18 +681,18 @@ def test_evaluate_points_on_the_full_grid_hull_and_bad_input():
     s = plane_free_surface(rng, 20, 24)
     v = hull_points(s.valid)
     v = np.unique(np.concatenate([v, [[5, 5], [10, 0], [0, 7], [19, 12], [7, 23]]]), axis=0)
-    sse, tris = evaluate_points(s, v, return_triangles=True)
+    sse, tris = engine_evaluation(s, v, return_triangles=True)
     assert sse == pytest.approx(evaluate(s, v, tris).sse, rel=1e-9)
     on_border = (v[:, 0] % 19 == 0) | (v[:, 1] % 23 == 0)
     assert len(tris) == 2 * len(v) - 2 - on_border.sum()  # Euler, points on the hull count
     plane = GridSurface.from_array(np.add.outer(0.5 * np.arange(6.0), np.arange(7.0)))
-    assert evaluate_points(plane, [[0, 0], [0, 6], [5, 0], [5, 6], [2, 3]]) < 1e-24
+    assert engine_evaluation(plane, [[0, 0], [0, 6], [5, 0], [5, 6], [2, 3]]) < 1e-24
     with pytest.raises(ParameterError, match="repeated"):
-        evaluate_points(s, [[0, 0], [0, 4], [0, 4], [4, 0]])
+        engine_evaluation(s, [[0, 0], [0, 4], [0, 4], [4, 0]])
     with pytest.raises(ParameterError, match="one line"):
-        evaluate_points(s, [[0, 0], [2, 2], [4, 4]])
+        engine_evaluation(s, [[0, 0], [2, 2], [4, 4]])
     with pytest.raises(ParameterError, match="outside"):
-        evaluate_points(s, [[0, 0], [0, 4], [20, 0]])
+        engine_evaluation(s, [[0, 0], [0, 4], [20, 0]])
     holes = GridSurface.from_array(np.where(np.eye(6, dtype=bool), np.nan, 1.0))
     with pytest.raises(ParameterError, match="no-data"):
-        evaluate_points(holes, [[0, 0], [0, 4], [4, 1]])
+        engine_evaluation(holes, [[0, 0], [0, 4], [4, 1]])
