@@ -630,7 +630,7 @@ def hull_area2(verts):
     [(0, 30, 40, 60, False, False), (1, 25, 25, 80, True, False), (2, 33, 21, 40, False, True),
      (3, 40, 40, 200, True, True), (4, 12, 9, 4, False, False)],
 )  # fmt: skip
-def test_evaluate_points_is_delaunay_and_matches_the_evaluator(seed, H, W, n, holes, lattice):
+def test_the_evaluator_builds_a_delaunay_mesh_and_owns_each_point_once(seed, H, W, n, holes, lattice):
     rng = np.random.default_rng(seed)
     s = plane_free_surface(rng, H, W, holes=holes)
     valid = s.valid.copy()
@@ -676,7 +676,7 @@ def test_evaluate_points_is_delaunay_and_matches_the_evaluator(seed, H, W, n, ho
         assert counts.max() == 1
 
 
-def test_evaluate_points_on_the_full_grid_hull_and_bad_input():
+def test_the_evaluator_on_the_full_grid_hull_and_bad_input():
     rng = np.random.default_rng(9)
     s = plane_free_surface(rng, 20, 24)
     v = hull_points(s.valid)
