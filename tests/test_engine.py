@@ -630,7 +630,9 @@ def hull_area2(verts):
     [(0, 30, 40, 60, False, False), (1, 25, 25, 80, True, False), (2, 33, 21, 40, False, True),
      (3, 40, 40, 200, True, True), (4, 12, 9, 4, False, False)],
 )  # fmt: skip
-def test_the_evaluator_builds_a_delaunay_mesh_and_owns_each_point_once(seed, H, W, n, holes, lattice):
+def test_the_evaluator_builds_a_delaunay_mesh_and_owns_each_point_once(
+    seed, H, W, n, holes, lattice
+):
     rng = np.random.default_rng(seed)
     s = plane_free_surface(rng, H, W, holes=holes)
     valid = s.valid.copy()
