@@ -208,3 +208,18 @@ def test_a_vertex_set_has_one_sse_whatever_the_method(method, options):
     # ... and whatever the points' order.
     perm = np.random.default_rng(0).permutation(len(res.vertices_rc))
     assert surfopt.sse(s, res.vertices_rc[perm]) == res.sse
+
+
+def test_refine_with_lsq_heights_keeps_the_one_triangulation():
+    from surfopt.optimize import optimize
+    from surfopt.workflows.paper import function_surface
+
+    s = function_surface(30)
+    res = optimize(s, 60, method="uniform", heights="lsq")
+    assert res.vertices_z is not None
+    assert tri_set(res.vertices_rc, res.triangles) == tri_set(
+        res.vertices_rc, delaunay(res.vertices_rc)
+    )
+    ev = evaluate(s, res.vertices_rc, vertices_z=res.vertices_z)
+    assert ev.sse == pytest.approx(res.sse, rel=1e-9)
+    assert ev.sse <= surfopt.sse(s, res.vertices_rc)  # least-squares heights never worse
