@@ -52,7 +52,9 @@ def test_refine_and_finalize_return_new_results_and_leave_the_method_s_alone(sur
     problem = Problem(surface, 50)
     solve = registry.get("greedy")
     raw = solve(problem, rng=None, termination=Termination())
-    raw.vertices_rc = raw.vertices_rc[::-1].copy()  # finalize must sort a copy, not this
+    # finalize must sort a copy, not this (the triangles follow the reversed order)
+    raw.vertices_rc = raw.vertices_rc[::-1].copy()
+    raw.triangles = len(raw.vertices_rc) - 1 - raw.triangles
     before = copy.deepcopy(raw)
     fin = finalize(problem, raw)
     ref = refine(problem, fin, "ddt", "lsq", in_loop=0.2)

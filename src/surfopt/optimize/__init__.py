@@ -11,7 +11,7 @@ import time
 
 import numpy as np
 
-from ..evaluation.eq1 import delaunay, evaluate
+from ..evaluation.eq1 import evaluate, same_triangles
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 from . import registry
@@ -153,18 +153,20 @@ def finalize(problem: Problem, result: Result) -> Result:
     rank[order] = np.arange(len(order))
     v = v[order]
     vz = None if result.vertices_z is None else np.asarray(result.vertices_z, float)[order]
-    if result.triangles is None or len(result.triangles) == 0:
-        tris = delaunay(v)
-    else:
+    # The vertex set's one triangulation, measured the one way, unless the method's mesh is
+    # another triangulation (data-dependent flips).
+    ev = evaluate(problem.surface, v, vertices_z=vz)
+    if result.triangles is not None and len(result.triangles):
         tris = rank[np.asarray(result.triangles, dtype=np.int64)]
-    ev = evaluate(problem.surface, v, tris, vertices_z=vz)
+        if not same_triangles(tris, ev.triangles):
+            ev = evaluate(problem.surface, v, tris, vertices_z=vz)
     history = [list(h) for h in result.history]
     if not history or history[-1][2] != ev.sse:
         history.append([int(result.evaluations), float(result.seconds), ev.sse])
     return dataclasses.replace(
         result,
         vertices_rc=v,
-        triangles=tris,
+        triangles=ev.triangles,
         vertices_z=vz,
         sse=ev.sse,
         history=history,

@@ -6,7 +6,7 @@ vertices. Two relaxations keep the mesh a fold-free height field with exactly th
 vertices, and lower Eq. (1) at the same n:
 
 ``triangulation="ddt"``
-    Edge flips that lower the SSE (:mod:`surfopt._ddt`, Dyn-Levin-Rippa), started from
+    Edge flips that lower the SSE (:mod:`surfopt.engine.ddt`, Dyn-Levin-Rippa), started from
     Delaunay.
 ``heights="lsq"``
     Vertex heights solving the least-squares problem on the triangulation
@@ -33,7 +33,7 @@ import time
 
 import numpy as np
 
-from .._ddt import Ddt
+from ..engine.ddt import Ddt
 from ..evaluation.eq1 import delaunay
 from ..exceptions import ParameterError
 from .budget import Termination

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ... import _tin
+from ... import engine as _tin
 from ..oax import OAX
 from .individual import Individual
 

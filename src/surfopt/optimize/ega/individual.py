@@ -6,7 +6,7 @@ from collections import namedtuple
 
 import numpy as np
 
-from ..._tin import Tin
+from ...engine import Tin
 
 #: A move must gain more than this fraction of the total SSE to be kept.
 TOL_REL = 1e-12
@@ -34,7 +34,7 @@ class Individual:
 
     Parameters
     ----------
-    tin : surfopt._tin.Tin
+    tin : surfopt.engine.Tin
         Built with ``canonical=True``, so the mesh depends on the point set only.
     origin : str
         Where it came from (``"greedy sse 1"``, ``"oax"``), for the report.
@@ -50,7 +50,7 @@ class Individual:
 
     @property
     def queue(self):
-        """Work-queue arrays of :func:`surfopt._tin.relocate_queue` (made on first use)."""
+        """Work-queue arrays of :func:`surfopt.engine.search.relocate_queue` (made on first use)."""
         if self._queue is None:
             cap = len(self.tin.state.vr)
             self._queue = _Queue(
