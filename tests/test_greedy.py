@@ -10,13 +10,14 @@ from scipy.spatial import Delaunay
 
 import surfopt
 from conftest import random_surface
-from surfopt._tin import Tin
+from naive import assert_delaunay, naive_owned, naive_residual
+from surfopt.engine import Tin
+from surfopt.evaluation.eq1 import same_triangles
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize import registry
 from surfopt.optimize.greedy import greedy_insert
 from surfopt.optimize.problem import Problem, Termination, hull_points
-from test_tin import assert_delaunay, naive_owned, naive_residual
 
 # ----------------------------------------------------------------------------- naive greedy
 
@@ -218,8 +219,13 @@ def test_max_error_threshold_stops_at_the_first_mesh_below_it():
         k0 = max(k for k in ks if k > 30 and errs[k] < min(errs[j] for j in ks if j < k) - 1e-9)
         thr = 0.5 * (errs[k0] + min(errs[j] for j in ks if j < k0))
         v, tris, _ = greedy_insert(s, 400, variant, max_error=thr)
+        # Insertion stops at the first of its meshes below the threshold (pydelatin's rule);
+        # the mesh reported is the vertex set's canonical triangulation, whose cocircular
+        # ties may differ from the insertion mesh's (and so its max error, slightly).
         assert len(v) == k0
-        assert surfopt.evaluate(s, v, tris).max_error <= thr
+        np.testing.assert_array_equal(v, tin.vertices_rc()[:k0])
+        assert errs[k0] <= thr
+        assert same_triangles(tris, surfopt.evaluate(s, v).triangles)
     solve = registry.get("greedy")
     r = solve(Problem(s, 400), rng=None, termination=Termination(), max_error=1e9)
     assert len(r.vertices_rc) == 4 and r.info["stopped_early"]

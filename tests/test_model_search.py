@@ -181,7 +181,7 @@ def test_cli_positions_free_report_and_mesh(tmp_path):
     np.save(tmp_path / "z.npy", z)
     out, rep = tmp_path / "m.obj", tmp_path / "r.json"
     res = run_cli("convert", tmp_path / "z.npy", "-o", out, "-n", 30, "--positions", "free",
-                  "--time-limit", 1.5, "--report", rep)  # fmt: skip
+                  "--max-evaluations", 3000, "--report", rep)  # fmt: skip
     assert res.exit_code == 0, res.output
     r = json.loads(rep.read_text())
     v = np.array(r["vertices_rc"], float)

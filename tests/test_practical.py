@@ -8,7 +8,8 @@ import pytest
 
 import surfopt
 from conftest import random_surface
-from surfopt._tin import Tin
+from naive import assert_delaunay, assert_regular
+from surfopt.engine import Tin
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize.budget import Termination
@@ -18,8 +19,6 @@ from surfopt.optimize.ega.practical import Practical
 from surfopt.optimize.greedy import greedy_insert
 from surfopt.optimize.oax import OAX, orthogonal_array
 from surfopt.optimize.problem import Problem, hull_points
-from test_engine import assert_regular
-from test_tin import assert_delaunay
 
 
 def smooth_surface(seed, H=26, W=30):

@@ -29,7 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-from .._ddt import adjacency
+from ..engine.ddt import adjacency
 from ..exceptions import ParameterError
 from . import _model_kernels as K
 
@@ -308,3 +308,24 @@ def model_search(surface, vertices_rc, triangles, vertices_z=None, *, positions=
         v = np.rint(v).astype(np.int64)
     h = mm.h.copy() if lsq else None
     return v, mm.triangles(), h, mm.sse(), stats
+
+
+_WARMED = []
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) the kernels on a tiny mesh, once per process, so
+    that a time-bounded search does not spend its budget on compilation."""
+    if _WARMED:
+        return
+    _WARMED.append(True)
+    from ..evaluation.eq1 import delaunay
+    from ..grid import GridSurface
+
+    rng = np.random.default_rng(0)
+    s = GridSurface.from_array(rng.normal(size=(12, 12)).cumsum(0))
+    v = np.array([[0, 0], [0, 11], [11, 0], [11, 11], [4, 5], [7, 3], [6, 8], [3, 9]])
+    t = delaunay(v)
+    for positions, heights in (("grid", "grid"), ("grid", "lsq"), ("free", "lsq")):
+        model_search(s, v, t, positions=positions, heights=heights, seconds=None,
+                     max_trials=200)  # fmt: skip

@@ -199,7 +199,7 @@ def mesh_tile(task: MeshTask) -> TileMesh:
 def tin_triangulation(surface: GridSurface, vertices_rc: np.ndarray):
     """The engine's Delaunay triangulation of ``vertices_rc`` (all kept, even collinear ones on
     the hull), vertices row-major sorted."""
-    from .._tin import Tin
+    from ..engine import Tin
 
     tin = Tin(surface, vertices_rc)
     v = tin.vertices_rc()
