@@ -196,3 +196,18 @@ def test_cli_positions_free_report_and_mesh(tmp_path):
     # a plain .npy grid: x = col, y = row in grid units (unit spacing, origin 0)
     assert np.allclose(np.sort(xyz[:, 0]), np.sort(v[:, 1]), atol=1e-6)
     assert np.allclose(np.sort(xyz[:, 2]), np.sort(h), atol=1e-6)
+
+
+def test_cli_quality_best_is_free_positions(tmp_path):
+    import json
+
+    from conftest import run_cli
+
+    np.save(tmp_path / "z.npy", np.random.default_rng(9).normal(size=(24, 26)).cumsum(0))
+    rep = tmp_path / "r.json"
+    res = run_cli("convert", tmp_path / "z.npy", "-o", tmp_path / "m.ply", "-n", 20,
+                  "--quality", "best", "--max-evaluations", 1000, "--report", rep)  # fmt: skip
+    assert res.exit_code == 0, res.output
+    info = json.loads(rep.read_text())["info"]["refine"]
+    assert info["positions"] == "free" and info["triangulation"] == "ddt"
+    assert info["heights"] == "lsq" and info["sse_loop"] <= info["sse_polished"]

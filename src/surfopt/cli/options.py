@@ -45,10 +45,24 @@ def budget_options(fn):
     )(fn)
 
 
+#: ``--quality best`` without a budget: the whole run's time limit (the method gets
+#: :data:`surfopt.optimize.refine.METHOD_SHARE` of it, the model search the rest).
+BEST_TIME_LIMIT = 10.0
+
+
 def model_options(fn):
     """Beyond the paper's model: --triangulation, --heights, --in-loop, --positions, --target-rmse,
     --target-max-error (part of :func:`budget_options`)."""
     return _compose(
+        click.option(
+            "--quality",
+            type=click.Choice(["default", "best"]),
+            default="default",
+            show_default=True,
+            help="best: the lowest-error combination measured (benchmarks/bench_vs_cgal.py): "
+            "--positions free (vertices off the grid, ddt, lsq, a search under that model), "
+            f"--time-limit {BEST_TIME_LIMIT:g} unless a budget is given.",
+        ),
         click.option(
             "--triangulation",
             type=click.Choice(["delaunay", "ddt"]),
@@ -309,6 +323,12 @@ def convert_options(params: dict, **extra):
         **{k: params.pop(k) for k in EXPORT_OPTION_NAMES if k in params},
     )
     method_options = {}
+    if params.pop("quality", "default") == "best":
+        # --positions free implies ddt, lsq and the loop; an explicit budget is kept.
+        if params.get("positions") in (None, "grid"):
+            params["positions"] = "free"
+        if params.get("time_limit") is None and params.get("max_evaluations") is None:
+            params["time_limit"] = BEST_TIME_LIMIT
     preset = params.pop("preset", None)
     if preset is not None:
         if (params.get("method") or "ega") != "ega":
