@@ -211,3 +211,30 @@ def test_cli_quality_best_is_free_positions(tmp_path):
     info = json.loads(rep.read_text())["info"]["refine"]
     assert info["positions"] == "free" and info["triangulation"] == "ddt"
     assert info["heights"] == "lsq" and info["sse_loop"] <= info["sse_polished"]
+
+
+@pytest.mark.parametrize("free", [False, True])
+def test_local_updates_match_a_full_remeasure(free):
+    """After many kept moves, flips and height steps, the incrementally kept per-triangle SSE is
+    what re-rasterising every triangle gives (no drift of the local bookkeeping)."""
+    from surfopt.optimize.model_search import _D8, FREE_STEPS, GRID_STEPS
+
+    rng = np.random.default_rng(10)
+    s = GridSurface.from_array(random_surface(rng, 36, 36))
+    v = random_selection(rng, s.valid, 50)
+    tris, h, _, _ = fit_model(s, v, None)
+    mm = ModelMesh(s, v, tris, h)
+    start = mm.sse()
+    kept = 0
+    for _ in range(3):
+        order = rng.permutation(np.flatnonzero(mm.movable))
+        steps = FREE_STEPS if free else GRID_STEPS
+        tr, k, fl, done = mm.relocate(order, steps, _D8, integer=not free, min_area=1e-3 * free)
+        kept += k
+        mm.sweep_heights()
+    assert kept > 0
+    incremental = mm.t_sse.copy()
+    after = mm.sse()
+    mm.remeasure()
+    assert np.allclose(incremental, mm.t_sse, rtol=1e-9, atol=1e-9 * start)
+    assert after < start
