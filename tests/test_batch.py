@@ -144,14 +144,30 @@ def test_find_inputs_skips_hidden_unknown_and_the_output_folder(tmp_path):
 
 def test_output_names_mirror_and_resolve_clashes():
     names = B.output_names(["a/x.npy", "a/x.png", "b/y.tif", "overview.npy"], "obj", True)
-    assert names["b/y.tif"] == {"mesh": "b/y.obj", "report": "b/y.json", "picture": "b/y.png"}
-    assert names["a/x.npy"]["mesh"] == "a/x.npy.obj" and names["a/x.png"]["mesh"] == "a/x.png.obj"
-    assert names["overview.npy"]["picture"] == "overview.npy.png"  # overview.png is the batch's
-    assert B.output_names(["overview.npy"])["overview.npy"]["mesh"] == "overview.ply"
+    # an OBJ's texture is y.png, so the picture takes another name
+    assert names["b/y.tif"] == {
+        "mesh": ["b/y.obj"],
+        "report": "b/y.json",
+        "picture": "b/y.picture.png",
+        "error_map": None,
+        "companions": ["b/y.prj", "b/y.mtl", "b/y.png"],
+    }
+    assert names["a/x.npy"]["mesh"] == ["a/x.npy.obj"]
+    assert names["a/x.png"]["mesh"] == ["a/x.png.obj"]
+    # overview.png is the batch's: the texture may not take it
+    assert names["overview.npy"]["companions"][-1] == "overview.npy.png"
+    assert B.output_names(["overview.npy"])["overview.npy"]["mesh"] == ["overview.ply"]
+    assert B.output_names(["overview.npy"], "ply", True)["overview.npy"]["picture"] == (
+        "overview.npy.png"
+    )
+    many = B.output_names(["d/a.tif"], "ply,glb,terrain", error_maps=True)["d/a.tif"]
+    assert many["mesh"] == ["d/a.ply", "d/a.glb", "d/a.terrain"]
+    assert many["error_map"] == "d/a.error.tif" and many["companions"] == ["d/a.prj"]
+    assert B.output_names(["a.tif"], ["terrain"])["a.tif"]["companions"] == []  # no .prj
     with pytest.raises(ParameterError, match="both write"):
         B.output_names(["a.npy", "a.png", "a.npy.npy"])
     with pytest.raises(ParameterError, match="--format"):
-        B.output_names(["a.npy"], "stl")
+        B.output_names(["a.npy"], "fbx")
 
 
 def test_options_hash_tracks_what_shapes_the_output():

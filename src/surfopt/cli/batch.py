@@ -6,7 +6,13 @@ import sys
 
 import click
 
-from .options import budget_options, convert_options, importer_options, output_options
+from .options import (
+    budget_options,
+    convert_options,
+    importer_options,
+    output_options,
+    shape_options,
+)
 
 
 @click.command()
@@ -21,15 +27,30 @@ from .options import budget_options, convert_options, importer_options, output_o
     help="Glob of the inputs, relative to IN_DIR (default: every file an importer reads).",
 )
 @click.option(
+    "-f",
     "--format",
     "fmt",
-    type=click.Choice(["ply", "obj"]),
-    default="ply",
-    show_default=True,
-    help="Mesh format of every output.",
+    multiple=True,
+    metavar="FMT[,FMT...]",
+    help="Mesh format(s) of every input: ply obj stl glb gltf terrain; repeat the option or "
+    "list them (ply,glb) to write each [default: ply].",
 )
-@click.option("--ascii", is_flag=True, help="ASCII PLY instead of binary.")
+@click.option("--ascii", is_flag=True, help="ASCII PLY / STL instead of binary.")
 @click.option("--pictures", is_flag=True, help="Also write each input's PNG picture.")
+@click.option(
+    "--color-pattern",
+    default=None,
+    metavar="TEMPLATE",
+    help="Each input's colour image (convert's --color), relative to the input's folder: "
+    "{stem} is its name without extension, {name} its name (e.g. '{stem}_rgb.png'). "
+    "Those images are not inputs.",
+)
+@click.option(
+    "--error-maps",
+    is_flag=True,
+    help="Also write each input's signed error raster, NAME.error.tif (georeferenced like a "
+    "GeoTIFF input).",
+)
 @click.option(
     "--baselines",
     is_flag=True,
@@ -49,6 +70,7 @@ from .options import budget_options, convert_options, importer_options, output_o
     "--retry-failed", is_flag=True, help="Retry inputs that failed before, though unchanged."
 )
 @importer_options
+@shape_options
 @output_options
 def batch(
     in_dir,
@@ -57,6 +79,8 @@ def batch(
     fmt,
     ascii,
     pictures,
+    color_pattern,
+    error_maps,
     baselines,
     workers,
     scheduler,
@@ -77,6 +101,8 @@ def batch(
     Examples:
       surfopt batch scans/ -o meshes/ -n 2000 --method uniform
       surfopt batch scans/ -o meshes/ --fraction 0.01 --pattern '*.png' --workers 4
+      surfopt batch dems/ -o tiles/ -n 5000 -f ply,glb --origin auto --error-maps
+      surfopt batch depth/ -o meshes/ -n 2000 --kind range -f obj --color-pattern '{stem}_rgb.png'
       surfopt batch /shared/scans -o /shared/meshes -n 2000 --scheduler tcp://head:8786
     """
     from ..workflows.batch import run_batch
@@ -87,9 +113,11 @@ def batch(
         in_dir,
         output_dir,
         options,
-        fmt=fmt,
+        fmt=list(fmt) or ["ply"],
         pattern=pattern,
         pictures=pictures,
+        color_pattern=color_pattern,
+        error_maps=error_maps,
         workers=workers,
         scheduler=scheduler,
         force=force,

@@ -66,11 +66,14 @@ def convert(
 
 
 def summary_line(report: dict) -> str:
-    """One human line: what was written and how good it is."""
+    """One human line: what was written, how good it is and why the optimizer stopped
+    (the report's ``stopped_by``: stalled, time_limit, max_evaluations, completed, ...)."""
     out = report["output"]
     out = out if isinstance(out, str) else " + ".join(out)
+    why = report.get("stopped_by")
     return (
         f"{out}: {report['n_vertices']} vertices, {report['faces_exported']} faces, "
         f"SSE {report['sse']:.6g}, RMSE {report['rmse']:.4g}, max error {report['max_error']:.4g} "
-        f"({report['kind']} input, {report['method']}, {report['seconds_total']:.1f} s)"
+        f"({report['kind']} input, {report['method']}, {report['seconds_total']:.1f} s"
+        + (f", {why})" if why else ")")
     )

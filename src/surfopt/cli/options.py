@@ -197,8 +197,8 @@ EXTRA_IMPORTER_OPTIONS: list[str] = [
 EXPORT_OPTION_NAMES = ("max_nodata", "max_depth_jump", "origin", "solid", "color", "error_map")
 
 
-def export_options(fn):
-    """--origin, --solid, --color, --error-map (``ExportOptions``)."""
+def shape_options(fn):
+    """--origin, --solid: the export options that apply to every input alike (``batch`` too)."""
     return _compose(
         click.option(
             "--origin",
@@ -214,6 +214,13 @@ def export_options(fn):
             metavar="BASE",
             help="Watertight print solid: walls down to a flat base BASE below the lowest point.",
         ),
+    )(fn)
+
+
+def export_options(fn):
+    """--origin, --solid, --color, --error-map (``ExportOptions``)."""
+    return _compose(
+        shape_options,
         click.option(
             "--color",
             default=None,

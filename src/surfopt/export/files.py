@@ -10,12 +10,16 @@ Two guarantees, for every command:
   its target, syncs, and only then renames them all; when anything fails the temporaries are
   removed and the files already renamed are put back as they were.
 
-A reader never sees a partial file: a killed run leaves at most ``.NAME.*.part`` temporaries.
+A reader never sees a partial file: a killed run leaves at most ``.NAME.*.part`` temporaries
+(and ``.NAME.*.old.part`` backups), which the next :func:`write_outputs` to ``NAME`` removes
+(:func:`clean_leftovers`). Every temporary is held under an exclusive ``flock`` while its
+writer lives, so a leftover is told from a live writer's file without reading the clock.
 """
 
 from __future__ import annotations
 
 import os
+import stat
 import tempfile
 from pathlib import Path
 
@@ -161,18 +165,86 @@ def check_not_inputs(outputs, inputs) -> None:
             seen.setdefault(k, ("output", o))
 
 
-def _write_part(p: Path, data: bytes) -> str:
+def _lock(fd: int) -> None:
+    """Hold an exclusive ``flock`` on ``fd`` (released when it is closed or the process dies);
+    a no-op where there is no ``flock``."""
+    try:
+        import fcntl
+
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except (ImportError, OSError):
+        pass
+
+
+def _write_part(p: Path, data: bytes, held: list) -> str:
+    """Write ``data`` to a new temporary beside ``p``; its fd stays open and locked in ``held``
+    (closed by the caller when all is done) so that :func:`clean_leftovers` leaves it alone."""
     fd, tmp = tempfile.mkstemp(prefix=_part_prefix(p.name), suffix=PART_SUFFIX, dir=p.parent)
     try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
+        _lock(fd)
+        held.append(fd)
+        view = memoryview(data)
+        while view:
+            view = view[os.write(fd, view) :]
+        os.fsync(fd)
         os.chmod(tmp, 0o644)
     except BaseException:
         _unlink(tmp)
         raise
     return tmp
+
+
+def clean_leftovers(path) -> list[Path]:
+    """Remove the temporaries a killed write to ``path`` left beside it: ``.NAME.*.part``
+    (unfinished new bytes) and ``.NAME.*.old.part`` (a hard link to a replaced version, kept
+    until all outputs were renamed).
+
+    A leftover is removed only when no living process holds it: every writer keeps an
+    exclusive ``flock`` on its temporaries until it is done, so a concurrent write to the same
+    name keeps its files. Without ``flock`` (some network file systems) nothing is removed.
+
+    Returns
+    -------
+    list of Path
+        The files removed.
+    """
+    try:
+        import fcntl
+    except ImportError:
+        return []
+    p = Path(os.fspath(path))
+    folder = p.parent if str(p.parent) else Path(".")
+    prefix = _part_prefix(p.name)
+    try:
+        names = [n for n in os.listdir(folder) if n.startswith(prefix) and n.endswith(PART_SUFFIX)]
+    except OSError:
+        return []
+    removed = []
+    for name in names:
+        middle = name[len(prefix) : -len(PART_SUFFIX)]
+        if middle.endswith(".old"):
+            middle = middle[: -len(".old")]
+        if len(middle) != 8 or "." in middle:  # not one of mkstemp's names for this target
+            continue
+        q = folder / name
+        try:
+            fd = os.open(q, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0))
+        except OSError:
+            continue
+        try:
+            if not stat.S_ISREG(os.fstat(fd).st_mode):
+                continue
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:  # held by a live writer, or no flock here: keep it
+                continue
+            os.unlink(q)
+            removed.append(q)
+        except OSError:
+            pass
+        finally:
+            os.close(fd)
+    return removed
 
 
 def _unlink(path) -> None:
@@ -221,17 +293,20 @@ def write_outputs(files: dict, *, inputs=()) -> list[Path]:
     for p, _ in items:
         check_writable(p)
     check_not_inputs([p for p, _ in items], inputs)
+    for p, _ in items:
+        clean_leftovers(p)  # of a run killed while writing these names
     parts: dict[Path, str] = {}
     backups: dict[Path, str | None] = {}
     done: list[Path] = []
+    held: list[int] = []  # fds of our temporaries, locked until the end (clean_leftovers)
     current = None
     try:
         for p, data in items:
             current = p
-            parts[p] = _write_part(p, data)
+            parts[p] = _write_part(p, data, held)
         for p, _ in items:
             current = p
-            backups[p] = _backup(p)
+            backups[p] = _backup(p, held)
             os.replace(parts[p], p)
             del parts[p]
             done.append(p)
@@ -255,6 +330,9 @@ def write_outputs(files: dict, *, inputs=()) -> list[Path]:
             why = exc.strerror or str(exc)
             raise WriteError(current, f"cannot be written ({why}); no output was written") from exc
         raise
+    finally:
+        for fd in held:
+            os.close(fd)
     for old in backups.values():
         if old is not None:
             _unlink(old)
@@ -263,8 +341,9 @@ def write_outputs(files: dict, *, inputs=()) -> list[Path]:
     return [p for p, _ in items]
 
 
-def _backup(p: Path) -> str | None:
-    """A hard link to the file now at ``p`` (to put back if a later rename fails), or None."""
+def _backup(p: Path, held: list) -> str | None:
+    """A hard link to the file now at ``p`` (to put back if a later rename fails), or None.
+    It is opened and locked in ``held`` like the temporaries."""
     if not p.is_file():
         return None
     fd, tmp = tempfile.mkstemp(
@@ -276,6 +355,12 @@ def _backup(p: Path) -> str | None:
         os.link(p, tmp)
     except OSError:  # no hard links here: the old file cannot be restored, only replaced
         return None
+    try:
+        fd = os.open(tmp, os.O_RDONLY)
+    except OSError:
+        return tmp
+    _lock(fd)
+    held.append(fd)
     return tmp
 
 
@@ -295,16 +380,30 @@ def write_atomic(path, data: bytes) -> Path:
 
 
 def export(mesh, path, *, ascii: bool = False) -> Path:
-    """Write ``mesh`` to ``path``, the format chosen by the extension (.ply or .obj), atomically.
+    """Write ``mesh`` to ``path``, the format chosen by the extension (``MESH_WRITERS``: .ply
+    .obj .stl .glb .gltf .terrain), with its companion files, all or none.
+
+    A textured OBJ ``out.obj`` also gets ``out.mtl`` and the texture ``out.png`` beside it;
+    the three are committed together by :func:`write_outputs`.
 
     Parameters
     ----------
     mesh : trimesh.Trimesh
     path : str or os.PathLike
     ascii : bool
-        ASCII PLY instead of binary (OBJ is always text).
+        ASCII PLY / STL instead of binary (OBJ is always text).
+
+    Returns
+    -------
+    Path
+        ``path`` (the companions, when any, sit beside it).
     """
     from .mesh import MESH_WRITERS
 
     p = check_writable(path, tuple(MESH_WRITERS))
-    return write_atomic(p, MESH_WRITERS[p.suffix.lower()](mesh, ascii=ascii))
+    data = MESH_WRITERS[p.suffix.lower()](mesh, ascii=ascii, name=p.name)
+    if not isinstance(data, dict):
+        return write_atomic(p, data)
+    files = {p: data.pop(p.name)}
+    files.update({p.parent / name: blob for name, blob in data.items()})
+    return write_outputs(files)[0]

@@ -61,7 +61,10 @@ class ConvertOptions:
 
     def budget(self, n_valid: int) -> int:
         """The vertex count for a surface with ``n_valid`` valid points (with a target and no
-        -n / --fraction: ``n_valid``, the cap of the search)."""
+        -n / --fraction: ``n_valid``, the cap of the search).
+
+        ``--fraction`` gives ``round(fraction * n_valid)`` as it is, also below 3:
+        :func:`checked_budget` says what that n is short of."""
         if self.has_target and self.n is None and self.fraction is None:
             return n_valid
         if (self.n is None) == (self.fraction is None):
@@ -71,7 +74,7 @@ class ConvertOptions:
         f = float(self.fraction)
         if not (np.isfinite(f) and 0 < f <= 1):
             raise ParameterError(f"--fraction must be in (0, 1], got {self.fraction}")
-        return max(3, int(round(f * n_valid)))
+        return int(round(f * n_valid))
 
 
 def input_files(input_path, options: ConvertOptions) -> list[Path]:
@@ -115,10 +118,21 @@ def checked_budget(input_path, surface, options: ConvertOptions) -> int:
     InputError
         When -n / --fraction cannot be met on this surface (too many, or fewer than its hull).
     """
-    from ..optimize.problem import Problem
+    from ..optimize.problem import Problem, hull_points
 
     try:
         n = options.budget(surface.n_valid)
+        if options.fraction is not None and options.n is None:
+            Problem(surface, surface.n_valid)  # the surface's own problems first
+            k = len(hull_points(surface.valid))
+            if n < k:
+                raise InputError(
+                    input_path,
+                    f"--fraction {options.fraction:g} of its {surface.n_valid} valid points "
+                    f"gives n = {n}, below the {k} hull points needed to cover the valid region "
+                    f"(its convex hull); use --fraction {_fraction_for(k, surface.n_valid)} or "
+                    f"more, or -n {k}",
+                )
         Problem(surface, n)
     except ParameterError as exc:
         if options.n is None and options.fraction is None:
@@ -131,6 +145,15 @@ def checked_budget(input_path, surface, options: ConvertOptions) -> int:
             )
         raise InputError(input_path, msg) from None
     return n
+
+
+def _fraction_for(k: int, n_valid: int) -> str:
+    """The shortest decimal fraction f with ``round(f * n_valid) >= k``."""
+    for digits in range(1, 12):
+        f = float(f"{k / n_valid:.{digits}g}")
+        if round(f * n_valid) >= k:
+            return f"{f:g}"
+    return f"{k / n_valid:.12g}"
 
 
 def convert(
@@ -152,7 +175,8 @@ def convert(
     ----------
     input_path : str or Path
     output_path : str or Path, or a list of them
-        Output ``.ply`` and/or ``.obj`` (the same mesh in each).
+        Output meshes, by extension (:data:`surfopt.export.MESH_WRITERS`; the same mesh in
+        each).
     options : ConvertOptions
     report_path : str or Path, optional
         JSON report destination.
@@ -166,7 +190,42 @@ def convert(
     dict
         The report (also when no report file is written).
     """
-    from ..export import check_writable, companion_paths, write_outputs
+    from ..export import write_outputs
+
+    report, files, inputs = convert_files(
+        input_path,
+        output_path,
+        options,
+        report_path=report_path,
+        picture_path=picture_path,
+        progress=progress,
+    )
+    write_outputs(files, inputs=inputs)
+    return report
+
+
+def convert_files(
+    input_path,
+    output_path,
+    options: ConvertOptions,
+    *,
+    report_path=None,
+    picture_path=None,
+    progress=None,
+) -> tuple[dict, dict, list]:
+    """:func:`convert` up to the commit: the report and every output file as bytes.
+
+    Returns
+    -------
+    report : dict
+    files : dict
+        ``{Path: bytes}``: the meshes, their companions (``.prj``, ``.mtl`` + texture), the
+        error map, the picture and the report; commit them with
+        :func:`surfopt.export.files.write_outputs` (``batch`` records each one's hash).
+    inputs : list of Path
+        Every file the conversion read (pass to ``write_outputs(..., inputs=inputs)``).
+    """
+    from ..export import check_writable, companion_paths
     from ..export.files import check_not_inputs
     from ..io import read_surface
 
@@ -188,8 +247,7 @@ def convert(
     n = checked_budget(input_path, surface, options)
     result = run_method(surface, n, options, progress=progress)
     report, files = encode_outputs(surface, result, options, paths, input_path=input_path, t0=t0)
-    write_outputs(files, inputs=inputs)
-    return report
+    return report, files, inputs
 
 
 def export_options(options: ConvertOptions) -> ExportOptions:

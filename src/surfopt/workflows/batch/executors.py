@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ...exceptions import ParameterError, SurfoptError
 from ...export.files import WriteError
-from .manifest import output_record
+from .manifest import bytes_record
 
 # pyplot is not thread-safe; a Dask worker with several threads draws one picture at a time.
 _PICTURE_LOCK = threading.Lock()
@@ -26,29 +26,39 @@ def convert_task(task: dict) -> dict:
     Parameters
     ----------
     task : dict
-        ``input``, ``mesh``, ``report``, ``picture`` (absolute paths, picture may be None) and
-        ``options`` (:class:`~surfopt.workflows.convert.ConvertOptions`).
+        ``input``, ``mesh`` (an absolute path or a list of them), ``report``, ``picture``
+        (absolute paths, picture may be None) and ``options``
+        (:class:`~surfopt.workflows.convert.ConvertOptions`, with this input's colour image
+        and error map).
 
     Returns
     -------
     dict
-        ``ok``; when ok, ``result`` (kind, grid, n, sse, rmse, max_error, seconds); otherwise
+        ``ok``; when ok, ``result`` (kind, grid, n, sse, rmse, max_error, seconds) and
+        ``outputs``, ``{absolute path: {"size", "sha256"}}`` of every file committed (the
+        meshes, their companions, the error map, picture and report); otherwise
         ``message`` (one line), ``deterministic`` (True when the same input and options will fail
         the same way) and ``traceback`` for unexpected errors. Always ``host``.
     """
-    from ..convert import convert
+    from ...export.files import write_outputs
+    from ..convert import convert_files
 
     out = {"host": socket.gethostname(), "pid": os.getpid()}
     try:
-        for key in ("mesh", "report", "picture"):
-            if task.get(key):
-                Path(task[key]).parent.mkdir(parents=True, exist_ok=True)
+        meshes = [task["mesh"]] if isinstance(task["mesh"], str) else list(task["mesh"])
+        error_map = task["options"].export.error_map
+        for p in [*meshes, task.get("report"), task.get("picture"), error_map]:
+            if p:
+                Path(p).parent.mkdir(parents=True, exist_ok=True)
         kwargs = dict(report_path=task["report"], picture_path=task.get("picture"))
         if task.get("picture"):
             with _PICTURE_LOCK:
-                report = convert(task["input"], task["mesh"], task["options"], **kwargs)
+                report, files, inputs = convert_files(
+                    task["input"], meshes, task["options"], **kwargs
+                )
         else:
-            report = convert(task["input"], task["mesh"], task["options"], **kwargs)
+            report, files, inputs = convert_files(task["input"], meshes, task["options"], **kwargs)
+        write_outputs(files, inputs=inputs)
     except WriteError as exc:  # disk full, a folder gone: may work next time
         out.update(ok=False, message=_one_line(str(exc)), deterministic=False)
         return out
@@ -68,11 +78,8 @@ def convert_task(task: dict) -> dict:
         )
         return out
     shape = report["grid_shape"]
-    written = [task[k] for k in ("mesh", "report", "picture") if task.get(k)]
-    try:
-        out["outputs"] = {p: output_record(p) for p in written}
-    except OSError:  # read back failed: the parent re-reads (or does not vouch)
-        out["outputs"] = {}
+    # the bytes committed, hashed here: a later change on disk shows as a mismatch
+    out["outputs"] = {str(p): bytes_record(data) for p, data in files.items()}
     out.update(
         ok=True,
         result={

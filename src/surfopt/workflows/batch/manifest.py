@@ -14,8 +14,10 @@ from ..convert import ConvertOptions
 from .plan import LOCK_NAME, MANIFEST_NAME, Job
 
 MANIFEST_FORMAT = "surfopt-batch-manifest"
-#: 2: entries record each output's size and SHA-256 (version-1 entries are redone).
-MANIFEST_VERSION = 2
+#: 2: entries record each output's size and SHA-256. 3: every file of an input is recorded
+#: (companions ``.prj``, ``.mtl`` + texture, error map too) and the hashes of the other files
+#: it reads (``sources_sha256``). Entries of an older version vouch for nothing.
+MANIFEST_VERSION = 3
 
 
 def file_sha256(path) -> str:
@@ -27,13 +29,25 @@ def file_sha256(path) -> str:
     return h.hexdigest()
 
 
-def options_record(options: ConvertOptions, fmt: str, pictures: bool) -> dict:
+def options_record(
+    options: ConvertOptions,
+    fmt,
+    pictures: bool,
+    *,
+    color_pattern: str | None = None,
+    error_maps: bool = False,
+) -> dict:
     """The options that shape an input's outputs, as plain JSON data (the default method named)."""
     from ...optimize import DEFAULT_METHOD
 
     conv = dataclasses.asdict(options)
     conv["method"] = options.method or DEFAULT_METHOD
-    return {"convert": conv, "format": fmt, "pictures": bool(pictures)}
+    record = {"convert": conv, "format": fmt, "pictures": bool(pictures)}
+    if color_pattern is not None:
+        record["color_pattern"] = color_pattern
+    if error_maps:
+        record["error_maps"] = True
+    return record
 
 
 def options_sha256(record: dict) -> str:
@@ -58,6 +72,7 @@ class Manifest:
         self.in_dir = Path(in_dir)
         self.entries: dict[str, dict] = {}
         self.options: dict[str, dict] = {}
+        self.legacy: dict[str, dict] = {}
         if not self.path.exists():
             return
         try:
@@ -72,27 +87,39 @@ class Manifest:
             entries = {k: e for k, e in data["entries"].items() if isinstance(e, dict)}
             bad = len(data["entries"]) - len(entries)
             options = data.get("options", {})
+            if version < MANIFEST_VERSION:
+                # vouches for nothing (its entries do not list every file); kept only to find
+                # the outputs it wrote, should their input now fail
+                self.legacy, entries, options = entries, {}, {}
             self.entries = entries
             self.options = dict(options) if isinstance(options, dict) else {}
             if bad and warn is not None:
                 warn(f"{self.path}: {bad} damaged entries ignored; those inputs will be converted")
         except (OSError, ValueError, UnicodeDecodeError) as exc:
-            self.entries, self.options = {}, {}
+            self.entries, self.options, self.legacy = {}, {}, {}
             if warn is not None:
                 warn(f"{self.path}: ignored ({_short(exc)}); every input will be converted")
 
     def current(self, job: Job, digest: str, out_dir: Path) -> dict | None:
-        """The entry of ``job`` if it is still valid: same input bytes, same options and, for a
-        finished input, every output present with the size and hash recorded. None means:
+        """The entry of ``job`` if it is still valid: same input bytes, same bytes of the other
+        files it reads (a colour image), same options and, for a finished input, every output
+        it wrote (companions included) present with the size and hash recorded. None means:
         convert it."""
         e = self.entries.get(job.rel)
         if e is None or job.input_sha256 is None:
             return None
         if e.get("input_sha256") != job.input_sha256 or e.get("options_sha256") != digest:
             return None
+        if e.get("sources_sha256", {}) != job.sources_sha256:
+            return None
         if e.get("status") == "done":
             recorded = e.get("output_files")
-            if not isinstance(recorded, dict) or sorted(recorded) != sorted(job.output_list()):
+            if not isinstance(recorded, dict):
+                return None
+            possible = {o.casefold() for o in job.possible_outputs()}
+            if not set(job.output_list()) <= set(recorded) or any(
+                not isinstance(r, str) or r.casefold() not in possible for r in recorded
+            ):
                 return None
             for rel, want in recorded.items():
                 if not isinstance(want, dict) or not outputs_match(out_dir / rel, want):
@@ -102,10 +129,17 @@ class Manifest:
         return e
 
     def recorded_outputs(self, rel: str) -> list[str]:
-        """The output paths (relative to OUT_DIR) the entry of ``rel`` lists, if any."""
-        e = self.entries.get(rel)
-        outs = e.get("outputs") if isinstance(e, dict) else None
-        return [o for o in outs if isinstance(o, str)] if isinstance(outs, list) else []
+        """The output paths (relative to OUT_DIR) the entry of ``rel`` lists, if any (its
+        ``outputs`` and the files of ``output_files``)."""
+        e = self.entries.get(rel, self.legacy.get(rel))
+        if not isinstance(e, dict):
+            return []
+        outs = e.get("outputs")
+        found = list(outs) if isinstance(outs, list) else []
+        files = e.get("output_files")
+        if isinstance(files, dict):
+            found += list(files)
+        return list(dict.fromkeys(o for o in found if isinstance(o, str)))
 
     def invalidate(self, rels) -> None:
         """Drop the entries of ``rels`` and rewrite the file (before their outputs change)."""
@@ -141,6 +175,11 @@ class Manifest:
 def output_record(path) -> dict:
     """``{"size", "sha256"}`` of a written output, for the manifest."""
     return {"size": os.stat(path).st_size, "sha256": file_sha256(path)}
+
+
+def bytes_record(data: bytes) -> dict:
+    """:func:`output_record` of a file holding ``data`` (what a worker committed)."""
+    return {"size": len(data), "sha256": hashlib.sha256(data).hexdigest()}
 
 
 def outputs_match(path: Path, want: dict) -> bool:

@@ -5,7 +5,7 @@ from __future__ import annotations
 import fnmatch
 import os
 import stat
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path, PurePosixPath
 
 from ...exceptions import ParameterError
@@ -14,8 +14,6 @@ MANIFEST_NAME = "surfopt-manifest.json"
 SUMMARY_NAME = "summary.csv"
 OVERVIEW_NAME = "overview.png"
 LOCK_NAME = ".surfopt-batch.lock"
-MANIFEST_FORMAT = "surfopt-batch-manifest"
-MANIFEST_VERSION = 1
 #: Columns of ``summary.csv``, in order.
 SUMMARY_COLUMNS = (
     "input",
@@ -30,8 +28,8 @@ SUMMARY_COLUMNS = (
     "message",
     "output",
 )
-#: Mesh formats ``--format`` accepts.
-FORMATS = ("ply", "obj")
+#: Mesh formats ``--format`` accepts: every extension ``convert -o`` writes.
+FORMATS = ("ply", "obj", "stl", "glb", "gltf", "terrain")
 #: Manifest and summary files at the top of OUT_DIR; an input's outputs never take these names.
 RESERVED = (MANIFEST_NAME, SUMMARY_NAME, OVERVIEW_NAME, LOCK_NAME)
 
@@ -104,28 +102,66 @@ def find_inputs(in_dir, pattern: str | None = None, exclude=(), notes=None) -> l
     return sorted(found, key=lambda p: p.relative_to(root).as_posix())
 
 
-def output_names(rels, fmt: str = "ply", pictures: bool = False) -> dict[str, dict]:
+def parse_formats(fmt) -> list[str]:
+    """``"ply"``, ``"ply,glb"`` or ``["ply", "obj"]`` -> ``["ply", "glb"]`` (lower case,
+    duplicates dropped, order kept), checked against :data:`FORMATS`."""
+    items = [fmt] if isinstance(fmt, str) else list(fmt)
+    out: list[str] = []
+    for item in items:
+        for f in str(item).split(","):
+            f = f.strip().lower().lstrip(".")
+            if f not in FORMATS:
+                raise ParameterError(f"--format must be among {', '.join(FORMATS)}, got {f!r}")
+            if f not in out:
+                out.append(f)
+    if not out:
+        raise ParameterError(f"--format: give one or more of {', '.join(FORMATS)}")
+    return out
+
+
+def output_names(rels, fmt="ply", pictures: bool = False, error_maps: bool = False) -> dict:
     """Output paths (relative to OUT_DIR) for each input path (relative to IN_DIR).
 
-    ``a/scan.png`` -> ``a/scan.ply``, ``a/scan.json`` (and ``a/scan.png`` with ``pictures``).
-    Inputs that would share a name (``scan.npy`` beside ``scan.png``) or take a reserved name at
-    the top (``summary.npy`` -> ``summary.csv`` is fine, ``overview.npy`` + pictures is not) keep
-    their extension instead: ``scan.npy.ply``.
+    ``a/scan.png`` -> ``a/scan.ply``, ``a/scan.json`` (and ``a/scan.png`` with ``pictures``,
+    ``a/scan.error.tif`` with ``error_maps``). Inputs that would share a name (``scan.npy``
+    beside ``scan.png``) or take a reserved name at the top (``summary.npy`` -> ``summary.csv``
+    is fine, ``overview.npy`` + pictures is not) keep their extension instead: ``scan.npy.ply``.
+
+    ``companions`` are the files the export may add, depending on the input: ``scan.prj``
+    (a georeferenced input) and, for OBJ, ``scan.mtl`` and the texture ``scan.png`` (with
+    ``--color-pattern``, or a scan's own colours). With OBJ the picture is therefore
+    ``scan.picture.png``.
+
+    Parameters
+    ----------
+    rels : iterable of str
+    fmt : str or list of str
+        See :func:`parse_formats`.
+    pictures, error_maps : bool
 
     Returns
     -------
     dict
-        rel -> {"mesh": str, "report": str, "picture": str or None}.
+        rel -> {"mesh": [str, ...], "report": str, "picture": str or None,
+        "error_map": str or None, "companions": [str, ...]}.
     """
-    if fmt not in FORMATS:
-        raise ParameterError(f"--format must be one of {', '.join(FORMATS)}, got {fmt!r}")
+    formats = parse_formats(fmt)
     rels = list(rels)
 
     def names(base: str) -> dict:
+        companions = []
+        if any(f != "terrain" for f in formats):
+            companions.append(f"{base}.prj")
+        if "obj" in formats:
+            companions += [f"{base}.mtl", f"{base}.png"]
         return {
-            "mesh": f"{base}.{fmt}",
+            "mesh": [f"{base}.{f}" for f in formats],
             "report": f"{base}.json",
-            "picture": f"{base}.png" if pictures else None,
+            "picture": (f"{base}.picture.png" if "obj" in formats else f"{base}.png")
+            if pictures
+            else None,
+            "error_map": f"{base}.error.tif" if error_maps else None,
+            "companions": companions,
         }
 
     def stem(rel: str) -> str:
@@ -140,14 +176,12 @@ def output_names(rels, fmt: str = "ply", pictures: bool = False) -> dict[str, di
     for rel in rels:
         chosen = names(stem(rel))
         clash = len(by_stem[stem(rel).casefold()]) > 1 or any(
-            v is not None and v.casefold() in reserved for v in chosen.values()
+            v.casefold() in reserved for v in all_names(chosen)
         )
         out[rel] = names(rel) if clash else chosen
     seen: dict[str, str] = {}
     for rel, outs in out.items():
-        for v in outs.values():
-            if v is None:
-                continue
+        for v in all_names(outs):
             if v.casefold() in seen or v.casefold() in reserved:
                 other = seen.get(v.casefold(), "surfopt's own files")
                 raise ParameterError(
@@ -155,6 +189,18 @@ def output_names(rels, fmt: str = "ply", pictures: bool = False) -> dict[str, di
                 )
             seen[v.casefold()] = rel
     return out
+
+
+def required_names(outputs: dict) -> list[str]:
+    """The outputs every successful conversion writes (meshes, report, picture, error map)."""
+    extra = [outputs.get(k) for k in ("report", "picture", "error_map")]
+    return [*outputs["mesh"], *(v for v in extra if v is not None)]
+
+
+def all_names(outputs: dict) -> list[str]:
+    """Every name a conversion of this input may write: :func:`required_names` and the
+    companions."""
+    return [*required_names(outputs), *outputs.get("companions", ())]
 
 
 @dataclass
@@ -168,15 +214,27 @@ class Job:
     input : Path
         Absolute path.
     outputs : dict
-        ``{"mesh", "report", "picture"}`` paths relative to OUT_DIR (picture may be None).
+        From :func:`output_names`: paths relative to OUT_DIR.
     input_sha256 : str or None
         None when the file could not be read for hashing (the conversion then reports why).
+    color : Path or None
+        The input's colour image (``--color-pattern``).
+    sources_sha256 : dict
+        ``{what: sha256}`` of the other files the conversion reads (``color``, an importer's
+        file option such as ``intrinsics``); a change in any of them redoes the input.
     """
 
     rel: str
     input: Path
     outputs: dict
     input_sha256: str | None = None
+    color: Path | None = None
+    sources_sha256: dict = field(default_factory=dict)
 
     def output_list(self) -> list[str]:
-        return [v for v in self.outputs.values() if v is not None]
+        """The outputs a successful conversion always writes."""
+        return required_names(self.outputs)
+
+    def possible_outputs(self) -> list[str]:
+        """Every output a conversion may write (companions included)."""
+        return all_names(self.outputs)

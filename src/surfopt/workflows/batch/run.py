@@ -30,6 +30,7 @@ from .plan import (
     default_extensions,
     find_inputs,
     output_names,
+    parse_formats,
 )
 from .summary import BatchResult, _row, summary_csv
 
@@ -39,9 +40,11 @@ def run_batch(
     out_dir,
     options: ConvertOptions,
     *,
-    fmt: str = "ply",
+    fmt="ply",
     pattern: str | None = None,
     pictures: bool = False,
+    color_pattern: str | None = None,
+    error_maps: bool = False,
     workers: int | None = None,
     scheduler: str | None = None,
     client=None,
@@ -58,11 +61,20 @@ def run_batch(
         ``out_dir`` is created; if it lies inside ``in_dir`` it is not walked.
     options : ConvertOptions
         Applied to every input.
-    fmt : {"ply", "obj"}
+    fmt : str or list of str
+        Mesh format(s) of every input (:data:`FORMATS`: ply obj stl glb gltf terrain; "ply,glb"
+        or a list writes each).
     pattern : str, optional
         See :func:`find_inputs`.
     pictures : bool
         Also write each input's PNG (mesh over heights, error map).
+    color_pattern : str, optional
+        Each input's colour image (``--color`` of convert), a template relative to the input's
+        folder: ``{stem}`` is the input's name without its extension, ``{name}`` its name
+        (``"{stem}_rgb.png"``, ``"../color/{name}"``). The files it names are not inputs.
+    error_maps : bool
+        Also write each input's signed error raster, ``NAME.error.tif`` (georeferenced like a
+        GeoTIFF input).
     workers : int, optional
         Local processes (default: the cores available). Not with ``scheduler``.
     scheduler : str, optional
@@ -90,6 +102,7 @@ def run_batch(
     if workers is not None and workers < 1:
         raise ParameterError(f"--workers must be at least 1, got {workers}")
     _check_options(options)
+    formats = parse_formats(fmt)
     in_root = Path(in_dir)
     if not in_root.exists():
         raise InputError(in_root, "no such folder")
@@ -109,6 +122,18 @@ def run_batch(
         )
     notes: list = []
     paths = find_inputs(in_root, pattern, exclude=[out_root], notes=notes)
+    colors = {}
+    if color_pattern is not None:
+        colors = {p: color_path(p, color_pattern) for p in paths}
+        taken = {c.resolve(): p for p, c in colors.items()}
+        kept = []
+        for p in paths:
+            owner = taken.get(p.resolve())
+            if owner is not None and owner != p:
+                notes.append(f"{p}: skipped, the colour image of {owner} (--color-pattern)")
+            else:
+                kept.append(p)
+        paths = kept
     if warn is not None:
         for note in notes:
             warn(note)
@@ -123,12 +148,24 @@ def run_batch(
     if not os.access(out_root, os.W_OK):
         raise InputError(out_root, "is not writable")
     rels = [p.relative_to(in_root).as_posix() for p in paths]
-    names = output_names(rels, fmt, pictures)
-    jobs = [Job(rel, p, names[rel]) for rel, p in zip(rels, paths, strict=True)]
+    names = output_names(rels, formats, pictures, error_maps)
+    jobs = [
+        Job(rel, p, names[rel], color=colors.get(p)) for rel, p in zip(rels, paths, strict=True)
+    ]
     reserved = [out_root / n for n in (MANIFEST_NAME, SUMMARY_NAME, OVERVIEW_NAME)]
-    check_not_inputs([out_root / o for job in jobs for o in job.output_list()] + reserved, paths)
+    sources = _importer_files(options)
+    read = [*paths, *(c for c in colors.values() if c.is_file()), *sources.values()]
+    check_not_inputs(
+        [out_root / o for job in jobs for o in job.possible_outputs()] + reserved, read
+    )
 
-    record = options_record(options, fmt, pictures)
+    record = options_record(
+        options,
+        ",".join(formats),
+        pictures,
+        color_pattern=color_pattern,
+        error_maps=error_maps,
+    )
     digest = options_sha256(record)
     result = BatchResult(manifest_path=out_root / MANIFEST_NAME)
     with _Lock(out_root):
@@ -139,6 +176,7 @@ def run_batch(
         for job in jobs:
             try:
                 job.input_sha256 = file_sha256(job.input)
+                job.sources_sha256 = _sources_sha256(job, sources)
             except OSError:
                 job.input_sha256 = None  # the conversion will say what is wrong with it
             entry = None if force else manifest.current(job, digest, out_root)
@@ -158,6 +196,7 @@ def run_batch(
         if progress is not None:
             progress.start(len(todo), [rows[r] for r in sorted(rows)])
         by_input = {str(job.input): job for job in todo}
+        taken = {o.casefold() for job in jobs for o in job.possible_outputs()}
         warned: list = []
 
         def finished(task, outcome):
@@ -165,14 +204,21 @@ def run_batch(
             entry = {
                 "status": "done" if outcome["ok"] else "failed",
                 "input_sha256": job.input_sha256,
+                "sources_sha256": job.sources_sha256,
                 "options_sha256": digest,
-                "outputs": job.output_list() if outcome["ok"] else [],
+                "outputs": [],
                 "finished_at": _now(),
                 "worker": f"{outcome.get('host')}:{outcome.get('pid')}",
             }
             if outcome["ok"]:
                 entry["result"] = outcome["result"]
                 entry["output_files"] = _recorded(job, outcome, out_root)
+                entry["outputs"] = list(entry["output_files"])
+                stale = remove_outputs(
+                    job, out_root, previous.get(job.rel, ()), keep=entry["outputs"], others=taken
+                )
+                if stale and warn is not None:
+                    warn(f"{job.rel}: removed {', '.join(stale)}, left by an earlier run")
                 row = _row(job, "done", outcome["result"], "")
                 unseen = [o for o in job.output_list() if not (out_root / o).is_file()]
                 if unseen and warn is not None and not warned:
@@ -183,7 +229,7 @@ def run_batch(
                     )
             else:
                 message = outcome["message"]
-                stale = remove_outputs(job, out_root, previous.get(job.rel, ()))
+                stale = remove_outputs(job, out_root, previous.get(job.rel, ()), others=taken)
                 if stale:
                     message += f" (its earlier outputs were removed: {', '.join(stale)})"
                 entry["message"] = message
@@ -199,12 +245,12 @@ def run_batch(
         tasks = [
             {
                 "input": str(job.input),
-                "mesh": str(out_root / job.outputs["mesh"]),
+                "mesh": [str(out_root / m) for m in job.outputs["mesh"]],
                 "report": str(out_root / job.outputs["report"]),
                 "picture": (
                     str(out_root / job.outputs["picture"]) if job.outputs["picture"] else None
                 ),
-                "options": options,
+                "options": job_options(options, job, out_root),
             }
             for job in todo
         ]
@@ -236,10 +282,61 @@ def run_batch(
     return result
 
 
+def color_path(input_path: Path, pattern: str) -> Path:
+    """The colour image ``--color-pattern`` names for ``input_path`` (see :func:`run_batch`)."""
+    try:
+        name = pattern.format(stem=input_path.stem, name=input_path.name)
+    except (KeyError, IndexError, ValueError) as exc:
+        raise ParameterError(
+            f"--color-pattern {pattern!r}: use {{stem}} and {{name}} only ({exc})"
+        ) from None
+    return input_path.parent / name
+
+
+def job_options(options: ConvertOptions, job: Job, out_root: Path) -> ConvertOptions:
+    """``options`` with this input's colour image and error map."""
+    import dataclasses
+
+    emap = job.outputs.get("error_map")
+    export = dataclasses.replace(
+        options.export,
+        color=None if job.color is None else str(job.color),
+        error_map=None if emap is None else str(out_root / emap),
+    )
+    return dataclasses.replace(options, export=export)
+
+
+def _importer_files(options: ConvertOptions) -> dict:
+    """``{option: Path}`` of the importer options naming a file (``intrinsics``)."""
+    return {
+        k: Path(os.fspath(v))
+        for k, v in sorted(options.importer.items())
+        if isinstance(v, (str, os.PathLike)) and os.path.isfile(v)
+    }
+
+
+def _sources_sha256(job: Job, sources: dict) -> dict:
+    """SHA-256 of the files besides the input that this conversion reads (missing: none)."""
+    out = {k: file_sha256(p) for k, p in sources.items()}
+    if job.color is not None and job.color.is_file():
+        out["color"] = file_sha256(job.color)
+    return out
+
+
 def _check_options(options: ConvertOptions) -> None:
     """Fail before any work on options that would fail every input the same way."""
     from ...optimize import DEFAULT_METHOD, registry
 
+    if options.export.color is not None:
+        raise ParameterError(
+            "batch: --color names one image for every input; give --color-pattern "
+            "(e.g. '{stem}_rgb.png') for each input's own"
+        )
+    if options.export.error_map is not None:
+        raise ParameterError(
+            "batch: --error-map names one file for every input; give --error-maps "
+            "(NAME.error.tif beside each mesh)"
+        )
     options.budget(10**9)
     if options.n is not None and options.n < 3:
         raise ParameterError(f"-n must be at least 3, got {options.n}")
@@ -247,25 +344,36 @@ def _check_options(options: ConvertOptions) -> None:
 
 
 def _recorded(job: Job, outcome: dict, out_root: Path) -> dict:
-    """``{rel: {"size", "sha256"}}`` of a finished job's outputs: as the worker reported them
-    (the bytes it committed), else as read here."""
+    """``{rel: {"size", "sha256"}}`` of every file a finished job wrote (companions included):
+    as the worker reported them (the bytes it committed), else, for the outputs every
+    conversion writes, as read here."""
     told = outcome.get("outputs") or {}
+    possible = {o.casefold(): o for o in job.possible_outputs()}
     out = {}
+    for path, rec in told.items():
+        try:
+            rel = Path(path).relative_to(out_root).as_posix()
+        except ValueError:
+            continue
+        if rel.casefold() in possible and isinstance(rec, dict):
+            out[possible[rel.casefold()]] = rec
     for rel in job.output_list():
-        rec = told.get(str(out_root / rel))
-        if rec is None:
+        if rel not in out:
             try:
-                rec = output_record(out_root / rel)
+                out[rel] = output_record(out_root / rel)
             except OSError:
                 continue  # not visible here: the entry will not vouch for it
-        out[rel] = rec
     return out
 
 
-def remove_outputs(job: Job, out_root: Path, earlier=()) -> list[str]:
-    """Delete the outputs an earlier run wrote for ``job`` (whose input now fails): those at its
-    output names now, and those its old manifest entry listed (a picture of a run with
-    ``--pictures``), so OUT_DIR never holds a mesh of an input that no longer converts.
+def remove_outputs(job: Job, out_root: Path, earlier=(), keep=(), others=()) -> list[str]:
+    """Delete the files an earlier run wrote for ``job`` that this run did not: every name the
+    input's outputs may take (meshes, ``.prj``, ``.mtl`` + texture, error map, report,
+    picture) and those its old manifest entry listed (a picture of a run with ``--pictures``),
+    except ``keep`` (what this run just wrote) and ``others`` (names other inputs may write
+    now; an old entry may list one). For an input that now fails ``keep`` is empty,
+    so OUT_DIR never holds a mesh of an input that no longer converts; after a success it
+    drops the companions of other options (an ``.mtl`` of an earlier ``--format obj``).
 
     Returns
     -------
@@ -273,8 +381,12 @@ def remove_outputs(job: Job, out_root: Path, earlier=()) -> list[str]:
         The relative paths removed.
     """
     root = out_root.resolve()
+    kept = {k.casefold() for k in keep}
+    own = {o.casefold() for o in job.possible_outputs()}
     gone = []
-    for rel in dict.fromkeys([*job.output_list(), *earlier]):
+    for rel in dict.fromkeys([*job.possible_outputs(), *earlier]):
+        if rel.casefold() in kept or (rel.casefold() not in own and rel.casefold() in others):
+            continue
         p = (out_root / rel).resolve()
         if root not in p.parents or p.name in RESERVED:
             continue  # a hand-edited manifest must not delete anything outside OUT_DIR

@@ -44,7 +44,7 @@ class BatchResult:
 def _row(job: Job, status: str, result: dict, message: str) -> dict:
     row = {c: "" for c in SUMMARY_COLUMNS}
     row.update({k: v for k, v in result.items() if k in row})
-    mesh = "" if status == "failed" else job.outputs["mesh"]
+    mesh = "" if status == "failed" else ";".join(job.outputs["mesh"])
     row.update(input=job.rel, status=status, message=message, output=mesh)
     row["path"] = str(job.input)
     return row
