@@ -151,7 +151,14 @@ def test_picture_of_a_tall_narrow_grid_is_bounded(tmp_path, shape):
         (
             "a.npy",
             ["--fraction", 1e-9],
-            "a.npy: --fraction 1e-09 of its 1200 valid points gives n = 3, below the 4",
+            "a.npy: --fraction 1e-09 of its 1200 valid points gives n = 0, below the 4 hull "
+            "points needed to cover the valid region (its convex hull); use --fraction 0.003 or "
+            "more, or -n 4",
+        ),
+        (
+            "a.npy",
+            ["--fraction", 0.002],
+            "a.npy: --fraction 0.002 of its 1200 valid points gives n = 2, below the 4 hull",
         ),
         ("a.npy", ["-n", 5000], "a.npy: n = 5000 exceeds the 1200 valid grid points"),
         ("a.npy", ["-n", 30, "--kind", "cylinder"], "a.npy: kind cylinder reads"),
@@ -174,6 +181,22 @@ def test_summary_line_and_report_name_the_kind_used(files):
     assert res.exit_code == 0, res.output
     assert "(height input, greedy," in res.stderr
     assert json.loads(rep.read_text())["kind"] == "height"
+
+
+@pytest.mark.parametrize(
+    "args, why",
+    [
+        (["--method", "greedy"], "completed"),
+        (["--method", "ega", "--max-evaluations", 40], "max_evaluations"),
+    ],
+)
+def test_summary_line_says_why_the_run_stopped(files, args, why):
+    out, rep = files / "o.ply", files / "o.json"
+    res = run("convert", files / "a.npy", "-o", out, "-n", 30, "--report", rep, *args)
+    assert res.exit_code == 0, res.output
+    assert json.loads(rep.read_text())["stopped_by"] == why
+    (line,) = [ln for ln in res.stderr.splitlines() if ln.startswith(f"{out}:")]
+    assert line.endswith(f" s, {why})"), line
 
 
 def test_convert_evaluates_the_selection_once(files, monkeypatch):

@@ -279,6 +279,120 @@ def test_textured_obj_has_mtl_and_image_and_ply_vertex_colours(rgbd):
     np.testing.assert_array_equal(loaded["vertex_colors"][:, :3], rgb[vrc[:, 0], vrc[:, 1]])
 
 
+def test_python_export_of_a_textured_obj_writes_mtl_and_image_all_or_none(rgbd, tmp_path):
+    """``surfopt.export`` used to write only the OBJ: its mtllib named a missing file."""
+    import imageio.v3 as iio
+
+    from surfopt.io.color import read_color
+
+    folder, depth, rgb = rgbd
+    s = surfopt.read_surface(
+        folder / "depth.png", kind="range", depth_scale=0.001, fx=50, fy=50, cx=28, cy=20
+    )
+    r = surfopt.optimize(s, 60, method="greedy")
+    mesh = to_mesh(s, r, texture=read_color(folder / "color.png", s))
+    assert surfopt.export(mesh, tmp_path / "t.obj") == tmp_path / "t.obj"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["t.mtl", "t.obj", "t.png"]
+    assert "mtllib t.mtl" in (tmp_path / "t.obj").read_text()
+    assert "map_Kd t.png" in (tmp_path / "t.mtl").read_text()
+    np.testing.assert_array_equal(iio.imread(tmp_path / "t.png")[..., :3], rgb)
+    back = trimesh.load(tmp_path / "t.obj", process=False, maintain_order=True)
+    assert back.visual.kind == "texture" and len(back.visual.uv) == len(r.vertices_rc)
+    # all or none: the texture's name is taken by a folder, so not even the OBJ is written
+    other = tmp_path / "other"
+    other.mkdir()
+    (other / "u.png").mkdir()
+    with pytest.raises(surfopt.InputError, match="u.png: is a folder"):
+        surfopt.export(mesh, other / "u.obj")
+    assert sorted(p.name for p in other.iterdir()) == ["u.png"]
+
+
+def test_a_killed_write_leaves_backups_the_next_write_removes(tmp_path):
+    """A plain convert killed during its renames left ``.NAME.*.old.part`` (only batch cleaned
+    them); the next write to the same names removes them, but never a live writer's."""
+    import fcntl
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    from surfopt.export import write_outputs
+
+    a, b = tmp_path / "m.ply", tmp_path / "m.json"
+    write_outputs({a: b"old mesh", b: b"old report"})
+    script = textwrap.dedent(
+        f"""
+        import os, signal
+        from surfopt.export import files
+        real = os.replace
+        def replace(src, dst):
+            real(src, dst)
+            if str(dst).endswith("m.ply"):
+                os.kill(os.getpid(), signal.SIGKILL)  # killed between the two renames
+        files.os.replace = replace
+        files.write_outputs({{files.Path({str(a)!r}): b"new mesh",
+                              files.Path({str(b)!r}): b"new report"}})
+        """
+    )
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    proc = subprocess.run([sys.executable, "-c", script], env=env, timeout=120)
+    assert proc.returncode == -9
+    left = sorted(p.name for p in tmp_path.iterdir() if p.name.startswith("."))
+    assert any(n.startswith(".m.ply.") and n.endswith(".old.part") for n in left), left
+    assert any(n.startswith(".m.json.") and not n.endswith(".old.part") for n in left), left
+    # a live writer's temporary (held under flock) and a file of another name stay
+    live = tmp_path / ".m.json.abcd1234.part"
+    live.write_bytes(b"being written")
+    other = tmp_path / ".x.ply.abcd1234.part"
+    other.write_bytes(b"not ours")
+    fd = os.open(live, os.O_RDONLY)
+    fcntl.flock(fd, fcntl.LOCK_EX)
+    try:
+        write_outputs({a: b"mesh 2", b: b"report 2"})
+        names = sorted(p.name for p in tmp_path.iterdir())
+        assert names == [live.name, other.name, "m.json", "m.ply"]
+    finally:
+        os.close(fd)
+    write_outputs({a: b"mesh 3", b: b"report 3"})
+    assert sorted(p.name for p in tmp_path.iterdir()) == [other.name, "m.json", "m.ply"]
+    assert a.read_bytes() == b"mesh 3" and b.read_bytes() == b"report 3"
+
+
+def test_convert_removes_what_a_killed_convert_left(tmp_path):
+    import subprocess
+    import sys
+    import textwrap
+
+    np.save(tmp_path / "a.npy", np.random.default_rng(0).normal(size=(20, 20)).cumsum(0))
+    out, rep = tmp_path / "a.ply", tmp_path / "a.json"
+    args = ["-n", 12, "--method", "greedy", "--report", rep]
+    assert run_cli("convert", tmp_path / "a.npy", "-o", out, *args).exit_code == 0
+    script = textwrap.dedent(
+        f"""
+        import os, signal, sys
+        from surfopt.export import files
+        real = os.replace
+        def replace(src, dst):
+            real(src, dst)
+            os.kill(os.getpid(), signal.SIGKILL)  # killed after its first rename
+        files.os.replace = replace
+        from surfopt.cli import cli
+        sys.argv = ["surfopt", "convert", {str(tmp_path / "a.npy")!r}, "-o", {str(out)!r},
+                    "-n", "14", "--method", "greedy", "--report", {str(rep)!r}, "-q"]
+        cli()
+        """
+    )
+    import os
+
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    assert subprocess.run([sys.executable, "-c", script], env=env, timeout=300).returncode == -9
+    assert list(tmp_path.glob(".a.*.old.part"))  # the leftover of issue 10's safety pass
+    res = run_cli("convert", tmp_path / "a.npy", "-o", out, *args)
+    assert res.exit_code == 0, res.output
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.json", "a.npy", "a.ply"]
+    assert json.loads(rep.read_text())["n_vertices"] == 12
+
+
 def test_colour_of_another_size_fails_cleanly(rgbd, tmp_path):
     import imageio.v3 as iio
 
