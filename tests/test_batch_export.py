@@ -220,3 +220,25 @@ def test_cli_batch_formats_and_export_options(geo_folder, tmp_path):
     }
     res = run_cli("batch", geo_folder, "-o", out, "-n", 60, "-f", "fbx")
     assert res.exit_code != 0 and "--format must be among" in res.output
+
+
+def test_a_manifest_of_version_2_vouches_for_nothing(geo_folder, tmp_path):
+    """Version 2 did not record the companions (a .prj, an error map): nothing it says about
+    an input is trusted, but the files it listed are still removed if that input fails."""
+    inp, out = geo_folder, tmp_path / "out"
+    rows, _ = _run(inp, out)
+    assert rows["site/dem.tif"]["status"] == "done"
+    m = json.loads((out / B.MANIFEST_NAME).read_text())
+    assert m["version"] == B.MANIFEST_VERSION == 3
+    e = m["entries"]["site/dem.tif"]
+    m["version"] = 2
+    e["output_files"] = {k: v for k, v in e["output_files"].items() if not k.endswith(".prj")}
+    (out / B.MANIFEST_NAME).write_text(json.dumps(m))
+    rows, _ = _run(inp, out)
+    assert rows["site/dem.tif"]["status"] == "done"  # converted again, not "unchanged"
+    rows, _ = _run(inp, out)
+    assert rows["site/dem.tif"]["status"] == "unchanged"
+    with pytest.raises(ParameterError, match="--solid does not apply to .terrain"):
+        B.run_batch(
+            inp, out, dataclasses.replace(OPTS, export=ExportOptions(solid=2.0)), fmt="terrain"
+        )

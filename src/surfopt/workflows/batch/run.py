@@ -103,6 +103,8 @@ def run_batch(
         raise ParameterError(f"--workers must be at least 1, got {workers}")
     _check_options(options)
     formats = parse_formats(fmt)
+    if "terrain" in formats and options.export.solid is not None:
+        raise ParameterError("--solid does not apply to .terrain (a terrain tile is a surface)")
     in_root = Path(in_dir)
     if not in_root.exists():
         raise InputError(in_root, "no such folder")
@@ -355,8 +357,8 @@ def _recorded(job: Job, outcome: dict, out_root: Path) -> dict:
             rel = Path(path).relative_to(out_root).as_posix()
         except ValueError:
             continue
-        if rel.casefold() in possible and isinstance(rec, dict):
-            out[possible[rel.casefold()]] = rec
+        if isinstance(rec, dict):  # one not among the names planned makes the entry not vouch
+            out[possible.get(rel.casefold(), rel)] = rec
     for rel in job.output_list():
         if rel not in out:
             try:
