@@ -163,7 +163,9 @@ def open_source(path, *, kind="auto", invalid_value=None, z_scale=None, spacing=
     scale = 1.0 if z_scale is None else float(z_scale)
     if not np.isfinite(scale) or scale == 0:
         raise ParameterError(f"z_scale must be a finite non-zero number, got {z_scale}")
-    sp = _spacing(spacing)
+    from ..io.height import parse_spacing
+
+    sp = parse_spacing(spacing)
     suffix = p.suffix.lower()
     if kind not in ("auto", "height"):
         raise ParameterError(f"--tiles: only height rasters are tiled, not kind {kind!r}")
@@ -217,19 +219,3 @@ def array_source(z, *, nodata=None, spacing=(1.0, 1.0)) -> RasterSource:
     if arr.ndim != 2:
         raise ParameterError(f"z must be a 2-D array, got shape {arr.shape}")
     return RasterSource(None, arr.shape, str(arr.dtype), nodata, 1.0, tuple(spacing), array=arr)
-
-
-def _spacing(spacing) -> tuple[float, float]:
-    if spacing is None:
-        return (1.0, 1.0)
-    if isinstance(spacing, str):
-        parts = [float(v) for v in spacing.split(",")]
-    elif np.isscalar(spacing):
-        parts = [float(spacing)]
-    else:
-        parts = [float(v) for v in spacing]
-    if len(parts) == 1:
-        parts = parts * 2
-    if len(parts) != 2 or not all(np.isfinite(v) and v > 0 for v in parts):
-        raise ParameterError(f"spacing must be S or SY,SX with positive numbers, got {spacing!r}")
-    return (parts[0], parts[1])

@@ -174,60 +174,32 @@ def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=No
         if not (tiles_dir if tiles_dir.exists() else tiles_dir.parent or Path(".")).is_dir():
             raise ParameterError(f"--tiles-out {tiles_dir}: its parent folder does not exist")
     src_kwargs, mesh_opts = _source_kwargs(options)
-    with TileExecutor(tiles.workers, tiles.scheduler) as ex:
-        ex.warm_up()  # the pool's processes start while this one reads the header and borders
-        import trimesh  # noqa: F401  (the writer's import, done while the workers start)
-
-        return _convert(
-            input_path,
-            outs,
-            options,
-            ex,
-            tiles,
-            tiles_dir,
-            src_kwargs,
-            mesh_opts,
-            report_path,
-            progress,
-            t0,
-        )
-
-
-def _convert(
-    input_path,
-    outs,
-    options,
-    ex,
-    tiles,
-    tiles_dir,
-    src_kwargs,
-    mesh_opts,
-    report_path,
-    progress,
-    t0,
-):
     from ..export import MESH_WRITERS, report_bytes
     from ..optimize import DEFAULT_METHOD
     from ..tiles import mesh_tiled, open_source
 
-    source = open_source(input_path, **src_kwargs)
     method = options.method or DEFAULT_METHOD
-    # a fraction of the valid points: the survey counts them
-    n = options.budget(source.n_points) if options.fraction is None else options.budget
     run = dict(time_limit=options.time_limit, max_evaluations=options.max_evaluations)
     run.update(options.method_options)
-    tm = mesh_tiled(
-        source,
-        n,
-        tile_size=tiles.tile_size,
-        method=method,
-        seed=options.seed,
-        executor=ex,
-        progress=progress,
-        max_nodata=mesh_opts.get("max_nodata"),
-        **run,
-    )
-    executor_kind = ex.kind
+    with TileExecutor(tiles.workers, tiles.scheduler) as ex:
+        ex.warm_up()  # the pool's processes start while this one reads the header and borders
+        import trimesh  # noqa: F401  (the writer's import, done while the workers start)
+
+        source = open_source(input_path, **src_kwargs)
+        # a fraction of the valid points: the survey counts them
+        n = options.budget(source.n_points) if options.fraction is None else options.budget
+        tm = mesh_tiled(
+            source,
+            n,
+            tile_size=tiles.tile_size,
+            method=method,
+            seed=options.seed,
+            executor=ex,
+            progress=progress,
+            max_nodata=mesh_opts.get("max_nodata"),
+            **run,
+        )
+        executor_kind = ex.kind
     x, y = source.world_xy(tm.vertices_rc[:, 0], tm.vertices_rc[:, 1])
     world = np.c_[x, y, tm.vertices_z]
     files = []
