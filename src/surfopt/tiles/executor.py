@@ -7,10 +7,10 @@ depend on the executor. A task that fails fails the run: :class:`TileError` name
 from __future__ import annotations
 
 import os
-import threading
 import time
 
 from ..exceptions import ParameterError, SurfoptError
+from ..processes import available_cores, connect, die_with_parent
 
 
 class TileError(SurfoptError):
@@ -22,25 +22,6 @@ def describe(task) -> str:
     i, j = task.ij
     r0, r1, c0, c1 = task.plan.window(i, j)
     return f"tile ({i}, {j}) rows {r0}:{r1} cols {c0}:{c1}"
-
-
-def _watch_parent(ppid: int) -> None:
-    """Pool initializer: a worker exits as soon as the process that started it is gone."""
-
-    def watch():
-        while True:
-            if os.getppid() != ppid:
-                os._exit(3)
-            time.sleep(0.5)
-
-    threading.Thread(target=watch, daemon=True, name="surfopt-parent-watch").start()
-
-
-def available_cores() -> int:
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
 
 
 class TileExecutor:
@@ -82,8 +63,6 @@ class TileExecutor:
 
     def __enter__(self):
         if self.scheduler is not None and self.client is None:
-            from ..workflows.batch import connect
-
             self.client = connect(self.scheduler)
             self._own_client = True
         return self
@@ -138,7 +117,7 @@ class TileExecutor:
             # numba's threads and OpenBLAS are not fork-safe: start workers fresh
             ctx = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(
-                max_workers=n, mp_context=ctx, initializer=_watch_parent, initargs=(os.getpid(),)
+                max_workers=n, mp_context=ctx, initializer=die_with_parent, initargs=(os.getpid(),)
             )
         return self._pool
 

@@ -17,7 +17,9 @@ missing or changed. At the end ``summary.csv`` and ``overview.png`` describe the
 from __future__ import annotations
 
 from ...plots.batch import MAX_BARS, overview_png
-from .executors import connect, convert_task, default_workers, run_dask, run_local
+from ...processes import available_cores as default_workers
+from ...processes import connect
+from .executors import convert_task, run_dask, run_local
 from .manifest import (
     MANIFEST_FORMAT,
     MANIFEST_VERSION,

@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import os
-import signal
 import socket
-import sys
 import threading
 import time
 import traceback
@@ -14,6 +12,7 @@ from pathlib import Path
 
 from ...exceptions import ParameterError, SurfoptError
 from ...export.files import WriteError
+from ...processes import die_with_parent
 from .manifest import bytes_record
 
 # pyplot is not thread-safe; a Dask worker with several threads draws one picture at a time.
@@ -109,43 +108,6 @@ def _lost(task: dict, why: str) -> dict:
 # --------------------------------------------------------------------------------------------
 
 
-def default_workers() -> int:
-    """Cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
-def _die_with_parent(parent: int) -> None:
-    """Worker initializer: end this worker when the batch process ends, however it ends.
-
-    On Linux the kernel sends SIGKILL when the parent dies (``PR_SET_PDEATHSIG``, asked for
-    through ``prctl``); everywhere a daemon thread also watches the parent's pid and leaves
-    (``os._exit``) within half a second of it changing. A worker outliving its batch would
-    write outputs after the batch stopped vouching for them.
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            PR_SET_PDEATHSIG = 1
-            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the parent died before prctl took effect
-        os._exit(1)
-
-    def watch():
-        while True:
-            time.sleep(0.5)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, name="surfopt-parent-watch", daemon=True).start()
-
-
 def _kill_workers(pool) -> None:
     """Terminate the processes of a ``ProcessPoolExecutor`` (on interrupt or error)."""
     for proc in list(getattr(pool, "_processes", {}).values()):
@@ -187,7 +149,7 @@ def run_local(tasks, workers: int, on_result, fn=convert_task) -> None:
         return ProcessPoolExecutor(
             max_workers=workers,
             mp_context=ctx,
-            initializer=_die_with_parent,
+            initializer=die_with_parent,
             initargs=(os.getpid(),),
         )
 
@@ -245,20 +207,6 @@ def _worker_check(in_dir: str, out_dir: str) -> dict:
         "out_dir": os.path.isdir(out_dir) and os.access(out_dir, os.W_OK),
         "version": __version__,
     }
-
-
-def connect(address: str, timeout: float = 30.0):
-    """A ``distributed.Client`` on the scheduler at ``address`` (never starts a cluster)."""
-    from distributed import Client
-
-    if "://" not in address:
-        raise ParameterError(f"--scheduler must look like tcp://HOST:PORT, got {address!r}")
-    try:
-        return Client(address, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        raise ParameterError(
-            f"--scheduler {address}: cannot connect ({_one_line(str(exc))})"
-        ) from None
 
 
 def run_dask(tasks, client, on_result, *, in_dir, out_dir, warn=None, fn=convert_task) -> None:

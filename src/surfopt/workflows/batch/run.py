@@ -9,8 +9,10 @@ from pathlib import Path
 from ...exceptions import InputError, ParameterError
 from ...export.files import check_not_inputs
 from ...plots.batch import overview_png
+from ...processes import available_cores as default_workers
+from ...processes import connect
 from ..convert import ConvertOptions
-from .executors import connect, default_workers, run_dask, run_local
+from .executors import run_dask, run_local
 from .manifest import (
     Manifest,
     _Lock,
