@@ -1,8 +1,9 @@
 """``convert`` for rasters of any size: read by windows, mesh tile by tile, write one mesh.
 
-:func:`maybe_convert_tiled` is the one call :func:`surfopt.workflows.convert.convert` makes: it
-returns None when the input is to be converted whole (small, or ``--tiles off``), else does the
-whole conversion and returns its report.
+:func:`maybe_convert_tiled` is the one call :func:`surfopt.workflows.convert.convert_files` makes
+(so ``convert`` and ``batch`` both tile): it returns None when the input is to be converted whole
+(small, or ``--tiles off``), else runs the whole conversion and returns its report and files,
+which the caller commits all at once.
 """
 
 from __future__ import annotations
@@ -113,7 +114,7 @@ def _source_kwargs(options):
 def maybe_convert_tiled(
     input_path, outs, options, tiles, *, report_path=None, picture_path=None, progress=None
 ):
-    """The tiled conversion, or None when the input goes the untiled way.
+    """The tiled conversion's ``(report, files)``, or None when the input goes the untiled way.
 
     Parameters
     ----------
@@ -128,9 +129,7 @@ def maybe_convert_tiled(
         tiles = TileOptions(workers=1)
     if not wants_tiles(input_path, options, tiles, picture_path):
         return None
-    return convert_tiled(
-        input_path, outs, options, tiles, report_path=report_path, progress=progress
-    )
+    return tiled_files(input_path, outs, options, tiles, report_path=report_path, progress=progress)
 
 
 def convert_tiled(
@@ -142,6 +141,24 @@ def convert_tiled(
     -------
     dict
         The report (``tiles`` section: count, grid, tile size, per-tile n and SSE).
+    """
+    from ..export import write_outputs
+
+    report, files = tiled_files(
+        input_path, outs, options, tiles, report_path=report_path, progress=progress
+    )
+    write_outputs(files, inputs=[input_path])
+    return report
+
+
+def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=None, progress=None):
+    """:func:`convert_tiled` up to the commit.
+
+    Returns
+    -------
+    report : dict
+    files : dict
+        ``{Path: bytes}``: the mesh(es), the per-tile meshes and reports, the report.
     """
     from ..export import check_writable
     from ..tiles import TileExecutor
@@ -159,60 +176,32 @@ def convert_tiled(
         if not (tiles_dir if tiles_dir.exists() else tiles_dir.parent or Path(".")).is_dir():
             raise ParameterError(f"--tiles-out {tiles_dir}: its parent folder does not exist")
     src_kwargs, mesh_opts = _source_kwargs(options)
+    from ..export import MESH_WRITERS, report_bytes
+    from ..optimize import DEFAULT_METHOD
+    from ..tiles import mesh_tiled, open_source
+
+    method = options.method or DEFAULT_METHOD
+    run = dict(time_limit=options.time_limit, max_evaluations=options.max_evaluations)
+    run.update(options.method_options)
     with TileExecutor(tiles.workers, tiles.scheduler) as ex:
         ex.warm_up()  # the pool's processes start while this one reads the header and borders
         import trimesh  # noqa: F401  (the writer's import, done while the workers start)
 
-        return _convert(
-            input_path,
-            outs,
-            options,
-            ex,
-            tiles,
-            tiles_dir,
-            src_kwargs,
-            mesh_opts,
-            report_path,
-            progress,
-            t0,
+        source = open_source(input_path, **src_kwargs)
+        # a fraction of the valid points: the survey counts them
+        n = options.budget(source.n_points) if options.fraction is None else options.budget
+        tm = mesh_tiled(
+            source,
+            n,
+            tile_size=tiles.tile_size,
+            method=method,
+            seed=options.seed,
+            executor=ex,
+            progress=progress,
+            max_nodata=mesh_opts.get("max_nodata"),
+            **run,
         )
-
-
-def _convert(
-    input_path,
-    outs,
-    options,
-    ex,
-    tiles,
-    tiles_dir,
-    src_kwargs,
-    mesh_opts,
-    report_path,
-    progress,
-    t0,
-):
-    from ..export import MESH_WRITERS, report_bytes, write_outputs
-    from ..optimize import DEFAULT_METHOD
-    from ..tiles import mesh_tiled, open_source
-
-    source = open_source(input_path, **src_kwargs)
-    method = options.method or DEFAULT_METHOD
-    # a fraction of the valid points: the survey counts them
-    n = options.budget(source.n_points) if options.fraction is None else options.budget
-    run = dict(time_limit=options.time_limit, max_evaluations=options.max_evaluations)
-    run.update(options.method_options)
-    tm = mesh_tiled(
-        source,
-        n,
-        tile_size=tiles.tile_size,
-        method=method,
-        seed=options.seed,
-        executor=ex,
-        progress=progress,
-        max_nodata=mesh_opts.get("max_nodata"),
-        **run,
-    )
-    executor_kind = ex.kind
+        executor_kind = ex.kind
     x, y = source.world_xy(tm.vertices_rc[:, 0], tm.vertices_rc[:, 1])
     world = np.c_[x, y, tm.vertices_z]
     files = []
@@ -230,8 +219,7 @@ def _convert(
         files.append((Path(report_path), report_bytes(report)))
     if tiles_dir is not None:
         tiles_dir.mkdir(exist_ok=True)
-    write_outputs(dict(files), inputs=[input_path])
-    return report
+    return report, dict(files)
 
 
 def _trimesh(world, faces, flip=True):
