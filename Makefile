@@ -14,11 +14,13 @@ sysdeps:
 	  $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null; \
 	fi
 
-$(STAMP): pyproject.toml
+$(STAMP): pyproject.toml src/surfopt/optimize/warmup.py
 	@$(MAKE) --no-print-directory sysdeps
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[test]"
+	@# Compile every numba kernel into the cache now, so the first conversion starts fast.
+	$(PY) -m surfopt.optimize.warmup
 	@touch $@
 
 demo: $(STAMP)

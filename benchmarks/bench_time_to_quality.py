@@ -1,32 +1,39 @@
-"""Time to quality of the default ``ega``: the stall-stopped default run against a long run.
+"""Time to quality of the default ``ega`` against the pre-issue-12 default, in one process.
 
-Run: ``.venv/bin/python benchmarks/bench_time_to_quality.py [--long 20] [--repeats 3]
+Run: ``.venv/bin/python benchmarks/bench_time_to_quality.py [--long 20] [--repeats 1]
 [--only NAME ...] [--simulate]``.
 
-For each surface (jacksboro DEM, n = 1 % of the valid points; the motorcycle disparity map,
-n = 1 %; the paper's 30x30 function, n = 160), in one process:
+Surfaces: Jacksboro DEM, the motorcycle disparity map and skimage's moon (512^2), each at n =
+1 % of the valid points; the paper's 30x30 function (n = 160); a seeded fbm terrain
+(``data_gen/synthetic_terrain.py``, 384^2, n = 1 %). For each, with the same seeds:
 
-* the **default** run, ``surfopt.optimize(s, n)`` with no budget (it stops when stalled, at
-  most 20 s): its wall time (median of ``--repeats`` seeds) and SSE;
-* the **long** run, ``time_limit = --long`` seconds (20 s: the old default), same seeds.
+* **baseline**: the old default, ``population=2, workers=1`` with ``time_limit = --long``
+  (20 s, what main's default ran);
+* **default**: ``surfopt.optimize(s, n)`` with no budget: its wall time (warm-up included)
+  and SSE;
+* **1 worker** at 5 s and **2 workers** at 2 s (``workers=1`` / ``workers=2``,
+  ``time_limit``).
 
-It prints the default's median wall time and the ratio of SSEs (default / long, median over
-the seeds), the issue-12 targets being <= 5 s and <= 1.02. ``--simulate`` also replays the
-long runs' histories under other stall rules (window per vertex x relative gain), since the
-rule depends only on (evaluations, best SSE) events: where each would have stopped and at
-what SSE ratio. The machine may be shared: the load average is printed.
+It prints default / baseline (target <= 1.02, wall time <= 5 s median) and
+2-workers-2-s / 1-worker-5-s (target <= 1, median over surfaces). ``--simulate`` replays the
+baseline's and the default's histories under other stall rules. The machine may be shared:
+the load average is printed; quote ratios.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import sys
 import time
 
 import numpy as np
 
 import surfopt
 from surfopt.grid import GridSurface
+
+sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from data_gen.synthetic_terrain import fbm  # noqa: E402
 
 
 def surfaces():
@@ -46,6 +53,10 @@ def surfaces():
     x = np.linspace(-2.5, 2.5, 30)
     X, Y = np.meshgrid(x, x)
     out.append(("paper f(x,y)", GridSurface.from_array(-0.5 * X * np.exp(-(X**2 + Y**2))), 160))
+    s = GridSurface.from_array(skimage.data.moon().astype(np.float64))
+    out.append(("moon", s, s.n_valid // 100))
+    s = GridSurface.from_array(fbm())
+    out.append(("fbm", s, s.n_valid // 100))
     return out
 
 
@@ -65,51 +76,68 @@ def stall_stop(history, window, rtol):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--long", type=float, default=20.0)
-    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--only", nargs="*")
     ap.add_argument("--simulate", action="store_true")
     args = ap.parse_args()
-    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-    surfopt.optimize(GridSurface.from_array(np.random.default_rng(0).random((20, 20))), 20)
+    print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
+    tiny = GridSurface.from_array(np.random.default_rng(0).random((20, 20)))
+    surfopt.optimize(tiny, 20, max_evaluations=3000, workers=2)  # load the kernels
     rows = []
     for name, s, n in surfaces():
         if args.only and name not in args.only:
             continue
-        secs, ratios, stops, runs = [], [], [], []
+        secs, ratios, stops, par, runs = [], [], [], [], []
         for seed in range(args.repeats):
+            base = surfopt.optimize(s, n, seed=seed, time_limit=args.long, population=2, workers=1)
             t0 = time.perf_counter()
             d = surfopt.optimize(s, n, seed=seed)
             secs.append(time.perf_counter() - t0)
             stops.append(d.info["stopped_by"])
-            lg = surfopt.optimize(s, n, seed=seed, time_limit=args.long)
-            ratios.append(d.sse / lg.sse)
-            runs.append((d, lg))
+            ratios.append(d.sse / base.sse)
+            one = surfopt.optimize(s, n, seed=seed, time_limit=5.0, workers=1)
+            two = surfopt.optimize(s, n, seed=seed, time_limit=2.0, workers=2)
+            par.append(two.sse / one.sse)
+            runs.append((d, base))
             print(
                 f"  {name:13s} seed {seed}: default {secs[-1]:6.2f} s SSE {d.sse:.5g} "
-                f"({d.info['stopped_by']}); {args.long:g} s: SSE {lg.sse:.5g}; "
-                f"ratio {ratios[-1]:.4f}",
+                f"({d.info['stopped_by']}, workers {d.info['workers']}); baseline "
+                f"{args.long:g} s: {base.sse:.5g}; ratio {ratios[-1]:.4f}; 1 worker 5 s "
+                f"{one.sse:.5g}, 2 workers 2 s {two.sse:.5g} ({par[-1]:.4f})",
                 flush=True,
             )
-        rows.append((name, n, np.median(secs), np.median(ratios), max(ratios), stops))
+        rows.append(
+            (name, n, np.median(secs), np.median(ratios), max(ratios), np.median(par), stops)
+        )
         if args.simulate:
-            for per in (500, 1000, 2000, 4000, 8000):
-                for rtol in (1e-3, 3e-4, 1e-4):
+            for per in (500, 1000, 2000, 4000):
+                for rtol in (1e-3, 1e-4):
                     got = []
-                    for _, lg in runs:
-                        h = lg.history
+                    for dd, _ in runs:
+                        h = dd.history
                         r = stall_stop(h, per * n, rtol)
                         got.append((h[-1][1], h[-1][2]) if r is None else (r[1], r[2]))
                     t = np.median([g[0] for g in got])
-                    q = np.median([g[1] / lg.sse for g, (_, lg) in zip(got, runs)])
+                    q = np.median([g[1] / b.sse for g, (_, b) in zip(got, runs)])
                     print(
                         f"    simulate window {per:5d} n, rtol {rtol:g}: {t:6.2f} s, ratio {q:.4f}"
                     )
     print(
-        f"\n{'surface':14s} {'n':>6s} {'default s':>10s} {'SSE/long':>9s} {'worst':>7s}  stopped by"
+        f"\n{'surface':14s} {'n':>6s} {'default s':>10s} {'SSE/base':>9s} {'worst':>7s} "
+        f"{'2w2s/1w5s':>10s}  stopped by"
     )
-    for name, n, t, q, w, stops in rows:
-        print(f"{name:14s} {n:6d} {t:10.2f} {q:9.4f} {w:7.4f}  {', '.join(sorted(set(stops)))}")
-    print(f"targets: default <= 5 s median, SSE <= 1.02 x the {args.long:g}-s run")
+    for name, n, t, q, w, p, stops in rows:
+        print(
+            f"{name:14s} {n:6d} {t:10.2f} {q:9.4f} {w:7.4f} {p:10.4f}  {', '.join(sorted(set(stops)))}"
+        )
+    if rows:
+        print(
+            f"median default wall {np.median([r[2] for r in rows]):.2f} s; median 2-worker-2-s / "
+            f"1-worker-5-s {np.median([r[5] for r in rows]):.4f}"
+        )
+    print(
+        f"targets: default <= 5 s median, SSE <= 1.02 x the {args.long:g}-s baseline; 2w2s/1w5s <= 1"
+    )
 
 
 if __name__ == "__main__":

@@ -120,9 +120,9 @@ def test_pydelatin_cut_short_by_evaluations_still_gives_n_valid_points():
 def test_the_default_ega_stops_when_stalled_long_before_its_cap():
     s = surface(3, 30, 32)
     r = surfopt.optimize(s, 40, seed=0)
-    assert r.info["stopped_by"] == "stalled" and r.seconds < 20
+    assert r.info["stopped_by"] == "stalled" and r.seconds < 5
     d = r.info["default_budget"]
-    assert d["time_cap"] == 20.0 and d["stall_window"] == 2000 * 40
+    assert d["time_cap"] == 5.0 and d["stall_window"] == 2000 * 40
     # It stopped exactly one window after its last gain of at least rtol.
     h = np.array(r.history)
     anchor = h[0]
@@ -220,11 +220,12 @@ def test_the_report_says_why_the_run_stopped(tmp_path):
 
     from conftest import run_cli
 
-    z = random_surface(np.random.default_rng(9), 30, 30)
+    # Small enough to stall (a window of 2000 x 12 trials) well inside the 5-s default cap.
+    z = random_surface(np.random.default_rng(9), 16, 16)
     np.save(tmp_path / "z.npy", z)
     for extra, why in ((["--max-evaluations", "3000"], "max_evaluations"), ([], "stalled")):
         rep = tmp_path / "r.json"
-        res = run_cli("convert", tmp_path / "z.npy", "-o", tmp_path / "m.ply", "-n", 40,
+        res = run_cli("convert", tmp_path / "z.npy", "-o", tmp_path / "m.ply", "-n", 12,
                       "--report", rep, *extra)  # fmt: skip
         assert res.exit_code == 0, res.output
         assert json.loads(rep.read_text())["stopped_by"] == why

@@ -190,16 +190,40 @@ def test_nothing_to_move_returns_at_once():
     assert r.sse == pytest.approx(0.0, abs=1e-20)
 
 
-def test_compilation_is_not_charged_to_the_time_limit(monkeypatch):
-    """A first run with a short time limit still optimizes: the warm-up runs before the clock."""
+def test_compilation_is_charged_to_the_time_limit(monkeypatch):
+    """The time limit is a cap on the whole run, the warm-up (numba compiling or loading its
+    cache) included (issue 12; it used to run before the clock started). A warm-up that eats
+    the whole budget leaves the greedy seed, and the result says so."""
+    import time
+
     from surfopt.optimize import registry
 
     calls = []
     real = registry.WARM_UPS["ega"]
-    monkeypatch.setitem(registry.WARM_UPS, "ega", lambda: (calls.append(1), real()))
+    monkeypatch.setitem(
+        registry.WARM_UPS, "ega", lambda: (calls.append(1), real(), time.sleep(0.6))
+    )
     monkeypatch.setattr(registry, "_WARMED", set())
     s = smooth_surface(7, 40, 48)
+    t0 = time.perf_counter()
     r = surfopt.optimize(s, 60, seed=0, time_limit=0.5)
-    surfopt.optimize(s, 60, seed=0, time_limit=0.2)
+    assert time.perf_counter() - t0 < 0.5 + 0.6 + 1.0  # the sleep overran; nothing else did
+    assert r.info["stopped_by"] == "time_limit" and r.seconds >= 0.6
+    assert r.info["relocated"] == 0 and r.info["ils_iterations"] == 0
+    assert "before any search" in r.info["note"]
+    r2 = surfopt.optimize(s, 60, seed=0, time_limit=0.5)
     assert calls == [1]  # once per process
-    assert r.info["relocated"] > 0 and r.sse < r.info["greedy_sse"]
+    assert r2.info["relocated"] > 0 and r2.sse < r2.info["greedy_sse"] and "note" not in r2.info
+
+
+def test_same_seed_same_workers_same_mesh():
+    """Region-parallel ILS in threads: the mesh depends on the seed and the worker count only."""
+    s = smooth_surface(8, 50, 56)
+    runs = [surfopt.optimize(s, 80, seed=3, max_evaluations=60_000, workers=w) for w in (2, 2, 3)]
+    a, b, c = runs
+    assert a.info["workers"] == 2 and c.info["workers"] == 3
+    assert a.vertices_rc.tolist() == b.vertices_rc.tolist() and a.sse == b.sse
+    assert a.evaluations == b.evaluations <= 60_000 + 30
+    for r in runs:
+        assert r.info["ils_iterations"] > 0 and r.sse < r.info["greedy_sse"]
+    assert c.vertices_rc.tolist() != a.vertices_rc.tolist()  # a different split, another mesh

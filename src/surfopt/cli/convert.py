@@ -73,4 +73,5 @@ def summary_line(report: dict) -> str:
         f"{out}: {report['n_vertices']} vertices, {report['faces_exported']} faces, "
         f"SSE {report['sse']:.6g}, RMSE {report['rmse']:.4g}, max error {report['max_error']:.4g} "
         f"({report['kind']} input, {report['method']}, {report['seconds_total']:.1f} s)"
+        + (f"; note: {note}" if (note := (report.get("info") or {}).get("note")) else "")
     )

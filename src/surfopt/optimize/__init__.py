@@ -60,7 +60,7 @@ def optimize(
     time_limit, max_evaluations, generations : optional
         Budgets (:class:`~surfopt.optimize.budget.Termination`); the method stops at the first
         reached and returns its best so far. With none, each method's default applies (the
-        default ``ega`` stops when it has stalled, at most 20 s). ``Result.info["stopped_by"]``
+        default ``ega`` stops when it has stalled, at most 60 s). ``Result.info["stopped_by"]``
         says why the run stopped.
     progress : callable, optional
         ``progress(fraction, message)``, called now and then.
@@ -103,12 +103,14 @@ def optimize(
     ):
         raise ParameterError(f"seed must be a non-negative whole number, got {seed!r}")
     rng = np.random.default_rng(seed)
-    # A run bounded by time (the user's, or a method's default when no budget is given) must
-    # not spend it on numba compilation: warm the method up before the clock starts.
+    # The clock starts before the warm-up (numba compiling, or loading its cache): a time
+    # limit is a cap on the whole run, compilation included. The warm-up still runs first so
+    # that the kernels are ready before the method looks at the clock; `make` compiles them
+    # at install time (python -m surfopt.optimize.warmup), so it costs a cache load.
+    termination = Termination(time_limit, max_evaluations, generations)
     if time_limit is not None or not (max_evaluations or generations):
         registry.warm_up(method)
-    termination = Termination(time_limit, max_evaluations, generations)
-    t0 = time.perf_counter()
+    t0 = termination.start  # seconds include the warm-up, like the time limit
     result = solve(problem, rng=rng, termination=termination, progress=progress, **options)
     stopped_by = result.info.get("stopped_by") or termination.stopped_by or "completed"
     result = dataclasses.replace(

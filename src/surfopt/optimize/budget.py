@@ -146,9 +146,15 @@ class Termination:
         return time.perf_counter() - self.start
 
     def left_evaluations(self) -> int:
-        """Evaluations left (a huge number without an evaluation budget)."""
-        m = self.max_evaluations
-        return 1 << 60 if m is None else max(m - self.evaluations, 0)
+        """Evaluations left before ``max_evaluations`` or, unless the best improves first, the
+        stall window ends (a huge number without either), so that a kernel call sized by it
+        stops on time."""
+        left = 1 << 60
+        if self.max_evaluations is not None:
+            left = max(self.max_evaluations - self.evaluations, 0)
+        if self.stall is not None and np.isfinite(self._anchor[1]):
+            left = min(left, max(self._anchor[0] + self.stall.window - self.evaluations, 0))
+        return left
 
     def left_seconds(self) -> float | None:
         """Seconds left, or None without a time limit."""

@@ -67,7 +67,7 @@ def ega(
     preset : {"practical", "paper"}
         ``"practical"`` (default): :func:`surfopt.optimize.ega.workers.solve` — seeded from
         greedy insertion, exact-delta local moves and OAX on the incremental engine; without a
-        budget it stops when stalled (at most 20 s). ``"paper"``: the paper's configuration
+        budget it stops when stalled (at most 5 s). ``"paper"``: the paper's configuration
         (random start, Npop = 100, Ps = 0.04, Pc = 0.5, Pm = 0.18, l = 2; 50 generations when
         no budget is given).
     **options

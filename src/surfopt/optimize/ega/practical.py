@@ -31,16 +31,17 @@ configuration                                      median  worst
 =================================================  ======  =====
 population 4, OAX, local search + kicks (no ILS)   0.408   0.433
 same with the relocation work queue                0.400   0.424
-**population 2 + ILS** (the default)               0.400   0.427
+population 2 + ILS (default until issue 12)        0.400   0.427
 population 1 + ILS                                 0.380   0.415
 =================================================  ======  =====
 
 With several individuals most of the budget goes into polishing the extra seeds, and OAX
-children of two polished parents rarely beat a longer iterated local search of the best one
-(on the small paper function, 0.26 with population 1 or 2). The default is still population 2,
-so that ``ega`` is an EGA: OAX generations recombine the two seeds-turned-parents (20 s on the
-7 surfaces: median 0.392, worst 0.423); ``population=1`` is pure iterated local search, about 5 %
-lower SSE in the same time.
+children of two polished parents rarely beat a longer iterated local search of the best one.
+Since issue 12 the default is **population 1** (pure iterated local search, on every core:
+:mod:`~surfopt.optimize.ega.regions`): in the first seconds it is far ahead, e.g. on
+Jacksboro (n = 1386) 4.55e7 at 3 s against population 2's 4.75e7 (which reaches 4.53e7 only at
+20 s), measured with ``benchmarks/bench_time_to_quality.py`` on the loaded 2-core machine.
+``population=2`` (or more) gives the OAX generations of the EGA.
 
 The run is anytime: it stops at the budget (:class:`~surfopt.optimize.budget.Termination`)
 and returns the best individual so far, never worse than the best greedy seed (the seeds are
@@ -92,21 +93,19 @@ class Practical(LocalSearch):
         OAX block side ``l``.
     chunk : int
         Trial moves per kernel call (the granularity of budget checks).
-    worker, workers : int
-        This worker's index among ``workers`` independent ones: it seeds from every
-        ``workers``-th greedy mixture, starting at its index.
+    workers : int
+        Threads for the iterated local search (:mod:`surfopt.optimize.ega.regions`).
     """
 
     def __init__(self, problem, rng, budget, population=1, radius=2, crossover=True, block=2,
-                 chunk=20000, worker=0, workers=1):  # fmt: skip
-        super().__init__(rng, budget, radius, chunk)
+                 chunk=20000, workers=1):  # fmt: skip
+        super().__init__(rng, budget, radius, chunk, workers)
         self.problem = problem
         self.population_size = population
         self.crossover = crossover
         self.oax = OAX(problem.shape, block)
         self.history: list = []
         self.best_sse = np.inf
-        self.worker, self.workers = worker, workers
 
     # ---------------------------------------------------------------- bookkeeping
     def _note(self, sse: float):
@@ -140,8 +139,7 @@ class Practical(LocalSearch):
         mixes = [("sse", 1.0), ("max_error", 1.0), ("sse", 0.5), ("max_error", 0.5),
                  ("sse", 0.75), ("max_error", 0.25), ("sse", 0.25), ("max_error", 0.75)]  # fmt: skip
         out = []
-        mine = mixes[self.worker :: self.workers] + mixes[: self.worker]
-        for first, frac in mine[: max(self.population_size, 2 if self.workers == 1 else 1)]:
+        for first, frac in mixes[: max(self.population_size, 2)]:
             g = Tin(p.surface, p.fixed, capacity=p.n, variant=first)
             k0 = g.n_vertices
             ok = self._greedy(g, k0 + int(round(frac * (p.n - k0))))
@@ -197,13 +195,13 @@ class Practical(LocalSearch):
             pop.sort(key=lambda i: i.sse)
             generation += 1
             mixing = self.crossover and len(pop) > 1
-            for ind in pop if mixing else pop[:1]:
+            for j, ind in enumerate(pop if mixing else pop[:1]):
                 if self.budget.done():
                     break
                 if not ind.polished:
                     self.local_search(ind, max_rounds=2)
                 else:
-                    self.ils(ind)
+                    pop[j] = self.ils(ind)
             if mixing:
                 self._recombine(pop)
             self._progress(progress, generation, pop)

@@ -12,6 +12,7 @@ import numpy as np
 
 from ... import _tin
 from .individual import NO_LOG, TOL_REL, Individual, offsets
+from .regions import RegionSearch
 
 #: Trial moves an ILS slice aims at: about 0.3 s on one core of the loaded development machine
 #: (25-50 us a trial, nearly independent of n and of the triangles' size). The slice size
@@ -33,7 +34,7 @@ class LocalSearch:
         Trial moves per kernel call (the granularity of budget checks).
     """
 
-    def __init__(self, rng, budget, radius=2, chunk=20000):
+    def __init__(self, rng, budget, radius=2, chunk=20000, workers=1):
         self.rng = rng
         self.budget = budget
         self.radius = radius
@@ -43,13 +44,18 @@ class LocalSearch:
         self.kick_size, self.kick_radius, self.ils_batch = 3, 3, 64
         self.stats = {"relocated": 0, "exchanged": 0, "oax": 0, "oax_children_kept": 0,
                       "ils_iterations": 0, "ils_improved": 0}  # fmt: skip
+        self.regions = RegionSearch(self, workers) if workers > 1 else None
 
     def _note(self, sse: float):
         """Hook: a new SSE was reached (the optimizer records its history)."""
 
     def _relocate(self, ind: Individual, offs) -> int:
         """Relocation until no vertex in the work queue improves (every movable vertex is
-        queued at the start, in random order). Returns the moves kept."""
+        queued at the start, in random order). Returns the moves kept.
+
+        Serial even with several workers: stripes relocated to convergence in threads and
+        merged reached a worse SSE in the same time on Jacksboro and the motorcycle map (the
+        stripes' boundary moves conflict), so only the ILS is region-parallel."""
         st = ind.tin.state
         q = ind.queue
         q.inq[:] = 0
@@ -106,14 +112,30 @@ class LocalSearch:
                 return True
         return False
 
-    def ils(self, ind: Individual):
+    def ils(self, ind: Individual) -> Individual:
         """A slice of iterated local search on a converged individual: kick a vertex and two
         of its neighbours up to 3 cells, repair by queue relocation, keep only if better
         (exact undo otherwise, see :func:`surfopt._tin.ils_batch`); never makes it worse.
 
         The slice holds ``self.ils_batch`` kicks, re-sized after each slice so that the next
-        one takes about :data:`SLICE_TRIALS` trial moves (a count, not a time).
+        one takes about :data:`SLICE_TRIALS` trial moves (a count, not a time). With several
+        workers, each runs such a slice on its own stripe of the surface in its own thread
+        (:mod:`surfopt.optimize.ega.regions`).
+
+        Returns
+        -------
+        Individual
+            The individual after the slice: ``ind`` itself, or with several workers the best
+            of their merged and separate meshes, copied into ``ind``).
         """
+        K = 0 if self.regions is None else self.regions.workers
+        if K and len(ind.movable) >= 4 * K and self.budget.left_evaluations() >= 4 * K:
+            it, imp, tr = self.regions.slice(ind, SLICE_TRIALS)
+            self.budget.spend(tr)
+            self.stats["ils_iterations"] += it
+            self.stats["ils_improved"] += imp
+            self._note(ind.sse)
+            return ind
         q = ind.queue
         st = ind.tin.state
         k, R = self.kick_size, self.kick_radius
@@ -136,3 +158,4 @@ class LocalSearch:
         self.stats["ils_improved"] += imp
         ind.refresh()
         self._note(ind.sse)
+        return ind

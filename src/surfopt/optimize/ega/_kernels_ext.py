@@ -1,0 +1,24 @@
+"""GIL-free entry points to the engine's local-search kernels, for worker threads.
+
+Each wrapper is a ``nogil`` numba function that calls the engine kernel of the same name
+(:mod:`surfopt._tin`): the callee runs as native code inside the wrapper, so while one thread
+polishes its region of the surface the others run too (:mod:`surfopt.optimize.ega.regions`).
+The kernels touch only the state they are given, so threads on separate copies never share
+writable memory.
+"""
+
+from __future__ import annotations
+
+from numba import njit
+
+from ... import _tin
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def ils_batch(
+    s, kick_v, kick_dr, kick_dc, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, kv, log, logn
+):
+    """:func:`surfopt._tin.ils_batch` without the GIL."""
+    return _tin.ils_batch(
+        s, kick_v, kick_dr, kick_dc, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, kv, log, logn
+    )
