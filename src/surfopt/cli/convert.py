@@ -11,6 +11,7 @@ from .options import (
     export_options,
     importer_options,
     output_options,
+    workers_option,
 )
 from .progress import progress_bar
 
@@ -24,6 +25,7 @@ from .progress import progress_bar
     help="Output mesh, by extension: .ply (binary) .obj .stl .glb .gltf .terrain.",
 )
 @budget_options
+@workers_option
 @click.option("--report", "report_path", default=None, help="Write the JSON error report here.")
 @click.option(
     "--picture", "picture_path", default=None, help="Write a PNG of mesh and error map here."

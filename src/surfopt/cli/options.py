@@ -45,10 +45,33 @@ def budget_options(fn):
     )(fn)
 
 
+#: ``--quality best`` without a budget: seconds the default ega may take before ddt + lsq
+#: (benchmarks/bench_quality_preset.py: the whole run then ends within about 10 s).
+BEST_EGA_SECONDS = 7.0
+
+
+def workers_option(fn):
+    """--workers for the optimizer's threads (convert; batch's --workers is its process pool)."""
+    return click.option(
+        "--workers",
+        type=int,
+        default=None,
+        help="Threads for the optimizer (ega) [default: the cores].",
+    )(fn)
+
+
 def model_options(fn):
-    """Beyond the paper's model: --triangulation, --heights, --in-loop, --target-rmse,
-    --target-max-error (part of :func:`budget_options`)."""
+    """Beyond the paper's model: --quality, --triangulation, --heights, --in-loop,
+    --target-rmse, --target-max-error (part of :func:`budget_options`)."""
     return _compose(
+        click.option(
+            "--quality",
+            type=click.Choice(["default", "best"]),
+            default="default",
+            show_default=True,
+            help="best: the lowest-error preset, ega then --triangulation ddt --heights lsq "
+            "(about 10 s without a --time-limit); the report's SSE is then that model's.",
+        ),
         click.option(
             "--triangulation",
             type=click.Choice(["delaunay", "ddt"]),
@@ -260,6 +283,21 @@ def convert_options(params: dict, **extra):
         if (params.get("method") or "ega") != "ega":
             raise ParameterError("--preset applies to --method ega only")
         method_options["preset"] = preset
+    workers = params.pop("workers", None)
+    if workers is not None:
+        if (params.get("method") or "ega") != "ega":
+            raise ParameterError("--workers applies to --method ega only")
+        method_options["workers"] = workers
+    if params.pop("quality", "default") == "best":
+        # Only the defaults change: an explicit --triangulation / --heights other than the
+        # default, or a budget, is kept.
+        if params.get("triangulation", "delaunay") == "delaunay":
+            params["triangulation"] = "ddt"
+        if params.get("heights", "grid") == "grid":
+            params["heights"] = "lsq"
+        no_budget = params.get("time_limit") is None and params.get("max_evaluations") is None
+        if (params.get("method") or "ega") == "ega" and preset != "paper" and no_budget:
+            method_options.setdefault("default_time_limit", BEST_EGA_SECONDS)
     return ConvertOptions(
         n=params.pop("n"),
         fraction=params.pop("fraction"),

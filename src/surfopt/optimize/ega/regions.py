@@ -30,6 +30,9 @@ from ... import _tin
 from . import _kernels_ext as ext
 from .individual import TOL_REL, Individual
 
+#: A slice target below this is the last one before a time limit: no 4x slack then.
+SLICE_CAP = 12_000  # search.SLICE_TRIALS (not imported: search imports this module)
+
 
 def stripes(rc: np.ndarray, k: int, axis: int, phase: float) -> np.ndarray:
     """Stripe index in ``0 .. k-1`` of each point: ``k`` bands of equal counts along ``axis``.
@@ -151,6 +154,8 @@ class RegionSearch:
             for _, mine in jobs
         ]  # fmt: skip
         limit = max(min(4 * target, S.budget.left_evaluations() // self.workers), 1)
+        if target < SLICE_CAP:
+            limit = min(limit, target)
 
         def work(k):
             w, _ = jobs[k]

@@ -8,6 +8,8 @@ exactly. One trial move is one evaluation of the budget.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ... import _tin
@@ -112,6 +114,21 @@ class LocalSearch:
                 return True
         return False
 
+    def _rate(self, trials: int, seconds: float) -> None:
+        if trials > 0 and seconds > 0:
+            self.trials_per_second = trials / seconds
+
+    def _slice_target(self) -> int:
+        """:data:`SLICE_TRIALS`, or fewer when a time limit is about to end: a slice cannot be
+        interrupted, so the last one is sized to the seconds left (at the last slice's rate),
+        and the time limit is not overrun by a whole slice. Runs bounded by evaluations, or
+        that stall before the time cap is near, never reach this clock-dependent branch."""
+        left = self.budget.left_seconds()
+        rate = getattr(self, "trials_per_second", None)
+        if left is None or rate is None or left * rate >= 2 * SLICE_TRIALS:
+            return SLICE_TRIALS
+        return int(max(min(SLICE_TRIALS, 0.8 * left * rate), 200))
+
     def ils(self, ind: Individual) -> Individual:
         """A slice of iterated local search on a converged individual: kick a vertex and two
         of its neighbours up to 3 cells, repair by queue relocation, keep only if better
@@ -130,7 +147,9 @@ class LocalSearch:
         """
         K = 0 if self.regions is None else self.regions.workers
         if K and len(ind.movable) >= 4 * K and self.budget.left_evaluations() >= 4 * K:
-            it, imp, tr = self.regions.slice(ind, SLICE_TRIALS)
+            t0 = time.perf_counter()
+            it, imp, tr = self.regions.slice(ind, self._slice_target())
+            self._rate(tr, time.perf_counter() - t0)
             self.budget.spend(tr)
             self.stats["ils_iterations"] += it
             self.stats["ils_improved"] += imp
@@ -145,12 +164,14 @@ class LocalSearch:
         kick_dc = self.rng.integers(-R, R + 1, size=(B, k))
         q.inq[:] = 0
         q.qh[:] = 0
-        target = SLICE_TRIALS
-        left = min(4 * target, self.budget.left_evaluations())
+        target = self._slice_target()
+        left = min(4 * target if target >= SLICE_TRIALS else target, self.budget.left_evaluations())
+        t0 = time.perf_counter()
         it, imp, tr, _ = _tin.ils_batch(
             st, kick_v, kick_dr, kick_dc, self.near[0], self.near[1], TOL_REL, left,
             q.queue, q.inq, q.qh, q.nb, q.kv, q.log, q.logn,
         )  # fmt: skip
+        self._rate(tr, time.perf_counter() - t0)
         if it == B and tr > 0:
             self.ils_batch = int(np.clip(B * target / tr, 16, 1 << 16))
         self.budget.spend(tr)
