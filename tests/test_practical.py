@@ -53,7 +53,10 @@ def test_contract_exact_n_fixed_kept_better_than_greedy_and_measured_right(maske
     assert_delaunay(v, r.triangles)
     g = greedy_best(s, n)
     assert r.sse < g  # strictly better than both greedy variants
-    assert r.info["greedy_sse"] <= g * (1 + 1e-12)  # the best seed: pure or mixed greedy
+    # Population 1 (the default) seeds from greedy "sse" alone (issue 12: the other seed never
+    # won on the benchmark surfaces and cost time); its SSE is that seed's.
+    g_sse = surfopt.optimize(s, n, method="greedy", variant="sse").sse
+    assert r.info["greedy_sse"] == pytest.approx(g_sse, rel=1e-9)
     h = np.array(r.history)
     # Non-increasing up to the rounding of summing the same triangles in another order.
     assert (np.diff(h[:, 0]) >= 0).all() and (np.diff(h[:, 2]) <= 1e-9 * h[0, 2]).all()
@@ -72,11 +75,14 @@ def test_deterministic_for_a_seed_with_an_evaluation_budget():
 def test_never_worse_than_its_greedy_seed_even_with_almost_no_budget():
     s = smooth_surface(43)
     n = 50
-    g = greedy_best(s, n)
+    g = surfopt.optimize(s, n, method="greedy", variant="sse").sse  # the default's one seed
     for budget in (1, 10, 300):
         r = surfopt.optimize(s, n, method="ega", seed=0, max_evaluations=budget)
         assert r.n_vertices == n
         assert r.sse <= g * (1 + 1e-12)
+    # With a population of 2 the seeds are both greedy variants: never worse than the better.
+    r = surfopt.optimize(s, n, method="ega", seed=0, max_evaluations=10, population=2)
+    assert r.sse <= greedy_best(s, n) * (1 + 1e-12)
 
 
 def test_time_limit_progress_and_options():

@@ -30,13 +30,18 @@ def _warm_up():
     """Compile (or load from numba's cache) the engine's kernels on a tiny problem."""
     from ...grid import GridSurface
     from ..budget import Termination
+    from .workers import default_workers
 
     z = np.add.outer(np.sin(np.arange(12.0)), np.cos(np.arange(14.0) / 2))
-    solve(
-        Problem(GridSurface.from_array(z), 20),
-        rng=np.random.default_rng(0),
-        termination=Termination(max_evaluations=400),
-    )
+    # Long enough to reach the iterated local search (serial, and in threads when this
+    # machine has several cores: the default); OAX is compiled only by a population >= 2.
+    for workers in sorted({1, default_workers()}):
+        solve(
+            Problem(GridSurface.from_array(z), 20),
+            rng=np.random.default_rng(0),
+            termination=Termination(max_evaluations=3000),
+            workers=min(workers, 2),
+        )
 
 
 def _known_options(options: dict) -> list[str]:

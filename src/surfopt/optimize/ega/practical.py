@@ -139,7 +139,10 @@ class Practical(LocalSearch):
         mixes = [("sse", 1.0), ("max_error", 1.0), ("sse", 0.5), ("max_error", 0.5),
                  ("sse", 0.75), ("max_error", 0.25), ("sse", 0.25), ("max_error", 0.75)]  # fmt: skip
         out = []
-        for first, frac in mixes[: max(self.population_size, 2)]:
+        # One individual: the pure ``sse`` seed only; it had the lower SSE on all five
+        # surfaces of bench_time_to_quality.py, and the second greedy run cost up to 5 % of
+        # a 5-s budget (motorcycle: 0.24 s).
+        for first, frac in mixes[: self.population_size if self.population_size > 1 else 1]:
             g = Tin(p.surface, p.fixed, capacity=p.n, variant=first)
             k0 = g.n_vertices
             ok = self._greedy(g, k0 + int(round(frac * (p.n - k0))))
@@ -184,11 +187,16 @@ class Practical(LocalSearch):
         if len(pop[0].movable) == 0 or self.problem.n >= self.problem.surface.n_valid:
             self.budget.stop("converged")  # nothing can move (only fixed points, or all cells)
             return pop[0], 0
-        # Polish the seeds, best first, a few rounds each, so every one gets some time.
+        # Polish the seeds, best first, a few rounds each, so every one gets some time. A lone
+        # individual gets one round and goes on to ILS: on Jacksboro (n = 1386, 5 s) the first
+        # round gained 53 % in 3.8 s, a second 0.07 % in 0.9 s, while ILS gains ~1 %/s then.
         for ind in pop:
             if self.budget.done():
                 break
-            self.local_search(ind, max_rounds=2 if len(pop) > 1 else 1 << 30)
+            if len(pop) > 1:
+                self.local_search(ind, max_rounds=2)
+            elif not self.local_search(ind, max_rounds=1) and not self.budget.done():
+                ind.polished = True  # ILS repairs with the same relocation, kick by kick
             self._progress(progress, 0, pop)
         generation = 0
         while not self.budget.done(generation=generation):

@@ -67,10 +67,12 @@ class LocalSearch:
         q.qh[:] = (0, len(order))
         kept = 0
         while q.qh[1] > 0 and not self.budget.done():
-            left = min(self.chunk, self.budget.left_evaluations())
+            left = min(self.chunk, self._slice_target(self.chunk), self.budget.left_evaluations())
+            t0 = time.perf_counter()
             tr, acc, _ = _tin.relocate_queue(
                 st, offs[0], offs[1], TOL_REL, left, q.queue, q.inq, q.qh, q.nb, NO_LOG, q.logn
             )
+            self._rate(tr, time.perf_counter() - t0)
             self.budget.spend(tr)
             kept += acc
             ind.refresh()
@@ -115,19 +117,23 @@ class LocalSearch:
         return False
 
     def _rate(self, trials: int, seconds: float) -> None:
-        if trials > 0 and seconds > 0:
-            self.trials_per_second = trials / seconds
+        """Track trial moves per wall second (slowest of the last two calls of >= 1000 trials:
+        a short call's rate is noise, and a machine under load slows down without notice)."""
+        if trials >= 1000 and seconds > 0:
+            now = trials / seconds
+            self.trials_per_second = min(now, getattr(self, "_last_rate", now))
+            self._last_rate = now
 
-    def _slice_target(self) -> int:
-        """:data:`SLICE_TRIALS`, or fewer when a time limit is about to end: a slice cannot be
-        interrupted, so the last one is sized to the seconds left (at the last slice's rate),
+    def _slice_target(self, trials: int = SLICE_TRIALS) -> int:
+        """``trials``, or fewer when a time limit is about to end: a kernel call cannot be
+        interrupted, so the last one is sized to the seconds left (at the last call's rate),
         and the time limit is not overrun by a whole slice. Runs bounded by evaluations, or
         that stall before the time cap is near, never reach this clock-dependent branch."""
         left = self.budget.left_seconds()
         rate = getattr(self, "trials_per_second", None)
-        if left is None or rate is None or left * rate >= 2 * SLICE_TRIALS:
-            return SLICE_TRIALS
-        return int(max(min(SLICE_TRIALS, 0.8 * left * rate), 200))
+        if left is None or rate is None or left * rate >= 5 * trials:  # ILS: up to 4x
+            return trials
+        return int(max(min(trials, 0.8 * left * rate), 200))
 
     def ils(self, ind: Individual) -> Individual:
         """A slice of iterated local search on a converged individual: kick a vertex and two
@@ -148,7 +154,10 @@ class LocalSearch:
         K = 0 if self.regions is None else self.regions.workers
         if K and len(ind.movable) >= 4 * K and self.budget.left_evaluations() >= 4 * K:
             t0 = time.perf_counter()
-            it, imp, tr = self.regions.slice(ind, self._slice_target())
+            target = self._slice_target()
+            if target < SLICE_TRIALS:  # the last slice: as if the threads shared one core
+                target = max(target // K, 100)
+            it, imp, tr = self.regions.slice(ind, target)
             self._rate(tr, time.perf_counter() - t0)
             self.budget.spend(tr)
             self.stats["ils_iterations"] += it
