@@ -45,9 +45,10 @@ def budget_options(fn):
     )(fn)
 
 
-#: ``--quality best`` without a budget: seconds the default ega may take before ddt + lsq
-#: (benchmarks/bench_quality_preset.py: the whole run then ends within about 10 s).
-BEST_EGA_SECONDS = 7.0
+#: ``--quality best`` without a budget: its time limit, the refinement included
+#: (benchmarks/bench_quality_preset.py: 10.0-10.5 s wall, SSE 0.66-0.97x plain ega's in the
+#: same wall time on five surfaces).
+BEST_SECONDS = 10.0
 
 
 def workers_option(fn):
@@ -69,8 +70,9 @@ def model_options(fn):
             type=click.Choice(["default", "best"]),
             default="default",
             show_default=True,
-            help="best: the lowest-error preset, ega then --triangulation ddt --heights lsq "
-            "(about 10 s without a --time-limit); the report's SSE is then that model's.",
+            help="best: the lowest-error preset, the method then --triangulation ddt --heights "
+            "lsq, 10 s unless --time-limit or --max-evaluations is given (the report's SSE is "
+            "then that model's).",
         ),
         click.option(
             "--triangulation",
@@ -295,9 +297,8 @@ def convert_options(params: dict, **extra):
             params["triangulation"] = "ddt"
         if params.get("heights", "grid") == "grid":
             params["heights"] = "lsq"
-        no_budget = params.get("time_limit") is None and params.get("max_evaluations") is None
-        if (params.get("method") or "ega") == "ega" and preset != "paper" and no_budget:
-            method_options.setdefault("default_time_limit", BEST_EGA_SECONDS)
+        if params.get("time_limit") is None and params.get("max_evaluations") is None:
+            params["time_limit"] = BEST_SECONDS
     return ConvertOptions(
         n=params.pop("n"),
         fraction=params.pop("fraction"),

@@ -110,12 +110,12 @@ def optimize(
     termination = Termination(time_limit, max_evaluations, generations)
     if time_limit is not None or not (max_evaluations or generations):
         registry.warm_up(method)
+    warm = termination.elapsed()
     t0 = termination.start  # seconds include the warm-up, like the time limit
     result = solve(problem, rng=rng, termination=termination, progress=progress, **options)
     stopped_by = result.info.get("stopped_by") or termination.stopped_by or "completed"
-    result = dataclasses.replace(
-        result, method=method, seed=seed, info={**result.info, "stopped_by": stopped_by}
-    )
+    info = {**result.info, "stopped_by": stopped_by, "warm_up_seconds": round(warm, 3)}
+    result = dataclasses.replace(result, method=method, seed=seed, info=info)
     if is_active(triangulation, heights, in_loop):
         result.seconds = time.perf_counter() - t0
         result = refine(

@@ -131,7 +131,11 @@ class LocalSearch:
         that stall before the time cap is near, never reach this clock-dependent branch."""
         left = self.budget.left_seconds()
         rate = getattr(self, "trials_per_second", None)
-        if left is None or rate is None or left * rate >= 5 * trials:  # ILS: up to 4x
+        if left is None:
+            return trials
+        if rate is None:  # a short first call under a time limit measures the rate
+            return min(trials, 2000)
+        if left * rate >= 5 * trials:  # ILS slices may run to 4x their target
             return trials
         return int(max(min(trials, 0.8 * left * rate), 200))
 

@@ -51,7 +51,13 @@ STALL_PER_VERTEX = 2000
 
 
 def default_workers() -> int:
-    """The cores this process may run on (its affinity mask, else ``os.cpu_count()``)."""
+    """The cores this process may run on (its affinity mask, else ``os.cpu_count()``); 1 in a
+    child process of :mod:`multiprocessing` (``surfopt batch``'s pool, the paper runs),
+    whose parent already runs one process per core."""
+    import multiprocessing
+
+    if multiprocessing.parent_process() is not None:
+        return 1
     try:
         return max(len(os.sched_getaffinity(0)), 1)
     except (AttributeError, OSError):
@@ -135,10 +141,9 @@ def solve(
     searched = info["relocated"] + info["exchanged"] + info["ils_iterations"] + info["oax"]
     if info["stopped_by"] == "time_limit" and (searched == 0 or "topped up" in origin):
         # Say so instead of silently handing back the seed (issue 12).
-        what = "seeding" if "topped up" in origin else "seeding and set-up"
         info["note"] = (
-            f"the time limit ended during {what}, before any search: the mesh is the greedy "
-            "seed; give a larger --time-limit for an optimized one"
+            "the time limit ended during set-up (numba's warm-up) or seeding, before any "
+            "search: the mesh is the greedy seed; give a larger --time-limit for an optimized one"
         )
     if termination is not budget:
         termination.spend(budget.evaluations - termination.evaluations)
