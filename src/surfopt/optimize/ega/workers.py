@@ -10,14 +10,14 @@ relative over the last ``STALL_PER_VERTEX * n`` evaluations (2000 trial moves pe
 whichever comes first. ``Result.info["stopped_by"]`` says which rule ended it.
 
 Why a 5-s cap (issue 12, ``benchmarks/bench_time_to_quality.py``, shared 2-core machine at
-load 3-4): the iterated local search keeps finding gains of about 1 % a second at 5 s on every
+load 4-6): the iterated local search keeps finding gains of about 1 % a second at 5 s on every
 input we measured, so no relative-gain window fires there, and windows short enough to fire
 (50-400 evaluations per vertex, rtol 1e-3 .. 1e-2, replayed on recorded histories) also fire
 on the plateaus of the first seconds (the paper's function at 0.1-0.7 s, 1.1-1.4x the SSE of
-a 20-s run). Population 1 with the same ILS reaches the old default's 20-s SSE (population 2,
-20 s) within 2.5-4 s on Jacksboro, the motorcycle map, moon and a synthetic fbm terrain, so
-the 5-s default ends at 0.98-1.01x of it; the paper's 30x30 function (n = 160) is the
-exception at about 1.04-1.07x. Small problems still stop earlier by the stall rule.
+a 20-s run). With population 1 and one polish round the 5-s default ends at 0.985-1.030x the
+SSE the old default (population 2, one core) reached in 20 s (median 1.005x over Jacksboro, the
+motorcycle map, the paper's function, moon and an fbm terrain). Small problems still stop
+earlier by the stall rule.
 
 Workers
 -------
