@@ -115,14 +115,22 @@ class RegionSearch:
         """``work(k)`` in ``K`` threads, then merge every stripe's moves into ``ind``."""
         K = self.workers
         out = [None] * K
-        threads = [
-            threading.Thread(target=lambda k=k: out.__setitem__(k, work(k))) for k in range(1, K)
-        ]
+        errors = []
+
+        def run(k):
+            try:
+                out[k] = work(k)
+            except BaseException as exc:  # re-raised in the calling thread below
+                errors.append(exc)
+
+        threads = [threading.Thread(target=run, args=(k,)) for k in range(1, K)]
         for t in threads:
             t.start()
-        out[0] = work(0)
+        run(0)
         for t in threads:
             t.join()
+        if errors:
+            raise errors[0]
         st = ind.tin.state
         base = jobs[0][0]
         bs = base.tin.state
