@@ -52,7 +52,10 @@ def test_contract_exact_n_fixed_kept_better_than_greedy_and_measured_right(maske
     assert_delaunay(v, r.triangles)
     g = greedy_best(s, n)
     assert r.sse < g  # strictly better than both greedy variants
-    assert r.info["greedy_sse"] <= g * (1 + 1e-12)  # the best seed: pure or mixed greedy
+    # Population 1 (the default) seeds from greedy "sse" alone (issue 12: the other seed never
+    # won on the benchmark surfaces and cost time); its SSE is that seed's.
+    g_sse = surfopt.optimize(s, n, method="greedy", variant="sse").sse
+    assert r.info["greedy_sse"] == pytest.approx(g_sse, rel=1e-9)
     h = np.array(r.history)
     # Non-increasing up to the rounding of summing the same triangles in another order.
     assert (np.diff(h[:, 0]) >= 0).all() and (np.diff(h[:, 2]) <= 1e-9 * h[0, 2]).all()
@@ -71,11 +74,14 @@ def test_deterministic_for_a_seed_with_an_evaluation_budget():
 def test_never_worse_than_its_greedy_seed_even_with_almost_no_budget():
     s = smooth_surface(43)
     n = 50
-    g = greedy_best(s, n)
+    g = surfopt.optimize(s, n, method="greedy", variant="sse").sse  # the default's one seed
     for budget in (1, 10, 300):
         r = surfopt.optimize(s, n, method="ega", seed=0, max_evaluations=budget)
         assert r.n_vertices == n
         assert r.sse <= g * (1 + 1e-12)
+    # With a population of 2 the seeds are both greedy variants: never worse than the better.
+    r = surfopt.optimize(s, n, method="ega", seed=0, max_evaluations=10, population=2)
+    assert r.sse <= greedy_best(s, n) * (1 + 1e-12)
 
 
 def test_time_limit_progress_and_options():
@@ -189,16 +195,40 @@ def test_nothing_to_move_returns_at_once():
     assert r.sse == pytest.approx(0.0, abs=1e-20)
 
 
-def test_compilation_is_not_charged_to_the_time_limit(monkeypatch):
-    """A first run with a short time limit still optimizes: the warm-up runs before the clock."""
+def test_compilation_is_charged_to_the_time_limit(monkeypatch):
+    """The time limit is a cap on the whole run, the warm-up (numba compiling or loading its
+    cache) included (issue 12; it used to run before the clock started). A warm-up that eats
+    the whole budget leaves the greedy seed, and the result says so."""
+    import time
+
     from surfopt.optimize import registry
 
     calls = []
     real = registry.WARM_UPS["ega"]
-    monkeypatch.setitem(registry.WARM_UPS, "ega", lambda: (calls.append(1), real()))
+    monkeypatch.setitem(
+        registry.WARM_UPS, "ega", lambda: (calls.append(1), real(), time.sleep(0.6))
+    )
     monkeypatch.setattr(registry, "_WARMED", set())
     s = smooth_surface(7, 40, 48)
+    t0 = time.perf_counter()
     r = surfopt.optimize(s, 60, seed=0, time_limit=0.5)
-    surfopt.optimize(s, 60, seed=0, time_limit=0.2)
+    assert time.perf_counter() - t0 < 0.5 + 0.6 + 1.0  # the sleep overran; nothing else did
+    assert r.info["stopped_by"] == "time_limit" and r.seconds >= 0.6
+    assert r.info["relocated"] == 0 and r.info["ils_iterations"] == 0
+    assert "before any search" in r.info["note"]
+    r2 = surfopt.optimize(s, 60, seed=0, time_limit=0.5)
     assert calls == [1]  # once per process
-    assert r.info["relocated"] > 0 and r.sse < r.info["greedy_sse"]
+    assert r2.info["relocated"] > 0 and r2.sse < r2.info["greedy_sse"] and "note" not in r2.info
+
+
+def test_same_seed_same_workers_same_mesh():
+    """Region-parallel ILS in threads: the mesh depends on the seed and the worker count only."""
+    s = smooth_surface(8, 50, 56)
+    runs = [surfopt.optimize(s, 80, seed=3, max_evaluations=60_000, workers=w) for w in (2, 2, 3)]
+    a, b, c = runs
+    assert a.info["workers"] == 2 and c.info["workers"] == 3
+    assert a.vertices_rc.tolist() == b.vertices_rc.tolist() and a.sse == b.sse
+    assert a.evaluations == b.evaluations <= 60_000 + 30
+    for r in runs:
+        assert r.info["ils_iterations"] > 0 and r.sse < r.info["greedy_sse"]
+    assert c.vertices_rc.tolist() != a.vertices_rc.tolist()  # a different split, another mesh

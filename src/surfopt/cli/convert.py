@@ -13,6 +13,7 @@ from .options import (
     output_options,
     tile_kwargs,
     tile_options,
+    workers_option,
 )
 from .progress import progress_bar
 
@@ -26,6 +27,7 @@ from .progress import progress_bar
     help="Output mesh, by extension: .ply (binary) .obj .stl .glb .gltf .terrain.",
 )
 @budget_options
+@workers_option
 @click.option("--report", "report_path", default=None, help="Write the JSON error report here.")
 @click.option(
     "--picture", "picture_path", default=None, help="Write a PNG of mesh and error map here."
@@ -84,4 +86,5 @@ def summary_line(report: dict) -> str:
         f"({report['kind']} input, {report['method']}, {report['seconds_total']:.1f} s"
         + (f", {report['tiles']['count']} tiles" if "tiles" in report else "")
         + (f", {why})" if why else ")")
+        + (f"; note: {note}" if (note := (report.get("info") or {}).get("note")) else "")
     )

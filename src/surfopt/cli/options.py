@@ -50,6 +50,17 @@ def budget_options(fn):
 BEST_TIME_LIMIT = 10.0
 
 
+def workers_option(fn):
+    """--workers for the optimizer's threads (convert; batch's --workers is its process pool)."""
+    return click.option(
+        "--workers",
+        type=int,
+        default=None,
+        help="Cores to use: the optimizer's threads (ega), or the tiled path's processes "
+        "[default: all].",
+    )(fn)
+
+
 def model_options(fn):
     """Beyond the paper's model: --triangulation, --heights, --in-loop, --positions, --target-rmse,
     --target-max-error (part of :func:`budget_options`)."""
@@ -261,7 +272,8 @@ def export_options(fn):
 
 
 def tile_options(fn):
-    """--tiles, --tile-size, --tiles-out, --workers, --scheduler (large rasters, issue 13)."""
+    """--tiles, --tile-size, --tiles-out, --scheduler (large rasters, issue 13); the tiles run on
+    --workers processes (:func:`workers_option`)."""
     return _compose(
         click.option(
             "--tiles",
@@ -281,9 +293,6 @@ def tile_options(fn):
             "--tiles-out", default=None, metavar="DIR", help="Also one mesh + report per tile."
         ),
         click.option(
-            "--workers", "tile_workers", type=int, default=None, help="Processes for the tiles."
-        ),
-        click.option(
             "--scheduler",
             "tile_scheduler",
             default=None,
@@ -301,7 +310,7 @@ def tile_kwargs(params: dict):
         mode=params.pop("tiles_mode", "auto"),
         tile_size=params.pop("tile_size", None),
         tiles_out=params.pop("tiles_out", None),
-        workers=params.pop("tile_workers", None),
+        workers=params.get("workers"),  # --workers (workers_option): processes for the tiles
         scheduler=params.pop("tile_scheduler", None),
     )
 
@@ -341,6 +350,10 @@ def convert_options(params: dict, **extra):
         if (params.get("method") or "ega") != "ega":
             raise ParameterError("--preset applies to --method ega only")
         method_options["preset"] = preset
+    workers = params.pop("workers", None)
+    if workers is not None and (params.get("method") or "ega") == "ega":
+        # the optimizer's threads; the tiled path runs its tiles on that many processes instead
+        method_options["workers"] = workers
     return ConvertOptions(
         n=params.pop("n"),
         fraction=params.pop("fraction"),

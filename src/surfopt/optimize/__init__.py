@@ -61,7 +61,7 @@ def optimize(
     time_limit, max_evaluations, generations : optional
         Budgets (:class:`~surfopt.optimize.budget.Termination`); the method stops at the first
         reached and returns its best so far. With none, each method's default applies (the
-        default ``ega`` stops when it has stalled, at most 20 s). ``Result.info["stopped_by"]``
+        default ``ega`` stops when it has stalled, at most 60 s). ``Result.info["stopped_by"]``
         says why the run stopped.
     progress : callable, optional
         ``progress(fraction, message)``, called now and then.
@@ -109,25 +109,29 @@ def optimize(
     ):
         raise ParameterError(f"seed must be a non-negative whole number, got {seed!r}")
     rng = np.random.default_rng(seed)
-    # A run bounded by time (the user's, or a method's default when no budget is given) must
-    # not spend it on numba compilation: warm the method up before the clock starts.
+    # The clock starts before the warm-up (numba compiling, or loading its cache): a time
+    # limit is a cap on the whole run, compilation included. The warm-up still runs first so
+    # that the kernels are ready before the method looks at the clock; `make` compiles them
+    # at install time (python -m surfopt.optimize.warmup), so it costs a cache load.
+    termination = Termination(time_limit, max_evaluations, generations)
     if time_limit is not None or not (max_evaluations or generations):
         registry.warm_up(method)
     if share < 1.0 or in_loop or positions == "free":  # the model search's kernels, too
         from .model_search import warm_up
 
         warm_up()
-    termination = Termination(time_limit, max_evaluations, generations)
+    warm = termination.elapsed()
+    t0 = termination.start  # seconds include the warm-up, like the time limit
     # With a search under the model after it, the method gets its share of the time limit.
     method_term = termination
     if share < 1.0 and time_limit is not None:
-        method_term = Termination(time_limit * share, max_evaluations, generations)
-    t0 = time.perf_counter()
+        method_term = Termination(
+            max(time_limit * share - warm, 1e-3), max_evaluations, generations
+        )
     result = solve(problem, rng=rng, termination=method_term, progress=progress, **options)
     stopped_by = result.info.get("stopped_by") or method_term.stopped_by or "completed"
-    result = dataclasses.replace(
-        result, method=method, seed=seed, info={**result.info, "stopped_by": stopped_by}
-    )
+    info = {**result.info, "stopped_by": stopped_by, "warm_up_seconds": round(warm, 3)}
+    result = dataclasses.replace(result, method=method, seed=seed, info=info)
     if is_active(triangulation, heights, in_loop, positions):
         result.seconds = time.perf_counter() - t0
         result = refine(

@@ -182,7 +182,8 @@ def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=No
 
     method = options.method or DEFAULT_METHOD
     run = dict(time_limit=options.time_limit, max_evaluations=options.max_evaluations)
-    run.update(options.method_options)
+    # one process per tile: the optimizer inside it runs single-threaded
+    run.update({k: v for k, v in options.method_options.items() if k != "workers"})
     with TileExecutor(tiles.workers, tiles.scheduler) as ex:
         ex.warm_up()  # the pool's processes start while this one reads the header and borders
         import trimesh  # noqa: F401  (the writer's import, done while the workers start)

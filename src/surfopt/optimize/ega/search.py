@@ -8,10 +8,13 @@ exactly. One trial move is one evaluation of the budget.
 
 from __future__ import annotations
 
+import time
+
 import numpy as np
 
 from ... import engine as _tin
 from .individual import NO_LOG, TOL_REL, Individual, offsets
+from .regions import RegionSearch
 
 #: Trial moves an ILS slice aims at: about 0.3 s on one core of the loaded development machine
 #: (25-50 us a trial, nearly independent of n and of the triangles' size). The slice size
@@ -33,7 +36,7 @@ class LocalSearch:
         Trial moves per kernel call (the granularity of budget checks).
     """
 
-    def __init__(self, rng, budget, radius=2, chunk=20000):
+    def __init__(self, rng, budget, radius=2, chunk=20000, workers=1):
         self.rng = rng
         self.budget = budget
         self.radius = radius
@@ -43,13 +46,18 @@ class LocalSearch:
         self.kick_size, self.kick_radius, self.ils_batch = 3, 3, 64
         self.stats = {"relocated": 0, "exchanged": 0, "oax": 0, "oax_children_kept": 0,
                       "ils_iterations": 0, "ils_improved": 0}  # fmt: skip
+        self.regions = RegionSearch(self, workers) if workers > 1 else None
 
     def _note(self, sse: float):
         """Hook: a new SSE was reached (the optimizer records its history)."""
 
     def _relocate(self, ind: Individual, offs) -> int:
         """Relocation until no vertex in the work queue improves (every movable vertex is
-        queued at the start, in random order). Returns the moves kept."""
+        queued at the start, in random order). Returns the moves kept.
+
+        Serial even with several workers: stripes relocated to convergence in threads and
+        merged reached a worse SSE in the same time on Jacksboro and the motorcycle map (the
+        stripes' boundary moves conflict), so only the ILS is region-parallel."""
         st = ind.tin.state
         q = ind.queue
         q.inq[:] = 0
@@ -59,10 +67,12 @@ class LocalSearch:
         q.qh[:] = (0, len(order))
         kept = 0
         while q.qh[1] > 0 and not self.budget.done():
-            left = min(self.chunk, self.budget.left_evaluations())
+            left = min(self.chunk, self._slice_target(self.chunk), self.budget.left_evaluations())
+            t0 = time.perf_counter()
             tr, acc, _ = _tin.relocate_queue(
                 st, offs[0], offs[1], TOL_REL, left, q.queue, q.inq, q.qh, q.nb, NO_LOG, q.logn
             )
+            self._rate(tr, time.perf_counter() - t0)
             self.budget.spend(tr)
             kept += acc
             ind.refresh()
@@ -106,14 +116,58 @@ class LocalSearch:
                 return True
         return False
 
-    def ils(self, ind: Individual):
+    def _rate(self, trials: int, seconds: float) -> None:
+        """Track trial moves per wall second (slowest of the last two calls of >= 1000 trials:
+        a short call's rate is noise, and a machine under load slows down without notice)."""
+        if trials >= 1000 and seconds > 0:
+            now = trials / seconds
+            self.trials_per_second = min(now, getattr(self, "_last_rate", now))
+            self._last_rate = now
+
+    def _slice_target(self, trials: int = SLICE_TRIALS) -> int:
+        """``trials``, or fewer when a time limit is about to end: a kernel call cannot be
+        interrupted, so the last one is sized to the seconds left (at the last call's rate),
+        and the time limit is not overrun by a whole slice. Runs bounded by evaluations, or
+        that stall before the time cap is near, never reach this clock-dependent branch."""
+        left = self.budget.left_seconds()
+        rate = getattr(self, "trials_per_second", None)
+        if left is None:
+            return trials
+        if rate is None:  # a short first call under a time limit measures the rate
+            return min(trials, 2000)
+        if left * rate >= 5 * trials:  # ILS slices may run to 4x their target
+            return trials
+        return int(max(min(trials, 0.8 * left * rate), 200))
+
+    def ils(self, ind: Individual) -> Individual:
         """A slice of iterated local search on a converged individual: kick a vertex and two
         of its neighbours up to 3 cells, repair by queue relocation, keep only if better
         (exact undo otherwise, see :func:`surfopt.engine.search.ils_batch`); never makes it worse.
 
         The slice holds ``self.ils_batch`` kicks, re-sized after each slice so that the next
-        one takes about :data:`SLICE_TRIALS` trial moves (a count, not a time).
+        one takes about :data:`SLICE_TRIALS` trial moves (a count, not a time). With several
+        workers, each runs such a slice on its own stripe of the surface in its own thread
+        (:mod:`surfopt.optimize.ega.regions`).
+
+        Returns
+        -------
+        Individual
+            The individual after the slice: ``ind`` itself, or with several workers the best
+            of their merged and separate meshes, copied into ``ind``).
         """
+        K = 0 if self.regions is None else self.regions.workers
+        if K and len(ind.movable) >= 4 * K and self.budget.left_evaluations() >= 4 * K:
+            t0 = time.perf_counter()
+            target = self._slice_target()
+            if target < SLICE_TRIALS:  # the last slice: as if the threads shared one core
+                target = max(target // K, 100)
+            it, imp, tr = self.regions.slice(ind, target)
+            self._rate(tr, time.perf_counter() - t0)
+            self.budget.spend(tr)
+            self.stats["ils_iterations"] += it
+            self.stats["ils_improved"] += imp
+            self._note(ind.sse)
+            return ind
         q = ind.queue
         st = ind.tin.state
         k, R = self.kick_size, self.kick_radius
@@ -123,12 +177,14 @@ class LocalSearch:
         kick_dc = self.rng.integers(-R, R + 1, size=(B, k))
         q.inq[:] = 0
         q.qh[:] = 0
-        target = SLICE_TRIALS
-        left = min(4 * target, self.budget.left_evaluations())
+        target = self._slice_target()
+        left = min(4 * target if target >= SLICE_TRIALS else target, self.budget.left_evaluations())
+        t0 = time.perf_counter()
         it, imp, tr, _ = _tin.ils_batch(
             st, kick_v, kick_dr, kick_dc, self.near[0], self.near[1], TOL_REL, left,
             q.queue, q.inq, q.qh, q.nb, q.kv, q.log, q.logn,
         )  # fmt: skip
+        self._rate(tr, time.perf_counter() - t0)
         if it == B and tr > 0:
             self.ils_batch = int(np.clip(B * target / tr, 16, 1 << 16))
         self.budget.spend(tr)
@@ -136,3 +192,4 @@ class LocalSearch:
         self.stats["ils_improved"] += imp
         ind.refresh()
         self._note(ind.sse)
+        return ind
