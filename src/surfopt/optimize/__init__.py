@@ -109,7 +109,19 @@ def optimize(
         registry.warm_up(method)
     termination = Termination(time_limit, max_evaluations, generations)
     t0 = time.perf_counter()
-    result = solve(problem, rng=rng, termination=termination, progress=progress, **options)
+    if surface.periodic:  # a full-turn cylinder: the mesh wraps round the seam
+        from .periodic import solve_periodic
+
+        if is_active(triangulation, heights, in_loop):
+            raise ParameterError(
+                "--triangulation ddt, --heights lsq and --in-loop do not handle a full-turn "
+                "cylinder (θ periodic) yet"
+            )
+        result = solve_periodic(
+            problem, method, solve, rng=rng, termination=termination, progress=progress, **options
+        )
+    else:
+        result = solve(problem, rng=rng, termination=termination, progress=progress, **options)
     stopped_by = result.info.get("stopped_by") or termination.stopped_by or "completed"
     result = dataclasses.replace(
         result, method=method, seed=seed, info={**result.info, "stopped_by": stopped_by}

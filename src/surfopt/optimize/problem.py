@@ -86,7 +86,12 @@ class Problem:
         if why:
             raise ParameterError(f"surface: {why}")
         if self.fixed is None:
-            self.fixed = hull_points(s.valid)
+            if s.periodic:  # the cylinder's hull, with a boundary vertex every quarter turn
+                from ..periodic import periodic_fixed_points
+
+                self.fixed = periodic_fixed_points(s.valid)
+            else:
+                self.fixed = hull_points(s.valid)
         self.fixed = np.asarray(self.fixed, dtype=np.int64).reshape(-1, 2)
         if len(self.fixed) > self.n:
             raise ParameterError(

@@ -1,0 +1,262 @@
+"""Optimizing a full-turn cylindrical scan, whose columns wrap round (θ periodic).
+
+The engine triangulates planes, so the cylinder is given to it as an *extended grid*: the real
+W columns with a ghost band of g columns on each side holding copies of the opposite columns
+(column j of the extended grid is real column ``(j - g) mod W``). Every vertex is present in
+all its copies, so near the real columns the extended TIN is the cylinder's triangulation.
+
+``greedy`` inserts on the cylinder: the candidate is the worst point among the triangles whose
+candidate lies in the real columns, and it goes in with all its copies. Every other method runs
+on the cut-open grid (the problem's fixed points include the flat hull, so it covers every
+point); its selection is then re-triangulated on the cylinder and the vertices near the seam are
+moved, one grid step at a time, while Eq. (1) of the periodic mesh drops (each move moves all
+copies of the vertex on a canonical extended TIN, where an undo is exact). The final mesh and
+SSE are the cylinder's (:func:`surfopt.evaluation.periodic.evaluate_periodic`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+
+from .._tin import NT, Tin
+from ..evaluation.periodic import evaluate_periodic, periodic_triangles
+from ..exceptions import ParameterError
+from ..grid import GridSurface
+from .problem import Problem, Result
+
+#: Seam search: vertices within this share of the turn from the seam (at least 2 columns).
+SEAM_SHARE = 1 / 12
+#: Seam search passes over those vertices (each stops early once nothing improves).
+SEAM_PASSES = 3
+_STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
+
+
+def flat_problem(problem: Problem) -> Problem:
+    """The same problem on the cut-open grid (θ not periodic), fixed points unchanged."""
+    s = problem.surface
+    flat = dataclasses.replace(
+        s, cylinder=dataclasses.replace(s.cylinder, full_turn=False), metadata=dict(s.metadata)
+    )
+    return Problem(flat, problem.n, problem.fixed)
+
+
+class Extended:
+    """The periodic grid with g ghost columns on each side, and its vertex copies."""
+
+    def __init__(self, surface: GridSurface, g: int):
+        H, W = surface.shape
+        self.W, self.g = W, g
+        src = np.mod(np.arange(W + 2 * g) - g, W)
+        self.surface = GridSurface.from_array(surface.z[:, src], surface.valid[:, src])
+
+    def copies(self, rc) -> np.ndarray:
+        """(k, 2) extended (row, col) of every copy of the real points ``rc`` (n, 2)."""
+        rc = np.asarray(rc, dtype=np.int64).reshape(-1, 2)
+        W, g = self.W, self.g
+        k = -(-g // W)
+        out = [np.c_[rc[:, 0], rc[:, 1] + g + s * W] for s in range(-k, k + 1)]
+        e = np.concatenate(out)
+        return e[(e[:, 1] >= 0) & (e[:, 1] < W + 2 * g)]
+
+    def seeds(self, rc) -> np.ndarray:
+        """Copies of ``rc`` and the hull of the extended grid's valid points, once each.
+
+        The hull's extra points (copies of points that may not be selected) only shape the
+        far ends of the ghost bands, which nothing reads."""
+        from .problem import hull_points
+
+        e = np.concatenate([self.copies(rc), hull_points(self.surface.valid)])
+        return np.unique(e, axis=0)
+
+
+def _ghost(W: int) -> int:
+    return max(8, W // 2)
+
+
+def periodic_greedy(problem: Problem, variant="max_error", max_error=None, termination=None):
+    """Greedy insertion on the cylinder.
+
+    Returns
+    -------
+    vertices_rc : ndarray of shape (k, 2), int64
+        Real (row, col) points, fixed first; ``k == problem.n`` unless stopped early.
+    stopped_early : bool
+        The ``max_error`` threshold (or the grid) ran out first.
+    """
+    from .greedy import _check_options
+
+    max_error = _check_options(variant, max_error)
+    s = problem.surface
+    ext = Extended(s, _ghost(s.shape[1]))
+    W, g = ext.W, ext.g
+    seeds = ext.seeds(problem.fixed)
+    cap = len(seeds) + 3 * problem.n
+    tin = Tin(ext.surface, seeds, capacity=cap, variant=variant)
+    st = tin.state
+    chosen = [tuple(p) for p in problem.fixed.tolist()]
+    stopped_early = False
+    while len(chosen) < problem.n:
+        if termination is not None and len(chosen) % 64 == 0 and termination.done():
+            break
+        nt = int(st.cnt[NT])
+        alive = st.tv[0 : 3 * nt : 3] >= 0
+        cc = st.cand_c[:nt]
+        key = np.where(alive & (st.t_err[:nt] > 0) & (cc >= g) & (cc < W + g), st.t_key[:nt], -1.0)
+        t = int(np.argmax(key))
+        if key[t] < 0 or (max_error is not None and st.t_err[t] <= max_error):
+            stopped_early = True
+            break
+        r, c = int(st.cand_r[t]), int(st.cand_c[t]) - g
+        for er, ec in ext.copies([[r, c]]).tolist():
+            if tin.vertex_at(er, ec) < 0:
+                tin.insert(er, ec)
+        chosen.append((r, c))
+        if termination is not None:
+            termination.spend(1)
+    return np.asarray(chosen, dtype=np.int64).reshape(-1, 2), stopped_early
+
+
+def _fill(problem: Problem, v: np.ndarray) -> tuple[np.ndarray, int]:
+    """Complete ``v`` to n points with the largest periodic errors (ties row-major)."""
+    need = problem.n - len(v)
+    if need <= 0:
+        return v, 0
+    s = problem.surface
+    ev = evaluate_periodic(s, v, error_map=True)
+    err = np.abs(ev.error_map).ravel()
+    err[~s.valid.ravel() | np.isnan(err)] = -1.0
+    err[v[:, 0] * s.shape[1] + v[:, 1]] = -np.inf
+    order = np.lexsort((np.arange(err.size), -err))[:need]
+    return np.concatenate([v, np.c_[order // s.shape[1], order % s.shape[1]]]), need
+
+
+def seam_search(problem: Problem, v: np.ndarray, termination=None) -> tuple[np.ndarray, int]:
+    """Move vertices near the seam while the cylinder's Eq. (1) drops.
+
+    Parameters
+    ----------
+    problem : Problem
+    v : ndarray of shape (n, 2), int64
+        A selection containing the fixed points.
+
+    Returns
+    -------
+    vertices_rc : ndarray of shape (n, 2), int64
+    moves : int
+        Moves kept.
+    """
+    s = problem.surface
+    H, W = s.shape
+    ext = Extended(s, max(8, W // 4))
+    fixed = {tuple(p) for p in problem.fixed.tolist()}
+    pts = ext.seeds(v)
+    hold = np.unique(np.concatenate([ext.copies(problem.fixed), ext.seeds(np.zeros((0, 2)))]), axis=0)
+    tin = Tin(ext.surface, pts, capacity=len(pts), fixed=hold, canonical=True)
+    band = max(2, int(round(W * SEAM_SHARE)))
+    cur = [tuple(p) for p in np.asarray(v).tolist()]
+    kept = 0
+    tol = 1e-12 * max(1.0, tin.sse())
+    for _ in range(SEAM_PASSES):
+        improved = False
+        for i, (r, c) in enumerate(cur):
+            if (r, c) in fixed or min(c, W - 1 - c) >= band:
+                continue
+            for dr, dc in _STEPS:
+                if termination is not None and termination.done():
+                    return np.asarray(cur, dtype=np.int64), kept
+                nr, nc = r + dr, (c + dc) % W
+                if not (0 <= nr < H) or not s.valid[nr, nc]:
+                    continue
+                if tin.vertex_at(nr, nc + ext.g) >= 0:
+                    continue
+                if termination is not None:
+                    termination.spend(1)
+                delta, done = _move_all(tin, ext, (r, c), (nr, nc))
+                if done and delta < -tol:
+                    cur[i] = (nr, nc)
+                    r, c = nr, nc
+                    kept += 1
+                    improved = True
+                    break
+                if done:
+                    _move_all(tin, ext, (nr, nc), (r, c))
+        if not improved:
+            break
+    return np.asarray(cur, dtype=np.int64), kept
+
+
+def _move_all(tin: Tin, ext: Extended, src, dst) -> tuple[float, bool]:
+    """Move every copy of real point src to dst; (summed delta, all moved). Undoes a partial move."""
+    a = ext.copies([src])
+    b = ext.copies([dst])
+    # A copy of src goes to the copy of dst one grid step away (the step may cross the seam).
+    pairs = [(p, q) for p in a.tolist() for q in b.tolist() if abs(q[1] - p[1]) <= 1]
+    done, total = [], 0.0
+    for p, q in pairs:
+        v = tin.vertex_at(*p)
+        try:
+            total += tin.move(v, q[0], q[1])
+        except ParameterError:
+            for p2, q2 in reversed(done):
+                tin.move(tin.vertex_at(*q2), p2[0], p2[1])
+            return 0.0, False
+        done.append((p, q))
+    if len(done) != len(a) or len(a) != len(b):
+        for p2, q2 in reversed(done):
+            tin.move(tin.vertex_at(*q2), p2[0], p2[1])
+        return 0.0, False
+    return total, True
+
+
+def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, progress, **options):
+    """Run ``method`` on a periodic problem; returns a Result with periodic triangles."""
+    if method == "greedy":
+        v, early = periodic_greedy(
+            problem, options.get("variant", "max_error"), options.get("max_error"), termination
+        )
+        info = {"variant": options.get("variant", "max_error"), "periodic": "greedy on the cylinder"}
+        if options.get("max_error") is not None:
+            info["max_error"] = float(options["max_error"])
+            info["stopped_early"] = bool(early and len(v) < problem.n)
+        if len(v) < problem.n and not info.get("stopped_early"):
+            v, added = _fill(problem, v)
+            info["topped_up"] = int(added)
+        termination.stop("target" if info.get("stopped_early") else "completed")
+        evaluations = len(v) - len(problem.fixed)
+    else:
+        flat = flat_problem(problem)
+        res = solve(flat, rng=rng, termination=termination, progress=progress, **options)
+        v = np.asarray(res.vertices_rc, dtype=np.int64).reshape(-1, 2)
+        info = dict(res.info)
+        if len(v) < problem.n and not info.get("stopped_early"):
+            v, _ = _fill(problem, v)
+        moves = 0
+        seam = _seam_budget(termination)
+        if seam is not False:
+            v, moves = seam_search(problem, v, seam)
+        info["periodic"] = f"cut-open {method}, re-triangulated on the cylinder; seam search kept {moves} moves"
+        evaluations = res.evaluations
+        return Result(
+            v,
+            periodic_triangles(problem.surface, v),
+            np.nan,
+            history=res.history,
+            evaluations=evaluations,
+            info=info,
+        )
+    return Result(v, periodic_triangles(problem.surface, v), np.nan, evaluations=evaluations, info=info)
+
+
+def _seam_budget(termination):
+    """The seam search's budget: the run's evaluations left (None: unbounded; False: none left).
+
+    Its own bound (passes x seam vertices x 8 steps) always applies; the clock is not read,
+    so the search is deterministic."""
+    from .budget import Termination
+
+    if termination is None or termination.max_evaluations is None:
+        return None
+    left = termination.left_evaluations()
+    return False if left <= 0 else Termination(max_evaluations=int(left))

@@ -1,0 +1,255 @@
+"""The Delaunay triangulation of grid points on a cylinder (columns periodic with period W).
+
+Method: the vertex set is replicated into a ghost band of ``g`` columns on each side (copies
+of the opposite columns), the extended set is triangulated in the plane with the one
+triangulation of :func:`surfopt.evaluation.eq1.delaunay`, and each triangle of the cylinder is
+kept once: the copy whose *Delaunay cell* (the triangles joined by exactly cocircular edges, so
+a tie broken differently in two copies never mixes) has its leftmost vertex in the real columns.
+The result is certified, not assumed: it must tile the cylinder's hull exactly once (no
+repeated edge, area equal to the hull's) and be locally Delaunay across every edge, the seam's
+included; otherwise the band is widened and the triangulation redone.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+
+#: Columns of the extended grid: each side gets at least this many ghost columns.
+MIN_GHOST = 8
+
+
+class PeriodicTriangulationError(RuntimeError):
+    """No certified periodic triangulation (too few vertices for the turn)."""
+
+
+def unwrap_columns(cols: np.ndarray, W: int) -> np.ndarray:
+    """Minimal unwrap of triangle vertex columns.
+
+    Parameters
+    ----------
+    cols : ndarray of shape (m, 3), int
+        Real columns in [0, W).
+    W : int
+
+    Returns
+    -------
+    ndarray of shape (m, 3), int64
+        Column 0 unchanged, the others shifted by multiples of W to within W/2 of it.
+    """
+    c = np.asarray(cols, dtype=np.int64).reshape(-1, 3)
+    d = np.mod(c - c[:, :1] + W // 2, W) - W // 2
+    return c[:, :1] + d
+
+
+def seam_mask(vertices_rc, triangles, W: int) -> np.ndarray:
+    """(m,) bool: triangles that cross the seam (their minimal unwrap leaves [0, W))."""
+    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    u = unwrap_columns(v[t, 1], W)
+    return (u.min(axis=1) < 0) | (u.max(axis=1) >= W)
+
+
+def _incircle(ax, ay, bx, by, cx, cy, dx, dy):
+    """Exact in-circle determinant on int64 arrays (> 0: d inside ccw a, b, c)."""
+    adx, ady, bdx, bdy, cdx, cdy = ax - dx, ay - dy, bx - dx, by - dy, cx - dx, cy - dy
+    ad, bd, cd = adx * adx + ady * ady, bdx * bdx + bdy * bdy, cdx * cdx + cdy * cdy
+    return ad * (bdx * cdy - cdx * bdy) + bd * (cdx * ady - adx * cdy) + cd * (adx * bdy - bdx * ady)
+
+
+def _lower_chain(x, y):
+    """Lower convex hull (monotone chain) of points sorted by x: indices."""
+    out: list = []
+    for i in range(len(x)):
+        while len(out) >= 2:
+            o, a = out[-2], out[-1]
+            if (x[a] - x[o]) * (y[i] - y[o]) - (y[a] - y[o]) * (x[i] - x[o]) <= 0:
+                out.pop()
+            else:
+                break
+        out.append(i)
+    return np.asarray(out, dtype=np.int64)
+
+
+def _periodic_chain(cols, rows, W, top: bool):
+    """The top (least rows) or bottom chain of the cylinder's hull of points over 3 periods.
+
+    Returns (x, y) of the chain vertices over columns [-W, 2W), x ascending.
+    """
+    order = np.lexsort((rows if top else -rows, cols))
+    c, r = cols[order], rows[order]
+    first = np.r_[True, c[1:] != c[:-1]]  # one point per column: the extreme one
+    c, r = c[first], r[first]
+    x = np.concatenate([c - W, c, c + W]).astype(np.float64)
+    y = np.concatenate([r, r, r]).astype(np.float64)
+    sign = 1.0 if top else -1.0
+    idx = _lower_chain(x, sign * y)
+    return x[idx], y[idx]
+
+
+def hull_area(vertices_rc, W: int) -> float:
+    """Area, in (col, row) units, of the cylinder's convex hull of grid points (one turn)."""
+    v = np.asarray(vertices_rc, dtype=np.int64)
+    xt, yt = _periodic_chain(v[:, 1], v[:, 0], W, True)
+    xb, yb = _periodic_chain(v[:, 1], v[:, 0], W, False)
+
+    def integral(x, y):
+        xs = np.r_[0.0, x[(x > 0) & (x < W)], float(W)]
+        ys = np.interp(xs, x, y)
+        return float(np.sum(0.5 * (ys[1:] + ys[:-1]) * np.diff(xs)))
+
+    return integral(xb, yb) - integral(xt, yt)
+
+
+def periodic_fixed_points(valid: np.ndarray) -> np.ndarray:
+    """The points a periodic problem keeps: its hull, both in the plane and on the cylinder.
+
+    The flat hull of the valid points (so a method that works on the cut-open grid covers every
+    valid point), the vertices of the cylinder's top and bottom chains, and the top and bottom
+    valid point of the columns at 0, W/4, W/2 and 3W/4 (so the boundary of a periodic mesh has
+    a vertex at least every quarter turn, and no triangle spans half of it).
+
+    Parameters
+    ----------
+    valid : ndarray of shape (H, W), bool
+
+    Returns
+    -------
+    ndarray of shape (k, 2), int64
+        Distinct valid (row, col) points, row-major sorted.
+    """
+    from scipy.spatial import ConvexHull, QhullError
+
+    H, W = valid.shape
+    cols = np.flatnonzero(valid.any(axis=0))
+    top = valid[:, cols].argmax(axis=0)
+    bot = H - 1 - valid[::-1, cols].argmax(axis=0)
+    cand = np.unique(np.concatenate([np.c_[top, cols], np.c_[bot, cols]]), axis=0)
+    pts = [cand] if len(cand) < 4 else []
+    if len(cand) >= 4:
+        try:
+            pts.append(cand[ConvexHull(cand[:, ::-1].astype(np.float64)).vertices])
+        except QhullError:
+            pts.append(cand)
+    for is_top, rows in ((True, top), (False, bot)):
+        x, _ = _periodic_chain(cols, rows, W, is_top)
+        xc = np.unique(x[(x >= 0) & (x < W)].astype(np.int64))
+        quarter = np.unique(np.round(np.arange(4) * W / 4).astype(np.int64))
+        for c in np.union1d(xc, quarter):
+            k = np.searchsorted(cols, c)
+            if k < len(cols) and cols[k] == c:
+                pts.append(np.array([[rows[k], c]]))
+    out = np.unique(np.concatenate(pts), axis=0).astype(np.int64)
+    return out[np.lexsort((out[:, 1], out[:, 0]))]
+
+
+def _attempt(v, W, g, triangulate):
+    """One try with ghost band g: (triangles into v) or None when not certified."""
+    n = len(v)
+    k_max = -(-g // W)
+    shifts = np.arange(-k_max, k_max + 1)
+    ecol = (v[:, 1][None, :] + g + shifts[:, None] * W).ravel()
+    src = np.tile(np.arange(n), len(shifts))
+    erow = np.tile(v[:, 0], len(shifts))
+    inside = (ecol >= 0) & (ecol < W + 2 * g)
+    ecol, erow, src = ecol[inside], erow[inside], src[inside]
+    tri = triangulate(np.c_[erow, ecol])
+    m = len(tri)
+    if m == 0:
+        return None
+    # Delaunay cells: triangles joined across exactly cocircular edges.
+    a, b = tri.reshape(-1), tri[:, [1, 2, 0]].reshape(-1)
+    N = len(ecol)
+    key, twin = a * N + b, b * N + a
+    order = np.argsort(key)
+    pos = np.searchsorted(key[order], twin)
+    pos = np.minimum(pos, len(key) - 1)
+    has = key[order][pos] == twin
+    h1 = np.flatnonzero(has)
+    h2 = order[pos[has]]
+    t1, t2 = h1 // 3, h2 // 3
+    opp2 = tri.reshape(-1)[3 * t2 + (h2 % 3 + 2) % 3]
+    x, y = ecol, erow
+    p = tri[t1]
+    det = _incircle(x[p[:, 0]], y[p[:, 0]], x[p[:, 1]], y[p[:, 1]], x[p[:, 2]], y[p[:, 2]],
+                    x[opp2], y[opp2])  # fmt: skip
+    zero = det == 0
+    graph = coo_matrix((np.ones(zero.sum()), (t1[zero], t2[zero])), shape=(m, m))
+    _, comp = connected_components(graph, directed=False)
+    anchor = np.full(comp.max() + 1, np.iinfo(np.int64).max)
+    np.minimum.at(anchor, comp, ecol[tri].min(axis=1))
+    kept = tri[(anchor[comp] >= g) & (anchor[comp] < W + g)]
+    ec = ecol[kept]
+    if len(kept) == 0 or (ec.max(axis=1) - ec.min(axis=1)).max() * 2 >= W:
+        return None
+    out = src[kept]
+    # Certificate 1: no directed edge twice (no overlap), and the area of the hull (no gap).
+    ea, eb = out.reshape(-1), out[:, [1, 2, 0]].reshape(-1)
+    dc = (ec[:, [1, 2, 0]] - ec).reshape(-1)
+    ident = np.c_[ea, eb, dc]
+    uniq, first = np.unique(ident, axis=0, return_index=True)
+    if len(uniq) != len(ident):
+        return None
+    er = erow[kept]
+    area2 = (ec[:, 1] - ec[:, 0]) * (er[:, 2] - er[:, 0]) - (ec[:, 2] - ec[:, 0]) * (er[:, 1] - er[:, 0])
+    if (area2 <= 0).any() or abs(0.5 * area2.sum() - hull_area(v, W)) > 1e-6 * max(1.0, W):
+        return None
+    # Certificate 2: locally Delaunay across every interior edge, the seam's included.
+    rev = np.c_[eb, ea, -dc]
+    lookup = {tuple(r): i for i, r in enumerate(ident.tolist())}
+    pairs = [(i, lookup.get(tuple(r))) for i, r in enumerate(rev.tolist())]
+    pairs = np.array([(i, j) for i, j in pairs if j is not None], dtype=np.int64).reshape(-1, 2)
+    if len(pairs):
+        i, j = pairs[:, 0], pairs[:, 1]
+        ti, tj = i // 3, j // 3
+        # The twin's opposite corner, moved so that the shared edge coincides.
+        shift = ec.reshape(-1)[i] - ec.reshape(-1)[3 * tj + (j % 3 + 1) % 3]
+        oj = 3 * tj + (j % 3 + 2) % 3
+        ox, oy = ec.reshape(-1)[oj] + shift, er.reshape(-1)[oj]
+        d = _incircle(ec[ti, 0], er[ti, 0], ec[ti, 1], er[ti, 1], ec[ti, 2], er[ti, 2], ox, oy)
+        if (d > 0).any():
+            return None
+    return out
+
+
+def periodic_delaunay(vertices_rc, W: int, *, triangulate=None) -> np.ndarray:
+    """The Delaunay triangulation of grid points on a cylinder of W columns.
+
+    Parameters
+    ----------
+    vertices_rc : array_like of shape (n, 2), int
+        Distinct (row, col) points, columns in [0, W).
+    W : int
+        Columns in one turn.
+    triangulate : callable, optional
+        Planar triangulation of (k, 2) (row, col) points into ccw triangles (default: the
+        evaluator's :func:`surfopt.evaluation.eq1.delaunay`).
+
+    Returns
+    -------
+    ndarray of shape (m, 3), int64
+        Indices into ``vertices_rc``, counter-clockwise in (col, row) in their minimal unwrap
+        (:func:`unwrap_columns`); each triangle of the cylinder once.
+
+    Raises
+    ------
+    PeriodicTriangulationError
+        When no band up to two turns wide certifies (only for very few vertices).
+    """
+    if triangulate is None:
+        from ..evaluation.eq1 import delaunay as triangulate
+    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    if len(v) < 3 or v[:, 1].min() < 0 or v[:, 1].max() >= W:
+        raise PeriodicTriangulationError("vertices_rc: at least 3 points with columns in [0, W)")
+    g = max(MIN_GHOST, W // 4)
+    while True:
+        tris = _attempt(v, W, g, triangulate)
+        if tris is not None:
+            return tris
+        if g >= 2 * W:
+            raise PeriodicTriangulationError(
+                f"{len(v)} vertices do not triangulate the cylinder (a triangle would span half "
+                "the turn); use more vertices"
+            )
+        g = min(2 * g, 2 * W)
