@@ -15,7 +15,7 @@ from surfopt.exceptions import InputError, ParameterError
 from surfopt.grid import GridSurface
 from surfopt.io import guess_kind, read_surface
 from surfopt.io.cylinder import _bin_median, angular_span, parse_axis, parse_grid
-from surfopt.mesh import seam_triangles, to_mesh, world_coordinates
+from surfopt.mesh import to_mesh, world_coordinates
 from surfopt.optimize import optimize
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -106,19 +106,6 @@ def test_bin_median_matches_naive():
     assert np.allclose(got, want, equal_nan=True)
 
 
-def test_seam_triangles_hand_case():
-    from surfopt.grid import CylinderFrame
-
-    frame = CylinderFrame((0, 0, 0), ((1, 0, 0), (0, 1, 0), (0, 0, 1)), 0.0, 1.0, 0.0, -1.0, True)
-    s = GridSurface.from_array(np.ones((10, 6)), kind="cylinder", cylinder=frame)
-    v = np.array([[0, 0], [0, 5], [3, 0], [5, 5], [9, 0], [9, 5], [4, 2]])
-    # left chain (col 5) rows 0, 5, 9 = indices 1, 3, 5; right chain (col 0) rows 0, 3, 9 = 0, 2, 4
-    seam = seam_triangles(s, v)
-    assert seam.tolist() == [[1, 0, 2], [1, 2, 3], [3, 2, 5], [5, 2, 4]]  # ties: left first
-    flat = GridSurface.from_array(np.ones((10, 6)))
-    assert len(seam_triangles(flat, v)) == 0
-
-
 # ----------------------------------------------------------------------------------------------
 # The closed 360° head
 
@@ -144,7 +131,7 @@ def test_head_unwraps_full_turn_onto_the_mesh(head):
 
 
 @pytest.mark.parametrize("method", ["uniform", "greedy"])
-def test_head_round_trip_has_no_seam(head, tmp_path, method):
+def test_head_round_trip_is_closed(head, tmp_path, method):
     mesh, path = head
     out, rep = tmp_path / "h.ply", tmp_path / "h.json"
     res = run("convert", path, "-o", out, "-n", 300, "--grid", "40x80", "--method", method,
@@ -153,26 +140,24 @@ def test_head_round_trip_has_no_seam(head, tmp_path, method):
     report = json.loads(rep.read_text())
     v = np.asarray(report["vertices_rc"])
     m = trimesh.load(out, process=False)
-    assert len(m.vertices) == 300
+    assert len(m.vertices) == 300 == report["n_vertices"]  # the caps add faces, no vertex
+    assert report["caps"] is True
     assert distances(mesh, m.vertices).max() < 1e-3
-    edges, counts = np.unique(m.edges_sorted, axis=0, return_counts=True)
-    assert (counts <= 2).all()
-    boundary = edges[counts == 1]
-    # Only the top and bottom rims are open: no boundary edge along the seam (or anywhere else).
-    rows = v[boundary, 0]
-    assert ((rows == 0).all(axis=1) | (rows == 39).all(axis=1)).all()
-    assert m.euler_number == 0  # a tube: closed around, open at both ends
-    seam_cols = np.isin(v[:, 1], [0, 79])
-    assert seam_cols.sum() >= 4
-    # Faces point outwards, away from the axis.
-    c = m.triangles_center
+    # Closed: every edge in two faces, wound consistently, a sphere's Euler number.
+    assert m.is_watertight and m.is_winding_consistent and m.euler_number == 2
+    assert m.volume > 0  # faces point outwards
+    # The tube's faces (those of the report) point away from the axis.
+    tube = np.asarray(report["triangles"])
+    assert len(m.faces) > len(tube)
+    c = m.triangles_center[: len(tube)]
     axis_pt = np.asarray(read_surface(path, grid="40x80").cylinder.center)
     radial = (c - axis_pt) * [1, 0, 1]
-    assert (np.einsum("ij,ij->i", m.face_normals, radial) > 0).all()
-    # The faces lie close to the head: sample points of the head are near the exported mesh.
+    assert (np.einsum("ij,ij->i", m.face_normals[: len(tube)], radial) > 0).mean() > 0.97
+    assert np.isin(v[:, 1], [0, 79]).sum() >= 4
     samples, _ = trimesh.sample.sample_surface(mesh, 2000, seed=0)
-    inner = np.abs(samples[:, 1] - axis_pt[1]) < 80  # away from the poles, beyond the rims
-    assert np.median(distances(m, samples[inner])) < 2.0  # mm, head ~160 mm wide
+    assert np.median(distances(m, samples)) < 2.0  # mm, head ~160 mm wide
+    sd = report["surface_distance"]
+    assert 0 < sd["mean"] <= sd["rms"] <= sd["max"] < 20
 
 
 def test_head_point_cloud_bins_like_the_mesh(head, tmp_path):

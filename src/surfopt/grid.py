@@ -65,6 +65,12 @@ class CylinderFrame:
     zeta0: float
     dzeta: float
     full_turn: bool = False  # True when the columns cover 360° (θ is periodic)
+    #: True when the scan is closed (a watertight mesh, or points covering the full turn and
+    #: both ends): the exported mesh gets a cap on each end and is watertight.
+    closed: bool = False
+    #: (N, 3) float64 points of the scan (its vertices, or a regular subsample of them), in the
+    #: scan's frame: the reference of the surface distance. Not compared, not in the repr.
+    scan_points: np.ndarray | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)

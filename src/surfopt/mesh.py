@@ -12,8 +12,10 @@ triangulation minus the triangles that would invent surface:
   ``max_depth_jump`` times the nearer depth per pixel walked (:func:`surfopt._mesh_kernels.
   edges_jump`, MVE's relative test).
 
-A full-turn cylindrical scan is periodic in θ: a strip of triangles zips the selected vertices of
-the last column to those of the first, so the exported mesh has no crack at the seam.
+A full-turn cylindrical scan is periodic in θ: its triangles already wrap round the seam
+(:mod:`surfopt.periodic`; the no-data cut measures them in their unwrap, :func:`periodic_keep`),
+and a closed scan gets a cap on each end (:func:`surfopt.caps.cap_faces`, no new vertex), so the
+mesh is watertight.
 
 Both options are arguments of :func:`faces_to_keep` / :func:`to_mesh` (never read from the
 surface). :func:`to_mesh` can also subtract a world offset (:func:`world_offset`, so that large
@@ -215,67 +217,36 @@ def faces_to_keep(
     return _keep(surface.z, surface.valid, v[:, 0], v[:, 1], triangles, max_nodata, tau)
 
 
-def seam_triangles(surface: GridSurface, vertices_rc: np.ndarray) -> np.ndarray:
-    """The strip that closes a full-turn cylinder between its last and first columns.
-
-    The selected vertices of column W-1 and of column 0 (seen at column W, one step further
-    round) are zipped in order of row: each triangle takes the next vertex from the chain
-    whose next row comes first.
-
-    Parameters
-    ----------
-    surface : GridSurface
-    vertices_rc : ndarray of shape (n, 2), int
-
-    Returns
-    -------
-    ndarray of shape (k, 3), int64
-        Indices into ``vertices_rc``, counter-clockwise in the (col, row) plane once the
-        column-0 vertices are placed at column W. Empty unless ``surface.periodic``.
-    """
-    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
-    if not surface.periodic:
-        return np.zeros((0, 3), dtype=np.int64)
-    W = surface.shape[1]
-    left = np.flatnonzero(v[:, 1] == W - 1)
-    left = left[np.argsort(v[left, 0], kind="stable")]
-    right = np.flatnonzero(v[:, 1] == 0)
-    right = right[np.argsort(v[right, 0], kind="stable")]
-    if len(left) + len(right) < 3 or not len(left) or not len(right):
-        return np.zeros((0, 3), dtype=np.int64)
-    out = []
-    i = j = 0
-    while i < len(left) - 1 or j < len(right) - 1:
-        step_left = j == len(right) - 1 or (
-            i < len(left) - 1 and v[left[i + 1], 0] <= v[right[j + 1], 0]
-        )
-        if step_left:
-            out.append((left[i], right[j], left[i + 1]))
-            i += 1
-        else:
-            out.append((left[i], right[j], right[j + 1]))
-            j += 1
-    return np.asarray(out, dtype=np.int64)
-
-
-def seam_keep(
+def periodic_keep(
     surface: GridSurface,
     vertices_rc: np.ndarray,
-    seam: np.ndarray,
+    triangles: np.ndarray,
     *,
     max_nodata: float | None = None,
     max_depth_jump: float | None = None,
 ) -> np.ndarray:
-    """:func:`faces_to_keep` for seam triangles, on the grid extended by column 0 at column W."""
-    if not len(seam):
-        return np.zeros(0, dtype=bool)
+    """:func:`faces_to_keep` for the periodic triangles of a full-turn cylinder.
+
+    Each triangle is measured in its minimal unwrap (:func:`surfopt.periodic.unwrap_columns`)
+    on the grid repeated twice side by side, so a triangle across the seam counts the grid
+    points it really covers.
+    """
+    from .periodic import unwrap_columns
+
     max_nodata, tau = _resolve(surface, max_nodata, max_depth_jump)
     v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    if not len(t):
+        return np.zeros(0, dtype=bool)
     W = surface.shape[1]
-    ext = lambda a: np.concatenate([a, a[:, :1]], axis=1)  # noqa: E731
-    cols = v[:, 1].copy()
-    cols[cols == 0] = W  # only seam triangles are measured here: column 0 sits past W-1
-    return _keep(ext(surface.z), ext(surface.valid), v[:, 0], cols, seam, max_nodata, tau)
+    u = unwrap_columns(v[t, 1], W)
+    u -= (u.min(axis=1, keepdims=True) // W) * W  # leftmost corner in [0, W): all in [0, 2W)
+    twice = np.r_[np.arange(W), np.arange(W)]
+    own = np.arange(3 * len(t)).reshape(-1, 3)  # each triangle its own corners
+    return _keep(
+        surface.z[:, twice], surface.valid[:, twice], v[t, 0].ravel(), u.ravel(), own,
+        max_nodata, tau,
+    )  # fmt: skip
 
 
 def to_mesh(
@@ -313,8 +284,8 @@ def to_mesh(
     -------
     trimesh.Trimesh
         Vertex k < n is ``result.vertices_rc[k]``; faces wind so that normals point up (height
-        fields), towards the camera (range images) or outwards (cylinders). Full-turn cylinders
-        get the seam strip (:func:`seam_triangles`). Solids append the n base vertices
+        fields), towards the camera (range images) or outwards (cylinders). Closed full-turn
+        cylinders get their two caps (faces only: still n vertices). Solids append the n base vertices
         (vertex n + k below vertex k), then any extra base vertices (:func:`close_solid`).
     """
     rc = np.asarray(result.vertices_rc, dtype=np.float64).reshape(-1, 2)
@@ -328,11 +299,9 @@ def to_mesh(
         verts = verts - np.asarray(offset, dtype=np.float64).reshape(3)
     opts = {"max_nodata": max_nodata, "max_depth_jump": max_depth_jump}
     if keep is None:
-        keep = faces_to_keep(surface, v, tris, **opts)
+        cut = periodic_keep if surface.periodic else faces_to_keep
+        keep = cut(surface, v, tris, **opts)
     faces = tris[np.asarray(keep, dtype=bool)]
-    seam = seam_triangles(surface, v)
-    if len(seam):
-        faces = np.concatenate([faces, seam[seam_keep(surface, v, seam, **opts)]])
     # Triangles are counter-clockwise in the (col, row) plane, whose normal is d(col) x d(row)
     # mapped to the world: down for height fields (rows run against world y) unless the
     # transform mirrors them, away from the camera for range images, and along dθ·dζ for
@@ -345,6 +314,10 @@ def to_mesh(
         flip = surface.cylinder.dtheta * surface.cylinder.dzeta < 0
     if flip:
         faces = faces[:, [0, 2, 1]]
+    if surface.periodic and surface.cylinder.closed and solid is None:
+        from .caps import cap_faces
+
+        faces = np.concatenate([faces, cap_faces(verts, faces, surface.cylinder.rotation)])
     source = np.arange(len(verts))
     if solid is not None:
         if surface.kind == "cylinder":
@@ -460,3 +433,17 @@ def _fans(faces: np.ndarray, a: int, idx: np.ndarray) -> list:
     for f in idx:
         groups.setdefault(find(int(next(x for x in faces[f] if x != a))), []).append(int(f))
     return list(groups.values())
+
+
+def result_surface_distance(surface: GridSurface, result) -> dict | None:
+    """Distance from a cylindrical scan's points to a result's world mesh (mean, RMS, max).
+
+    :func:`surfopt.evaluation.surface.surface_distance` against ``surface.cylinder.
+    scan_points``; None for other kinds."""
+    f = surface.cylinder
+    if surface.kind != "cylinder" or f is None or f.scan_points is None:
+        return None
+    from .evaluation.surface import surface_distance
+
+    m = to_mesh(surface, result)
+    return surface_distance(f.scan_points, m.vertices, m.faces)

@@ -39,6 +39,10 @@ POINTS_PER_CELL = 4.0
 GRID_MIN_CELLS = 8 * 8
 GRID_MAX_CELLS = 512 * 512
 GRID_MAX_SIDE = 4096
+#: The surface-distance reference keeps at most this many of the scan's points.
+MAX_REFERENCE_POINTS = 200_000
+#: A point cloud's end rows close the scan when their median radius is below this share of it.
+CLOSED_END_RADIUS = 0.5
 
 
 @dataclass(frozen=True)
@@ -482,7 +486,11 @@ def unwrap(scan: Scan, center, rotation, grid=None, *, path: Path | None = None)
         raise InputError(
             where, f"gives only {n_valid} grid cells with data around the axis; check --axis"
         )
+    closed = bool(full) and _closed_ends(scan, rho, rho_typ)
+    step = max(1, -(-len(scan.points) // MAX_REFERENCE_POINTS))
     frame = CylinderFrame(
+        closed=closed,
+        scan_points=np.ascontiguousarray(scan.points[::step], dtype=np.float64),
         center=tuple(float(v) for v in center),
         rotation=tuple(tuple(float(v) for v in row) for row in rotation),
         theta0=float(frame_theta0),
@@ -496,6 +504,7 @@ def unwrap(scan: Scan, center, rotation, grid=None, *, path: Path | None = None)
         "grid_chosen": chosen,
         "theta_span_degrees": float(np.degrees(span)),
         "full_turn": bool(full),
+        "closed": closed,
         "median_radius": rho_typ,
         "scan_points": int(len(scan.points)),
         "scan_faces": int(len(scan.faces)),
@@ -503,6 +512,28 @@ def unwrap(scan: Scan, center, rotation, grid=None, *, path: Path | None = None)
     if color is not None:
         info["color"] = color
     return rho, frame, info
+
+
+def is_watertight(faces: np.ndarray) -> bool:
+    """Every undirected edge of the faces used exactly twice (no boundary, no fin)."""
+    f = np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+    if not len(f):
+        return False
+    e = np.sort(np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]]), axis=1)
+    _, counts = np.unique(e, axis=0, return_counts=True)
+    return bool((counts == 2).all())
+
+
+def _closed_ends(scan: Scan, rho: np.ndarray, rho_typ: float) -> bool:
+    """A full-turn scan is closed when its end rows are complete and it is watertight (meshes)
+    or curls in towards the axis at both ends (point clouds: the end rows' median radius is
+    under :data:`CLOSED_END_RADIUS` of the scan's)."""
+    ends = rho[[0, -1]]
+    if not np.isfinite(ends).all():
+        return False
+    if scan.is_mesh:
+        return is_watertight(scan.faces)
+    return bool((np.median(ends, axis=1) < CLOSED_END_RADIUS * rho_typ).all())
 
 
 def _span_mask(thetas, start, span):

@@ -288,6 +288,11 @@ def encode_outputs(surface, result, options, paths: dict, *, input_path, t0=None
     outs = paths["mesh"]
     report["output"] = str(outs[0]) if len(outs) == 1 else [str(p) for p in outs]
     report.update(exported.report)
+    if surface.kind == "cylinder":  # the scan's points to the mesh, in the scan's units
+        from ..mesh import result_surface_distance
+
+        report["surface_distance"] = result_surface_distance(surface, result)
+        report["caps"] = bool(surface.periodic and surface.cylinder.closed)
     if options.baselines:
         from .compare import baselines_section
 

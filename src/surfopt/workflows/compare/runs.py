@@ -53,6 +53,9 @@ COLUMNS = (
     "seconds",
     "calibration_seconds",
     "sse_vs_best",
+    "surface_mean",
+    "surface_rms",
+    "surface_max",
     "message",
 )
 
@@ -86,6 +89,8 @@ class Run:
     vertices: np.ndarray | None = None
     triangles: np.ndarray | None = None
     info: dict = field(default_factory=dict)
+    #: Cylindrical scans: distance from the scan's points to the mesh (mean, rms, max).
+    surface_distance: dict | None = None
 
     @property
     def ok(self) -> bool:
@@ -111,6 +116,9 @@ class Run:
         if math.isfinite(self.seconds):
             r["seconds"] = self.seconds
         r["calibration_seconds"] = self.info.get("calibration_seconds")
+        if self.surface_distance is not None:
+            d = self.surface_distance
+            r.update(surface_mean=d["mean"], surface_rms=d["rms"], surface_max=d["max"])
         return r
 
 
@@ -216,7 +224,9 @@ def run_method(
                 )
                 return Run(method, n, "failed", msg, info=info)
             score = score_mesh(surface, d.vertices, d.triangles, error_map=error_map)
-            return Run(method, n, "ok", "", score, d.seconds, d.vertices, d.triangles, info)
+            run = Run(method, n, "ok", "", score, d.seconds, d.vertices, d.triangles, info)
+            run.surface_distance = _scan_distance(surface, d.vertices, d.triangles)
+            return run
         from ...optimize import optimize, registry
         from ...optimize.spec import parse_spec
 
@@ -237,12 +247,58 @@ def run_method(
         secs = time.perf_counter() - t0
         verts = grid_vertices(surface, result)
         tris = np.asarray(result.triangles, dtype=np.int64)
-        score = score_mesh(surface, verts, tris, error_map=error_map)
+        if surface.periodic:  # triangles across the seam: scored on the cylinder
+            score = _periodic_score(surface, result, error_map)
+        else:
+            score = score_mesh(surface, verts, tris, error_map=error_map)
         info = {"evaluations": int(result.evaluations), **dict(result.info)}
-        return Run(method, n, "ok", "", score, secs, verts, tris, info)
+        run = Run(method, n, "ok", "", score, secs, verts, tris, info)
+        if surface.kind == "cylinder":
+            from ...mesh import result_surface_distance
+
+            run.surface_distance = result_surface_distance(surface, result)
+        return run
     except Exception as exc:  # one method's failure is a row of the table, not the end
         text = str(exc).strip().splitlines()
         return Run(method, n, "failed", f"{type(exc).__name__}: {text[0] if text else ''}"[:200])
+
+
+def _scan_distance(surface: GridSurface, vertices, triangles) -> dict | None:
+    """Surface distance of a ``(col, row, z)`` mesh of a cylinder grid (None otherwise)."""
+    f = surface.cylinder
+    if surface.kind != "cylinder" or f is None or f.scan_points is None:
+        return None
+    from ...evaluation.surface import surface_distance
+    from ...mesh import world_coordinates
+
+    v = np.asarray(vertices, dtype=np.float64)
+    world = world_coordinates(surface, v[:, 1], v[:, 0], v[:, 2])
+    return surface_distance(f.scan_points, world, triangles)
+
+
+def _periodic_score(surface: GridSurface, result, error_map: bool) -> MeshScore:
+    """A MeshScore of a grid result on a full-turn cylinder, from the periodic Eq. (1)."""
+    from ...evaluation.eq1 import evaluate
+
+    ev = evaluate(
+        surface, result.vertices_rc, result.triangles, vertices_z=result.vertices_z,
+        error_map=error_map,
+    )  # fmt: skip
+    return MeshScore(
+        sse=ev.sse,
+        rmse=ev.rmse,
+        max_error=ev.max_error,
+        valid_points=ev.valid_points,
+        n_vertices=int(len(result.vertices_rc)),
+        n_triangles=int(len(result.triangles)),
+        gaps=ev.uncovered,
+        gap_sse=0.0,
+        folds=0,
+        overlaps=0,
+        degenerate=0,
+        error_map=ev.error_map,
+        gap_mask=None,
+    )
 
 
 _WARM: set = set()

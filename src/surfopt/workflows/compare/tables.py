@@ -64,6 +64,15 @@ def markdown_table(rows) -> str:
             f"{r['vertices']} | {r['gaps']} | {r['folds']} | {r['overlaps']} | {secs} | "
             f"{_fmt(r['sse_vs_best'], 'r')} |"
         )
+    if any(r.get("surface_rms") is not None for r in rows):
+        lines += ["", "Distance from the scan's points to each mesh (scan units):", "",
+                  "| method | mean | RMS | max |", "|---|---|---|---|"]  # fmt: skip
+        for r in rows:
+            if r.get("surface_rms") is not None:
+                lines.append(
+                    f"| {r['method']} | {_fmt(r['surface_mean'])} | {_fmt(r['surface_rms'])} | "
+                    f"{_fmt(r['surface_max'])} |"
+                )
     return "\n".join(lines) + "\n"
 
 
