@@ -305,3 +305,78 @@ def naive_cover_counts(vertices_rc, triangles, points_rc):
         inside = ((d1 > 0) & (d2 > 0) & (d3 > 0)) | ((d1 < 0) & (d2 < 0) & (d3 < 0))
         counts += inside
     return counts
+
+
+def naive_periodic_sse(z, valid, vertices_rc, triangles, vertices_z=None):
+    """Eq. (1) on a cylinder of W columns, by brute force over every grid point.
+
+    Each triangle is placed in its minimal unwrap (columns within W/2 of its first vertex's) and
+    tried at the shifts -W, 0, +W; a grid point takes the first triangle that holds it
+    (barycentric coordinates >= 0, exact rationals). Returns (sse, uncovered count).
+    """
+    from fractions import Fraction
+
+    z = np.asarray(z, dtype=float)
+    H, W = z.shape
+    v = np.asarray(vertices_rc, dtype=np.int64)
+    vz = z[v[:, 0], v[:, 1]] if vertices_z is None else np.asarray(vertices_z, float)
+    placed = []
+    for a, b, c in np.asarray(triangles).tolist():
+        cols = [int(v[a, 1])]
+        for k in (b, c):
+            d = (int(v[k, 1]) - cols[0] + W // 2) % W - W // 2
+            cols.append(cols[0] + d)
+        placed.append(([int(v[a, 0]), int(v[b, 0]), int(v[c, 0])], cols, [vz[a], vz[b], vz[c]]))
+    total, uncovered = 0.0, 0
+    for r in range(H):
+        for col in range(W):
+            if not valid[r, col]:
+                continue
+            hit = None
+            for rows, cols, zs in placed:
+                for x in (col - W, col, col + W):
+                    (y0, y1, y2), (x0, x1, x2) = rows, cols
+                    den = (y1 - y2) * (x0 - x2) + (x2 - x1) * (y0 - y2)
+                    if den == 0:
+                        continue
+                    l0 = Fraction((y1 - y2) * (x - x2) + (x2 - x1) * (r - y2), den)
+                    l1 = Fraction((y2 - y0) * (x - x2) + (x0 - x2) * (r - y2), den)
+                    l2 = 1 - l0 - l1
+                    if l0 >= 0 and l1 >= 0 and l2 >= 0:
+                        hit = float(l0) * zs[0] + float(l1) * zs[1] + float(l2) * zs[2]
+                        break
+                if hit is not None:
+                    break
+            if hit is None:
+                uncovered += 1
+            else:
+                total += (z[r, col] - hit) ** 2
+    return total, uncovered
+
+
+def naive_periodic_delaunay_violations(vertices_rc, triangles, W):
+    """Triangles of a cylinder mesh with a vertex (any copy) strictly inside their circumcircle."""
+    v = np.asarray(vertices_rc, dtype=np.int64).tolist()
+    bad = 0
+    for a, b, c in np.asarray(triangles).tolist():
+        (ya, xa), (yb, xb), (yc, xc) = v[a], v[b], v[c]
+        xb = xa + (xb - xa + W // 2) % W - W // 2
+        xc = xa + (xc - xa + W // 2) % W - W // 2
+        if (xb - xa) * (yc - ya) - (yb - ya) * (xc - xa) < 0:
+            xb, yb, xc, yc = xc, yc, xb, yb
+        for y, x0 in v:
+            for x in (x0 - W, x0, x0 + W):
+                if (y, x) in ((ya, xa), (yb, xb), (yc, xc)):
+                    continue
+                m = [[xa - x, ya - y], [xb - x, yb - y], [xc - x, yc - y]]
+                d = sum(
+                    (p[0] ** 2 + p[1] ** 2) * (q[0] * s[1] - s[0] * q[1])
+                    for p, q, s in ((m[0], m[1], m[2]), (m[1], m[2], m[0]), (m[2], m[0], m[1]))
+                )
+                if d > 0:
+                    bad += 1
+                    break
+            else:
+                continue
+            break
+    return bad

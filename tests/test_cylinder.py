@@ -12,7 +12,6 @@ import trimesh
 from conftest import assert_fails_cleanly, load_data_gen
 from conftest import run_cli as run
 from surfopt.exceptions import InputError, ParameterError
-from surfopt.grid import GridSurface
 from surfopt.io import guess_kind, read_surface
 from surfopt.io.cylinder import _bin_median, angular_span, parse_axis, parse_grid
 from surfopt.mesh import to_mesh, world_coordinates

@@ -120,7 +120,11 @@ def cap_polygon(p2: np.ndarray) -> np.ndarray:
         d = Delaunay(q).simplices
         inside = MplPath(q).contains_points(q[d].mean(axis=1))
         cand = d[inside]
-        edges = {tuple(sorted(e)) for t in cand.tolist() for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))}
+        edges = {
+            tuple(sorted(e))
+            for t in cand.tolist()
+            for e in ((t[0], t[1]), (t[1], t[2]), (t[2], t[0]))
+        }
         rim = {tuple(sorted((i, (i + 1) % k))) for i in range(k)}
         if len(cand) == k - 2 and rim <= edges:
             tris = cand

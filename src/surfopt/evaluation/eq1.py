@@ -144,9 +144,7 @@ def evaluate(
     if surface.periodic:  # a full-turn cylinder: the mesh and Eq. (1) wrap round the seam
         from .periodic import evaluate_periodic
 
-        return evaluate_periodic(
-            surface, v, triangles, vertices_z=vertices_z, error_map=error_map
-        )
+        return evaluate_periodic(surface, v, triangles, vertices_z=vertices_z, error_map=error_map)
     if triangles is None:
         tris = delaunay(v)
     else:

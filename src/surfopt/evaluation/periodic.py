@@ -18,7 +18,7 @@ from ..periodic import PeriodicTriangulationError, periodic_delaunay, periodic_r
 def periodic_triangles(surface: GridSurface, vertices_rc) -> np.ndarray:
     """The cylinder's Delaunay triangulation of ``vertices_rc`` (ParameterError if none)."""
     try:
-        return periodic_delaunay(vertices_rc, surface.shape[1])
+        return periodic_delaunay(vertices_rc, surface.shape[1], surface.shape[0])
     except PeriodicTriangulationError as exc:
         raise ParameterError(str(exc)) from None
 

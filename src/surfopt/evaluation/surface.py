@@ -52,4 +52,3 @@ def surface_distance(points, vertices, faces) -> dict:
         "max": float(d.max()),
         "points": int(len(d)),
     }
-

@@ -84,6 +84,8 @@ def periodic_greedy(problem: Problem, variant="max_error", max_error=None, termi
         Real (row, col) points, fixed first; ``k == problem.n`` unless stopped early.
     stopped_early : bool
         The ``max_error`` threshold (or the grid) ran out first.
+    mesh_sse : float
+        Eq. (1) over the cylinder of the mesh greedy built (its own cocircular ties).
     """
     from .greedy import _check_options
 
@@ -115,7 +117,17 @@ def periodic_greedy(problem: Problem, variant="max_error", max_error=None, termi
         chosen.append((r, c))
         if termination is not None:
             termination.spend(1)
-    return np.asarray(chosen, dtype=np.int64).reshape(-1, 2), stopped_early
+    return np.asarray(chosen, dtype=np.int64).reshape(-1, 2), stopped_early, _window_sse(tin, ext)
+
+
+def _window_sse(tin: Tin, ext: Extended) -> float:
+    """Eq. (1) of the mesh greedy built, over the real columns of the extended grid (each
+    cylinder point once: the real copy)."""
+    from ..evaluation.eq1 import evaluate
+
+    ev = evaluate(ext.surface, tin.vertices_rc(), tin.triangles(), error_map=True)
+    e = ev.error_map[:, ext.g : ext.g + ext.W]
+    return float(np.nansum(e * e))
 
 
 def _fill(problem: Problem, v: np.ndarray) -> tuple[np.ndarray, int]:
@@ -152,7 +164,9 @@ def seam_search(problem: Problem, v: np.ndarray, termination=None) -> tuple[np.n
     ext = Extended(s, max(8, W // 4))
     fixed = {tuple(p) for p in problem.fixed.tolist()}
     pts = ext.seeds(v)
-    hold = np.unique(np.concatenate([ext.copies(problem.fixed), ext.seeds(np.zeros((0, 2)))]), axis=0)
+    hold = np.unique(
+        np.concatenate([ext.copies(problem.fixed), ext.seeds(np.zeros((0, 2)))]), axis=0
+    )
     tin = Tin(ext.surface, pts, capacity=len(pts), fixed=hold, canonical=True)
     band = max(2, int(round(W * SEAM_SHARE)))
     cur = [tuple(p) for p in np.asarray(v).tolist()]
@@ -213,10 +227,16 @@ def _move_all(tin: Tin, ext: Extended, src, dst) -> tuple[float, bool]:
 def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, progress, **options):
     """Run ``method`` on a periodic problem; returns a Result with periodic triangles."""
     if method == "greedy":
-        v, early = periodic_greedy(
+        v, early, own = periodic_greedy(
             problem, options.get("variant", "max_error"), options.get("max_error"), termination
         )
-        info = {"variant": options.get("variant", "max_error"), "periodic": "greedy on the cylinder"}
+        info = {
+            "variant": options.get("variant", "max_error"),
+            "periodic": "greedy on the cylinder",
+            # Eq. (1) of the mesh greedy built (its cocircular ties); the reported mesh is the
+            # cylinder's one Delaunay mesh of the selection.
+            "greedy_mesh_sse": own,
+        }
         if options.get("max_error") is not None:
             info["max_error"] = float(options["max_error"])
             info["stopped_early"] = bool(early and len(v) < problem.n)
@@ -235,8 +255,20 @@ def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, pr
         moves = 0
         seam = _seam_budget(termination)
         if seam is not False:
-            v, moves = seam_search(problem, v, seam)
-        info["periodic"] = f"cut-open {method}, re-triangulated on the cylinder; seam search kept {moves} moves"
+            moved, moves = seam_search(problem, v, seam)
+            # The search measures moves on the extended TIN, whose cocircular ties may differ
+            # from the cylinder's mesh: keep its answer only if the cylinder's Eq. (1) agrees.
+            if (
+                moves
+                and evaluate_periodic(problem.surface, moved).sse
+                < evaluate_periodic(problem.surface, v).sse
+            ):
+                v = moved
+            else:
+                moves = 0
+        info["periodic"] = (
+            f"cut-open {method}, re-triangulated on the cylinder; seam search kept {moves} moves"
+        )
         evaluations = res.evaluations
         return Result(
             v,
@@ -246,7 +278,9 @@ def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, pr
             evaluations=evaluations,
             info=info,
         )
-    return Result(v, periodic_triangles(problem.surface, v), np.nan, evaluations=evaluations, info=info)
+    return Result(
+        v, periodic_triangles(problem.surface, v), np.nan, evaluations=evaluations, info=info
+    )
 
 
 def _seam_budget(termination):

@@ -1,6 +1,9 @@
 """The Delaunay triangulation of grid points on a cylinder (columns periodic with period W).
 
-Method: the vertex set is replicated into a ghost band of ``g`` columns on each side (copies
+Two ways, one answer up to cocircular ties. When the vertices hold the grid's four corners
+(every periodic problem on a full grid does), the planar triangulation plus a strip across the
+seam is flipped to Delaunay (:func:`zipped_delaunay`): the planar ties survive. Otherwise, the
+vertex set is replicated into a ghost band of ``g`` columns on each side (copies
 of the opposite columns), the extended set is triangulated in the plane with the one
 triangulation of :func:`surfopt.evaluation.eq1.delaunay`, and each triangle of the cylinder is
 kept once: the copy whose *Delaunay cell* (the triangles joined by exactly cocircular edges, so
@@ -55,7 +58,9 @@ def _incircle(ax, ay, bx, by, cx, cy, dx, dy):
     """Exact in-circle determinant on int64 arrays (> 0: d inside ccw a, b, c)."""
     adx, ady, bdx, bdy, cdx, cdy = ax - dx, ay - dy, bx - dx, by - dy, cx - dx, cy - dy
     ad, bd, cd = adx * adx + ady * ady, bdx * bdx + bdy * bdy, cdx * cdx + cdy * cdy
-    return ad * (bdx * cdy - cdx * bdy) + bd * (cdx * ady - adx * cdy) + cd * (adx * bdy - bdx * ady)
+    return (
+        ad * (bdx * cdy - cdx * bdy) + bd * (cdx * ady - adx * cdy) + cd * (adx * bdy - bdx * ady)
+    )
 
 
 def _lower_chain(x, y):
@@ -192,7 +197,9 @@ def _attempt(v, W, g, triangulate):
     if len(uniq) != len(ident):
         return None
     er = erow[kept]
-    area2 = (ec[:, 1] - ec[:, 0]) * (er[:, 2] - er[:, 0]) - (ec[:, 2] - ec[:, 0]) * (er[:, 1] - er[:, 0])
+    area2 = (ec[:, 1] - ec[:, 0]) * (er[:, 2] - er[:, 0]) - (ec[:, 2] - ec[:, 0]) * (
+        er[:, 1] - er[:, 0]
+    )
     if (area2 <= 0).any() or abs(0.5 * area2.sum() - hull_area(v, W)) > 1e-6 * max(1.0, W):
         return None
     # Certificate 2: locally Delaunay across every interior edge, the seam's included.
@@ -213,7 +220,7 @@ def _attempt(v, W, g, triangulate):
     return out
 
 
-def periodic_delaunay(vertices_rc, W: int, *, triangulate=None) -> np.ndarray:
+def periodic_delaunay(vertices_rc, W: int, H: int | None = None, *, triangulate=None) -> np.ndarray:
     """The Delaunay triangulation of grid points on a cylinder of W columns.
 
     Parameters
@@ -222,6 +229,10 @@ def periodic_delaunay(vertices_rc, W: int, *, triangulate=None) -> np.ndarray:
         Distinct (row, col) points, columns in [0, W).
     W : int
         Columns in one turn.
+    H : int, optional
+        Rows of the grid. With it, a vertex set holding the grid's four corners is triangulated
+        by :func:`zipped_delaunay` (the planar mesh, flipped to Delaunay across the seam);
+        otherwise, or when that fails, through the ghost band.
     triangulate : callable, optional
         Planar triangulation of (k, 2) (row, col) points into ccw triangles (default: the
         evaluator's :func:`surfopt.evaluation.eq1.delaunay`).
@@ -242,6 +253,10 @@ def periodic_delaunay(vertices_rc, W: int, *, triangulate=None) -> np.ndarray:
     v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
     if len(v) < 3 or v[:, 1].min() < 0 or v[:, 1].max() >= W:
         raise PeriodicTriangulationError("vertices_rc: at least 3 points with columns in [0, W)")
+    if H is not None:
+        tris = zipped_delaunay(v, W, H, triangulate=triangulate)
+        if tris is not None:
+            return tris
     g = max(MIN_GHOST, W // 4)
     while True:
         tris = _attempt(v, W, g, triangulate)
@@ -253,3 +268,129 @@ def periodic_delaunay(vertices_rc, W: int, *, triangulate=None) -> np.ndarray:
                 "the turn); use more vertices"
             )
         g = min(2 * g, 2 * W)
+
+
+def zip_seam(vertices_rc, W: int) -> np.ndarray:
+    """The strip joining column W-1's vertices to column 0's (placed at column W), by row.
+
+    Each triangle takes the next vertex from the chain whose next row comes first (ties: the
+    column W-1 chain). Indices into ``vertices_rc``, counter-clockwise in (col, row) once the
+    column-0 vertices sit at column W.
+    """
+    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    left = np.flatnonzero(v[:, 1] == W - 1)
+    left = left[np.argsort(v[left, 0], kind="stable")]
+    right = np.flatnonzero(v[:, 1] == 0)
+    right = right[np.argsort(v[right, 0], kind="stable")]
+    out = []
+    i = j = 0
+    while i < len(left) - 1 or j < len(right) - 1:
+        step_left = j == len(right) - 1 or (
+            i < len(left) - 1 and v[left[i + 1], 0] <= v[right[j + 1], 0]
+        )
+        if step_left:
+            out.append((left[i], right[j], left[i + 1]))
+            i += 1
+        else:
+            out.append((left[i], right[j], right[j + 1]))
+            j += 1
+    return np.asarray(out, dtype=np.int64).reshape(-1, 3)
+
+
+def _flip_to_delaunay(v, W, tris, ucols):
+    """Lawson flips of strictly illegal edges on a periodic triangulation (in place lists).
+
+    ``tris[t]`` are vertex ids, ``ucols[t]`` their unwrapped columns (counter-clockwise).
+    Only edges whose in-circle test is strictly positive flip, so cocircular ties keep the
+    diagonal they had (the planar triangulation's).
+    """
+    rows = v[:, 0]
+    edge: dict = {}
+
+    def add(t):
+        a, b, c = tris[t]
+        ca, cb, cc = ucols[t]
+        edge[(a, b, cb - ca)] = t
+        edge[(b, c, cc - cb)] = t
+        edge[(c, a, ca - cc)] = t
+
+    def drop(t):
+        a, b, c = tris[t]
+        ca, cb, cc = ucols[t]
+        for k in ((a, b, cb - ca), (b, c, cc - cb), (c, a, ca - cc)):
+            edge.pop(k, None)
+
+    for t in range(len(tris)):
+        add(t)
+    stack = list(edge.keys())
+    while stack:
+        key = stack.pop()
+        t1 = edge.get(key)
+        if t1 is None:
+            continue
+        a, b, dab = key
+        t2 = edge.get((b, a, -dab))
+        if t2 is None:
+            continue
+        k1 = tris[t1].index(a)
+        c = tris[t1][(k1 + 2) % 3]
+        ca, cb, cc = (ucols[t1][k1], ucols[t1][(k1 + 1) % 3], ucols[t1][(k1 + 2) % 3])
+        k2 = tris[t2].index(b)
+        if tris[t2][(k2 + 1) % 3] != a:
+            continue
+        d = tris[t2][(k2 + 2) % 3]
+        shift = ca - ucols[t2][(k2 + 1) % 3]
+        cd = ucols[t2][(k2 + 2) % 3] + shift
+        det = _incircle(
+            np.int64(ca),
+            rows[a],
+            np.int64(cb),
+            rows[b],
+            np.int64(cc),
+            rows[c],
+            np.int64(cd),
+            rows[d],
+        )
+        if det <= 0:
+            continue
+        drop(t1)
+        drop(t2)
+        tris[t1], ucols[t1] = [c, a, d], [cc, ca, cd]
+        tris[t2], ucols[t2] = [d, b, c], [cd, cb, cc]
+        add(t1)
+        add(t2)
+        stack += [(a, d, cd - ca), (d, b, cb - cd), (b, c, cc - cb), (c, a, ca - cc)]
+
+
+def zipped_delaunay(vertices_rc, W: int, H: int, *, triangulate=None) -> np.ndarray | None:
+    """The cylinder's Delaunay triangulation grown from the planar one, or None.
+
+    When the vertices include the four corners of the (H, W) grid, the planar Delaunay
+    triangulation (ties broken as the evaluator does) plus the strip across the seam
+    (:func:`zip_seam`) triangulate the cylinder; Lawson flips of the strictly illegal edges
+    then make it Delaunay there. Away from the seam nothing flips, so the mesh is the planar
+    one, ties included: an optimizer's selection keeps the triangles it was optimized on.
+
+    Returns
+    -------
+    ndarray of shape (m, 3), int64, or None
+        None without the four corners, or when a triangle would span half the turn.
+    """
+    if triangulate is None:
+        from ..evaluation.eq1 import delaunay as triangulate
+    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    cells = set((v[:, 0] * W + v[:, 1]).tolist())
+    if not {0, W - 1, (H - 1) * W, (H - 1) * W + W - 1} <= cells or W < 4:
+        return None
+    flat = np.asarray(triangulate(v), dtype=np.int64)
+    strip = zip_seam(v, W)
+    tris = flat.tolist() + strip.tolist()
+    ucols = v[flat, 1].tolist()
+    sc = v[strip, 1]
+    ucols += np.where(sc == 0, W, sc).tolist()
+    _flip_to_delaunay(v, W, tris, ucols)
+    t = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
+    u = np.asarray(ucols, dtype=np.int64).reshape(-1, 3)
+    if len(t) and ((u.max(axis=1) - u.min(axis=1)) * 2 >= W).any():
+        return None
+    return t

@@ -1,0 +1,253 @@
+"""θ-periodic cylinders: the periodic triangulation and Eq. (1), greedy on the cylinder, the seam's
+triangle quality, closed heads with caps, open face scans, surface distance in compare."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import load_data_gen
+from conftest import run_cli as run
+from naive import naive_periodic_delaunay_violations, naive_periodic_sse
+from surfopt import evaluate, sse
+from surfopt.exceptions import ParameterError
+from surfopt.grid import CylinderFrame, GridSurface
+from surfopt.io import read_surface
+from surfopt.mesh import to_mesh, world_coordinates
+from surfopt.optimize import optimize
+from surfopt.optimize.periodic import flat_problem
+from surfopt.optimize.problem import Problem
+from surfopt.periodic import periodic_delaunay, periodic_fixed_points, seam_mask
+from surfopt.periodic.triangulate import _attempt, hull_area, zip_seam
+
+FRAME = CylinderFrame((0, 0, 0), ((1, 0, 0), (0, 1, 0), (0, 0, 1)), 0.0, 0.1, 0.0, -1.0, True)
+
+
+def cylinder(z, valid=None, closed=False):
+    H, W = np.shape(z)
+    f = CylinderFrame(FRAME.center, FRAME.rotation, 0.0, 2 * np.pi / W, 0.0, -1.0, True, closed)
+    return GridSurface.from_array(z, valid, kind="cylinder", cylinder=f)
+
+
+def random_selection(rng, valid, k, fixed):
+    H, W = valid.shape
+    free = np.flatnonzero(valid.ravel())
+    pick = rng.choice(free, k, replace=False)
+    v = np.unique(np.r_[fixed, np.c_[pick // W, pick % W]], axis=0)
+    return v
+
+
+def min_angles(points, tris):
+    a, b, c = (points[tris[:, k]] for k in range(3))
+
+    def ang(u, w):
+        cos = (u * w).sum(1) / np.linalg.norm(u, axis=1) / np.linalg.norm(w, axis=1)
+        return np.degrees(np.arccos(np.clip(cos, -1, 1)))
+
+    return np.minimum(np.minimum(ang(b - a, c - a), ang(a - b, c - b)), ang(a - c, b - c))
+
+
+@pytest.fixture(scope="module")
+def head(tmp_path_factory):
+    mesh = load_data_gen("head_mesh").head_mesh(np.random.default_rng(0), n_lat=48, n_lon=96)
+    path = tmp_path_factory.mktemp("phead") / "head.ply"
+    mesh.export(path)
+    return mesh, path
+
+
+# ----------------------------------------------------------------------------------------------
+# The periodic triangulation and its Eq. (1) against brute force
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_periodic_delaunay_tiles_the_cylinder_and_is_delaunay(seed):
+    rng = np.random.default_rng(seed)
+    H, W = 9, 16
+    valid = np.ones((H, W), bool)
+    fixed = periodic_fixed_points(valid)
+    v = random_selection(rng, valid, 20, fixed)
+    z = rng.normal(size=(H, W))
+    s = cylinder(z)
+    no_corners = v[~((v[:, 1] == W - 1) & np.isin(v[:, 0], [0, H - 1]))]  # not zippable
+    for verts in (v, no_corners):  # the zipped path, and the ghost band's
+        tris = periodic_delaunay(verts, W, H)
+        assert naive_periodic_delaunay_violations(verts, tris, W) == 0
+        want, uncovered = naive_periodic_sse(z, valid, verts, tris)
+        ev = evaluate(s, verts, tris)
+        assert ev.sse == pytest.approx(want, rel=1e-9, abs=1e-12)
+        assert ev.uncovered == uncovered
+        u = np.asarray(verts)
+        area = 0.0
+        for a, b, c in tris:
+            cols = [u[a, 1], u[b, 1], u[c, 1]]
+            cols = [cols[0]] + [cols[0] + (x - cols[0] + W // 2) % W - W // 2 for x in cols[1:]]
+            area += 0.5 * ((cols[1] - cols[0]) * (u[c, 0] - u[a, 0])
+                           - (cols[2] - cols[0]) * (u[b, 0] - u[a, 0]))  # fmt: skip
+        assert area == pytest.approx(hull_area(verts, W))  # each part of the cylinder once
+    # A full grid is covered: the hull of the fixed points is the whole cylinder.
+    assert evaluate(s, v).uncovered == 0
+
+
+def test_ghost_band_and_zip_agree_without_ties():
+    rng = np.random.default_rng(5)
+    H, W = 30, 40
+    fixed = periodic_fixed_points(np.ones((H, W), bool))
+    v = random_selection(rng, np.ones((H, W), bool), 40, fixed)
+    zipped = periodic_delaunay(v, W, H)
+    ghost = None
+    for g in (10, 20, 40, 80):
+        ghost = _attempt(v, W, g, __import__("surfopt").evaluation.eq1.delaunay)
+        if ghost is not None:
+            break
+    assert ghost is not None
+    z = rng.normal(size=(H, W))
+    a, b = evaluate(cylinder(z), v, zipped).sse, evaluate(cylinder(z), v, ghost).sse
+    key = lambda t: sorted(tuple(sorted(x)) for x in np.asarray(t).tolist())  # noqa: E731
+    if key(zipped) != key(ghost):  # only cocircular ties may differ, and then Eq. (1) little
+        assert a == pytest.approx(b, rel=0.2)
+
+
+def test_sse_is_the_report_on_a_cylinder_and_order_free():
+    rng = np.random.default_rng(1)
+    z = 50 + rng.normal(size=(20, 32))
+    s = cylinder(z)
+    r = optimize(s, 60, method="greedy")
+    assert sse(s, r.vertices_rc) == pytest.approx(r.sse, rel=1e-12)
+    assert sse(s, r.vertices_rc[::-1]) == pytest.approx(r.sse, rel=1e-12)
+    assert seam_mask(r.vertices_rc, r.triangles, 32).any()  # the seam is meshed
+    flat = flat_problem(Problem(s, 60)).surface
+    assert not flat.periodic
+    # A constant radius (a round cylinder) is exact in ρ on any selection.
+    assert sse(cylinder(np.full((20, 32), 7.0)), r.vertices_rc) == 0.0
+
+
+def test_ddt_on_a_cylinder_is_refused():
+    s = cylinder(np.random.default_rng(0).normal(size=(10, 16)))
+    with pytest.raises(ParameterError, match="cylinder"):
+        optimize(s, 20, method="greedy", triangulation="ddt")
+
+
+# ----------------------------------------------------------------------------------------------
+# Greedy on the cylinder vs the cut-open grid
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_greedy_on_the_cylinder_is_never_worse_than_cut_open(seed, tmp_path):
+    mesh = load_data_gen("head_mesh").head_mesh(np.random.default_rng(seed), n_lat=32, n_lon=64)
+    path = tmp_path / "h.ply"
+    mesh.export(path)
+    s = read_surface(path, grid="32x64")
+    assert s.periodic
+    flat = flat_problem(Problem(s, 10)).surface
+    n = 60  # 3 % of the grid: where the seam decides most (at larger n cocircular ties do)
+    periodic = optimize(s, n, method="greedy")
+    cut = optimize(flat, n, method="greedy")
+    # The cut-open grid's error of its own selection, on the evaluator's one mesh of it.
+    assert periodic.sse <= sse(flat, cut.vertices_rc), seed
+    assert len(periodic.vertices_rc) == n
+    assert periodic.info["greedy_mesh_sse"] <= sse(flat, cut.vertices_rc)
+
+
+# ----------------------------------------------------------------------------------------------
+# Closed heads
+
+
+def test_closed_head_is_watertight_with_the_scans_volume(head, tmp_path):
+    mesh, path = head
+    out, rep = tmp_path / "h.ply", tmp_path / "h.json"
+    res = run("convert", path, "-o", out, "-n", 1500, "--grid", "48x96", "--method", "greedy",
+              "--report", rep, "-q")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    m = trimesh.load(out, process=False)
+    report = json.loads(rep.read_text())
+    assert len(m.vertices) == 1500 and report["caps"] is True
+    assert m.is_watertight and m.is_winding_consistent
+    assert abs(m.volume / mesh.volume - 1) < 0.01
+    # Seam triangles measure like the rest (minimum angle in the world), the old strip did not.
+    s = read_surface(path, grid="48x96")
+    v = np.asarray(report["vertices_rc"])
+    tris = np.asarray(report["triangles"])
+    p = world_coordinates(s, v[:, 0], v[:, 1], s.z[v[:, 0], v[:, 1]])
+    ang = min_angles(p, tris)
+    seam = seam_mask(v, tris, 96)
+    assert seam.sum() >= 20
+    assert np.median(ang[seam]) >= 0.9 * np.median(ang)
+    assert np.percentile(ang[seam], 10) >= 0.8 * np.percentile(ang, 10)
+    strip = min_angles(p, zip_seam(v, 96))
+    assert np.median(strip) < 0.6 * np.median(ang)
+    sd = report["surface_distance"]
+    assert sd["points"] == len(mesh.vertices) and sd["max"] < 10  # mm
+
+
+def test_head_point_cloud_is_closed_but_an_open_tube_is_not(head, tmp_path):
+    mesh, _ = head
+    pts, _ = trimesh.sample.sample_surface(mesh, 60000, seed=1)
+    xyz = tmp_path / "head.xyz"
+    np.savetxt(xyz, pts, fmt="%.5f")
+    s = read_surface(xyz, grid="30x60")
+    assert s.periodic and s.cylinder.closed == bool(s.valid[[0, -1]].all())
+    tube = np.c_[80 * np.sin(t := np.random.default_rng(0).uniform(-np.pi, np.pi, 40000)),
+                 np.random.default_rng(1).uniform(-50, 50, 40000), 80 * np.cos(t)]  # fmt: skip
+    path = tmp_path / "tube.xyz"
+    np.savetxt(path, tube, fmt="%.5f")
+    t = read_surface(path, grid="20x40")
+    assert t.periodic and not t.cylinder.closed
+    m = to_mesh(t, optimize(t, 100, method="greedy"))
+    assert not m.is_watertight and m.euler_number == 0  # an open tube, round the seam
+
+
+def test_face_scan_stays_open(tmp_path):
+    from pathlib import Path
+
+    import pymeshlab
+
+    face = Path(pymeshlab.__file__).parent / "tests" / "sample_meshes" / "rangemaps" / "face000.ply"
+    out, rep = tmp_path / "f.ply", tmp_path / "f.json"
+    res = run("convert", face, "--kind", "cylinder", "-o", out, "-n", 400, "--method", "greedy",
+              "--report", rep, "-q")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    report = json.loads(rep.read_text())
+    m = trimesh.load(out, process=False)
+    assert report["caps"] is False and not m.is_watertight
+    s = read_surface(face, kind="cylinder")
+    assert not s.periodic and not s.cylinder.closed
+    sd = report["surface_distance"]
+    assert 0 < sd["mean"] <= sd["rms"] <= sd["max"]
+
+
+def test_compare_lists_surface_distance_for_every_method(head):
+    from surfopt.workflows.compare import compare
+    from surfopt.workflows.compare.tables import markdown_table, table_rows
+
+    _, path = head
+    s = read_surface(path, grid="32x64")
+    runs = compare(s, 300, methods="greedy,uniform,fast-simplification", time_limit=2)
+    ok = [r for r in runs if r.ok]
+    assert len(ok) == 3, [r.message for r in runs]
+    for r in ok:
+        d = r.surface_distance
+        assert 0 <= d["mean"] <= d["rms"] <= d["max"], r.method
+        assert r.row()["surface_rms"] == d["rms"]
+    table = markdown_table(table_rows(runs))
+    assert "Distance from the scan's points" in table
+    assert all(f"| {r.method} |" in table.split("Distance")[1] for r in ok)
+
+
+def test_cylinder_pictures_are_pngs(head):
+    import io
+
+    from PIL import Image
+
+    from surfopt.plots.cylinder import unwrapped_png, views_png
+
+    _, path = head
+    s = read_surface(path, grid="24x48")
+    r = optimize(s, 120, method="greedy")
+    for data in (unwrapped_png(s, r), views_png(s, r)):
+        img = Image.open(io.BytesIO(data))
+        assert img.format == "PNG" and img.size[0] > 500
+        px = np.asarray(img.convert("L"))
+        assert px.std() > 10  # something was drawn
