@@ -69,4 +69,5 @@ def evaluate_periodic(surface: GridSurface, v, triangles=None, *, vertices_z=Non
         valid_points=n_valid,
         uncovered=int(np.count_nonzero(surface.valid & (covered == 0))),
         error_map=resid if error_map else None,
+        triangles=tris,
     )

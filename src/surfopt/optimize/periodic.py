@@ -20,7 +20,7 @@ import dataclasses
 
 import numpy as np
 
-from .._tin import NT, Tin
+from ..engine import NT, Tin
 from ..evaluation.periodic import evaluate_periodic, periodic_triangles
 from ..exceptions import ParameterError
 from ..grid import GridSurface

@@ -1,7 +1,7 @@
 """The practical optimizer: greedy seeds, exact-delta local search and OAX recombination.
 
 The default preset of method ``ega``. It is the paper's EGA skeleton run on the
-incremental engine (:class:`surfopt._tin.Tin`) instead of from random starts:
+incremental engine (:class:`surfopt.engine.Tin`) instead of from random starts:
 
 1. **Seeds.** Greedy insertion with both priorities (``sse`` and ``max_error``) and mixtures
    of them (the first part of the points by one rule, the rest by the other), so the
@@ -15,7 +15,7 @@ incremental engine (:class:`surfopt._tin.Tin`) instead of from random starts:
    removal costs least jumps to the worst point of the triangle with the largest SSE.
    A converged individual then gets iterated local search: a vertex and two of its
    neighbours are kicked up to 3 cells, the queue relocation repairs the region, and the
-   result is kept only if better, otherwise undone exactly (:func:`surfopt._tin.ils_batch`).
+   result is kept only if better, otherwise undone exactly (:func:`surfopt.engine.search.ils_batch`).
 3. **Crossover = OAX** (:mod:`surfopt.optimize.oax`) of the best individual with another:
    the parents are cut into segments with equal point counts, each OA experiment is built
    from parent 1's TIN by moving only the points of the segments it takes from parent 2
@@ -60,8 +60,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ... import _tin
-from ..._tin import Tin
+from ... import engine as _tin
+from ...engine import Tin
 from ...exceptions import ParameterError
 from ..fill import top_up
 from ..oax import OAX

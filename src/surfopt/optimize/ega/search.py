@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ... import _tin
+from ... import engine as _tin
 from .individual import NO_LOG, TOL_REL, Individual, offsets
 
 #: Trial moves an ILS slice aims at: about 0.3 s on one core of the loaded development machine
@@ -109,7 +109,7 @@ class LocalSearch:
     def ils(self, ind: Individual):
         """A slice of iterated local search on a converged individual: kick a vertex and two
         of its neighbours up to 3 cells, repair by queue relocation, keep only if better
-        (exact undo otherwise, see :func:`surfopt._tin.ils_batch`); never makes it worse.
+        (exact undo otherwise, see :func:`surfopt.engine.search.ils_batch`); never makes it worse.
 
         The slice holds ``self.ils_batch`` kicks, re-sized after each slice so that the next
         one takes about :data:`SLICE_TRIALS` trial moves (a count, not a time).
