@@ -9,8 +9,8 @@ all its copies, so near the real columns the extended TIN is the cylinder's tria
 candidate lies in the real columns, and it goes in with all its copies. Every other method runs
 on the cut-open grid (the problem's fixed points include the flat hull, so it covers every
 point); its selection is then re-triangulated on the cylinder and the vertices near the seam are
-moved, one grid step at a time, while Eq. (1) of the periodic mesh drops (each move moves all
-copies of the vertex on a canonical extended TIN, where an undo is exact). The final mesh and
+moved, one grid step at a time, while Eq. (1) of the periodic mesh drops (each trial measured on
+the cylinder's one mesh of the moved selection, whose SSE the report gives). The final mesh and
 SSE are the cylinder's (:func:`surfopt.evaluation.periodic.evaluate_periodic`).
 """
 
@@ -30,6 +30,8 @@ from .problem import Problem, Result
 SEAM_SHARE = 1 / 12
 #: Seam search passes over those vertices (each stops early once nothing improves).
 SEAM_PASSES = 3
+#: Seam search trials are capped at this / n (each re-triangulates and measures the cylinder).
+SEAM_WORK = 100_000
 _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
 
 
@@ -145,7 +147,12 @@ def _fill(problem: Problem, v: np.ndarray) -> tuple[np.ndarray, int]:
 
 
 def seam_search(problem: Problem, v: np.ndarray, termination=None) -> tuple[np.ndarray, int]:
-    """Move vertices near the seam while the cylinder's Eq. (1) drops.
+    """Move vertices near the seam, one grid step at a time, while the cylinder's Eq. (1) drops.
+
+    Every trial is measured exactly (the cylinder's one mesh of the moved selection,
+    :func:`~surfopt.evaluation.periodic.evaluate_periodic`), so a kept move lowers the reported
+    SSE. Vertices are tried nearest the seam first; the trials are capped at
+    :data:`SEAM_WORK` / n (a full re-triangulation each), and by the run's evaluation budget.
 
     Parameters
     ----------
@@ -161,67 +168,43 @@ def seam_search(problem: Problem, v: np.ndarray, termination=None) -> tuple[np.n
     """
     s = problem.surface
     H, W = s.shape
-    ext = Extended(s, max(8, W // 4))
     fixed = {tuple(p) for p in problem.fixed.tolist()}
-    pts = ext.seeds(v)
-    hold = np.unique(
-        np.concatenate([ext.copies(problem.fixed), ext.seeds(np.zeros((0, 2)))]), axis=0
-    )
-    tin = Tin(ext.surface, pts, capacity=len(pts), fixed=hold, canonical=True)
+    cur = np.asarray(v, dtype=np.int64).copy()
+    taken = set((cur[:, 0] * W + cur[:, 1]).tolist())
     band = max(2, int(round(W * SEAM_SHARE)))
-    cur = [tuple(p) for p in np.asarray(v).tolist()]
+    dist = np.minimum(cur[:, 1], W - 1 - cur[:, 1])
+    order = [i for i in np.argsort(dist, kind="stable").tolist() if dist[i] < band]
+    order = [i for i in order if tuple(cur[i].tolist()) not in fixed]
+    trials = max(len(_STEPS), SEAM_WORK // max(len(cur), 1))
+    best = evaluate_periodic(s, cur).sse
     kept = 0
-    tol = 1e-12 * max(1.0, tin.sse())
     for _ in range(SEAM_PASSES):
         improved = False
-        for i, (r, c) in enumerate(cur):
-            if (r, c) in fixed or min(c, W - 1 - c) >= band:
-                continue
+        for i in order:
+            r, c = cur[i].tolist()
             for dr, dc in _STEPS:
-                if termination is not None and termination.done():
-                    return np.asarray(cur, dtype=np.int64), kept
+                if trials <= 0 or (termination is not None and termination.done()):
+                    return cur, kept
                 nr, nc = r + dr, (c + dc) % W
-                if not (0 <= nr < H) or not s.valid[nr, nc]:
+                if not (0 <= nr < H) or not s.valid[nr, nc] or nr * W + nc in taken:
                     continue
-                if tin.vertex_at(nr, nc + ext.g) >= 0:
-                    continue
+                trials -= 1
                 if termination is not None:
                     termination.spend(1)
-                delta, done = _move_all(tin, ext, (r, c), (nr, nc))
-                if done and delta < -tol:
-                    cur[i] = (nr, nc)
-                    r, c = nr, nc
-                    kept += 1
-                    improved = True
+                cur[i] = (nr, nc)
+                try:
+                    e = evaluate_periodic(s, cur).sse
+                except ParameterError:  # no certified mesh of the moved set: not a move
+                    e = np.inf
+                if e < best:
+                    taken.discard(r * W + c)
+                    taken.add(nr * W + nc)
+                    best, kept, improved = e, kept + 1, True
                     break
-                if done:
-                    _move_all(tin, ext, (nr, nc), (r, c))
+                cur[i] = (r, c)
         if not improved:
             break
-    return np.asarray(cur, dtype=np.int64), kept
-
-
-def _move_all(tin: Tin, ext: Extended, src, dst) -> tuple[float, bool]:
-    """Move every copy of real point src to dst; (summed delta, all moved). Undoes a partial move."""
-    a = ext.copies([src])
-    b = ext.copies([dst])
-    # A copy of src goes to the copy of dst one grid step away (the step may cross the seam).
-    pairs = [(p, q) for p in a.tolist() for q in b.tolist() if abs(q[1] - p[1]) <= 1]
-    done, total = [], 0.0
-    for p, q in pairs:
-        v = tin.vertex_at(*p)
-        try:
-            total += tin.move(v, q[0], q[1])
-        except ParameterError:
-            for p2, q2 in reversed(done):
-                tin.move(tin.vertex_at(*q2), p2[0], p2[1])
-            return 0.0, False
-        done.append((p, q))
-    if len(done) != len(a) or len(a) != len(b):
-        for p2, q2 in reversed(done):
-            tin.move(tin.vertex_at(*q2), p2[0], p2[1])
-        return 0.0, False
-    return total, True
+    return cur, kept
 
 
 def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, progress, **options):
@@ -255,17 +238,7 @@ def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, pr
         moves = 0
         seam = _seam_budget(termination)
         if seam is not False:
-            moved, moves = seam_search(problem, v, seam)
-            # The search measures moves on the extended TIN, whose cocircular ties may differ
-            # from the cylinder's mesh: keep its answer only if the cylinder's Eq. (1) agrees.
-            if (
-                moves
-                and evaluate_periodic(problem.surface, moved).sse
-                < evaluate_periodic(problem.surface, v).sse
-            ):
-                v = moved
-            else:
-                moves = 0
+            v, moves = seam_search(problem, v, seam)
         info["periodic"] = (
             f"cut-open {method}, re-triangulated on the cylinder; seam search kept {moves} moves"
         )

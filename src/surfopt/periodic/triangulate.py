@@ -297,32 +297,37 @@ def zip_seam(vertices_rc, W: int) -> np.ndarray:
     return np.asarray(out, dtype=np.int64).reshape(-1, 3)
 
 
-def _flip_to_delaunay(v, W, tris, ucols):
-    """Lawson flips of strictly illegal edges on a periodic triangulation (in place lists).
+def _flip_to_delaunay(v, tris, ucols, start=0):
+    """Lawson flips of strictly illegal edges on a periodic triangulation (arrays, in place).
 
-    ``tris[t]`` are vertex ids, ``ucols[t]`` their unwrapped columns (counter-clockwise).
-    Only edges whose in-circle test is strictly positive flip, so cocircular ties keep the
-    diagonal they had (the planar triangulation's).
+    ``tris[t]`` (m, 3) are vertex ids, ``ucols[t]`` their unwrapped columns (counter-clockwise).
+    Triangles before ``start`` are Delaunay among themselves, so only the edges of the others
+    start the flipping. Only edges whose in-circle test is strictly positive flip, so cocircular
+    ties keep the diagonal they had (the planar triangulation's).
     """
-    rows = v[:, 0]
-    edge: dict = {}
+    rows = v[:, 0].tolist()
+    nxt = [1, 2, 0]
+    keys = zip(
+        tris.ravel().tolist(),
+        tris[:, nxt].ravel().tolist(),
+        (ucols[:, nxt] - ucols).ravel().tolist(),
+        strict=True,
+    )
+    edge = dict(zip(keys, np.repeat(np.arange(len(tris)), 3).tolist(), strict=True))
 
-    def add(t):
-        a, b, c = tris[t]
-        ca, cb, cc = ucols[t]
-        edge[(a, b, cb - ca)] = t
-        edge[(b, c, cc - cb)] = t
-        edge[(c, a, ca - cc)] = t
+    def put(t, corners, cols):
+        tris[t] = corners
+        ucols[t] = cols
+        for k in range(3):
+            j = (k + 1) % 3
+            edge[(corners[k], corners[j], cols[j] - cols[k])] = t
 
     def drop(t):
-        a, b, c = tris[t]
-        ca, cb, cc = ucols[t]
+        (a, b, c), (ca, cb, cc) = tris[t].tolist(), ucols[t].tolist()
         for k in ((a, b, cb - ca), (b, c, cc - cb), (c, a, ca - cc)):
             edge.pop(k, None)
 
-    for t in range(len(tris)):
-        add(t)
-    stack = list(edge.keys())
+    stack = [k for k, t in edge.items() if t >= start]
     while stack:
         key = stack.pop()
         t1 = edge.get(key)
@@ -332,33 +337,23 @@ def _flip_to_delaunay(v, W, tris, ucols):
         t2 = edge.get((b, a, -dab))
         if t2 is None:
             continue
-        k1 = tris[t1].index(a)
-        c = tris[t1][(k1 + 2) % 3]
-        ca, cb, cc = (ucols[t1][k1], ucols[t1][(k1 + 1) % 3], ucols[t1][(k1 + 2) % 3])
-        k2 = tris[t2].index(b)
-        if tris[t2][(k2 + 1) % 3] != a:
+        p1, c1 = tris[t1].tolist(), ucols[t1].tolist()
+        k1 = p1.index(a)
+        c = p1[(k1 + 2) % 3]
+        ca, cb, cc = c1[k1], c1[(k1 + 1) % 3], c1[(k1 + 2) % 3]
+        p2, c2 = tris[t2].tolist(), ucols[t2].tolist()
+        k2 = p2.index(b)
+        if p2[(k2 + 1) % 3] != a:
             continue
-        d = tris[t2][(k2 + 2) % 3]
-        shift = ca - ucols[t2][(k2 + 1) % 3]
-        cd = ucols[t2][(k2 + 2) % 3] + shift
-        det = _incircle(
-            np.int64(ca),
-            rows[a],
-            np.int64(cb),
-            rows[b],
-            np.int64(cc),
-            rows[c],
-            np.int64(cd),
-            rows[d],
-        )
+        d = p2[(k2 + 2) % 3]
+        cd = c2[(k2 + 2) % 3] + ca - c2[(k2 + 1) % 3]  # the twin moved onto t1's copy of a
+        det = _incircle(ca, rows[a], cb, rows[b], cc, rows[c], cd, rows[d])  # Python ints: exact
         if det <= 0:
             continue
         drop(t1)
         drop(t2)
-        tris[t1], ucols[t1] = [c, a, d], [cc, ca, cd]
-        tris[t2], ucols[t2] = [d, b, c], [cd, cb, cc]
-        add(t1)
-        add(t2)
+        put(t1, [c, a, d], [cc, ca, cd])
+        put(t2, [d, b, c], [cd, cb, cc])
         stack += [(a, d, cd - ca), (d, b, cb - cd), (b, c, cc - cb), (c, a, ca - cc)]
 
 
@@ -382,15 +377,12 @@ def zipped_delaunay(vertices_rc, W: int, H: int, *, triangulate=None) -> np.ndar
     cells = set((v[:, 0] * W + v[:, 1]).tolist())
     if not {0, W - 1, (H - 1) * W, (H - 1) * W + W - 1} <= cells or W < 4:
         return None
-    flat = np.asarray(triangulate(v), dtype=np.int64)
+    flat = np.asarray(triangulate(v), dtype=np.int64).reshape(-1, 3)
     strip = zip_seam(v, W)
-    tris = flat.tolist() + strip.tolist()
-    ucols = v[flat, 1].tolist()
+    t = np.concatenate([flat, strip])
     sc = v[strip, 1]
-    ucols += np.where(sc == 0, W, sc).tolist()
-    _flip_to_delaunay(v, W, tris, ucols)
-    t = np.asarray(tris, dtype=np.int64).reshape(-1, 3)
-    u = np.asarray(ucols, dtype=np.int64).reshape(-1, 3)
+    u = np.concatenate([v[flat, 1], np.where(sc == 0, W, sc)])
+    _flip_to_delaunay(v, t, u, start=len(flat))
     if len(t) and ((u.max(axis=1) - u.min(axis=1)) * 2 >= W).any():
         return None
     return t
