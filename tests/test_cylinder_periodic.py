@@ -251,3 +251,20 @@ def test_cylinder_pictures_are_pngs(head):
         assert img.format == "PNG" and img.size[0] > 500
         px = np.asarray(img.convert("L"))
         assert px.std() > 10  # something was drawn
+
+
+def test_seam_search_only_lowers_the_cylinders_error(head):
+    from surfopt.evaluation.periodic import evaluate_periodic
+
+    _, path = head
+    s = read_surface(path, grid="24x48")
+    flat = flat_problem(Problem(s, 10)).surface
+    for n in (40, 150):
+        cut = optimize(flat, n, method="uniform", fixed=Problem(s, n).fixed)  # what it runs
+        r = optimize(s, n, method="uniform")
+        assert r.sse <= evaluate_periodic(s, cut.vertices_rc).sse
+        assert r.sse == pytest.approx(sse(s, r.vertices_rc), rel=1e-12)
+        assert "seam search kept" in r.info["periodic"]
+    # An evaluation budget bounds it (the uniform grid itself spends none).
+    r = optimize(s, 150, method="uniform", max_evaluations=5)
+    assert r.info["periodic"].endswith("kept 0 moves") or r.evaluations <= 5
