@@ -3,9 +3,7 @@
 from __future__ import annotations
 
 import os
-import signal
 import socket
-import sys
 import threading
 import time
 import traceback
@@ -14,7 +12,8 @@ from pathlib import Path
 
 from ...exceptions import ParameterError, SurfoptError
 from ...export.files import WriteError
-from .manifest import output_record
+from ...processes import die_with_parent
+from .manifest import bytes_record
 
 # pyplot is not thread-safe; a Dask worker with several threads draws one picture at a time.
 _PICTURE_LOCK = threading.Lock()
@@ -26,29 +25,39 @@ def convert_task(task: dict) -> dict:
     Parameters
     ----------
     task : dict
-        ``input``, ``mesh``, ``report``, ``picture`` (absolute paths, picture may be None) and
-        ``options`` (:class:`~surfopt.workflows.convert.ConvertOptions`).
+        ``input``, ``mesh`` (an absolute path or a list of them), ``report``, ``picture``
+        (absolute paths, picture may be None) and ``options``
+        (:class:`~surfopt.workflows.convert.ConvertOptions`, with this input's colour image
+        and error map).
 
     Returns
     -------
     dict
-        ``ok``; when ok, ``result`` (kind, grid, n, sse, rmse, max_error, seconds); otherwise
+        ``ok``; when ok, ``result`` (kind, grid, n, sse, rmse, max_error, seconds) and
+        ``outputs``, ``{absolute path: {"size", "sha256"}}`` of every file committed (the
+        meshes, their companions, the error map, picture and report); otherwise
         ``message`` (one line), ``deterministic`` (True when the same input and options will fail
         the same way) and ``traceback`` for unexpected errors. Always ``host``.
     """
-    from ..convert import convert
+    from ...export.files import write_outputs
+    from ..convert import convert_files
 
     out = {"host": socket.gethostname(), "pid": os.getpid()}
     try:
-        for key in ("mesh", "report", "picture"):
-            if task.get(key):
-                Path(task[key]).parent.mkdir(parents=True, exist_ok=True)
+        meshes = [task["mesh"]] if isinstance(task["mesh"], str) else list(task["mesh"])
+        error_map = task["options"].export.error_map
+        for p in [*meshes, task.get("report"), task.get("picture"), error_map]:
+            if p:
+                Path(p).parent.mkdir(parents=True, exist_ok=True)
         kwargs = dict(report_path=task["report"], picture_path=task.get("picture"))
         if task.get("picture"):
             with _PICTURE_LOCK:
-                report = convert(task["input"], task["mesh"], task["options"], **kwargs)
+                report, files, inputs = convert_files(
+                    task["input"], meshes, task["options"], **kwargs
+                )
         else:
-            report = convert(task["input"], task["mesh"], task["options"], **kwargs)
+            report, files, inputs = convert_files(task["input"], meshes, task["options"], **kwargs)
+        write_outputs(files, inputs=inputs)
     except WriteError as exc:  # disk full, a folder gone: may work next time
         out.update(ok=False, message=_one_line(str(exc)), deterministic=False)
         return out
@@ -68,11 +77,8 @@ def convert_task(task: dict) -> dict:
         )
         return out
     shape = report["grid_shape"]
-    written = [task[k] for k in ("mesh", "report", "picture") if task.get(k)]
-    try:
-        out["outputs"] = {p: output_record(p) for p in written}
-    except OSError:  # read back failed: the parent re-reads (or does not vouch)
-        out["outputs"] = {}
+    # the bytes committed, hashed here: a later change on disk shows as a mismatch
+    out["outputs"] = {str(p): bytes_record(data) for p, data in files.items()}
     out.update(
         ok=True,
         result={
@@ -100,43 +106,6 @@ def _lost(task: dict, why: str) -> dict:
 # --------------------------------------------------------------------------------------------
 # Executors
 # --------------------------------------------------------------------------------------------
-
-
-def default_workers() -> int:
-    """Cores this process may use."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except AttributeError:  # not Linux
-        return os.cpu_count() or 1
-
-
-def _die_with_parent(parent: int) -> None:
-    """Worker initializer: end this worker when the batch process ends, however it ends.
-
-    On Linux the kernel sends SIGKILL when the parent dies (``PR_SET_PDEATHSIG``, asked for
-    through ``prctl``); everywhere a daemon thread also watches the parent's pid and leaves
-    (``os._exit``) within half a second of it changing. A worker outliving its batch would
-    write outputs after the batch stopped vouching for them.
-    """
-    if sys.platform.startswith("linux"):
-        try:
-            import ctypes
-
-            libc = ctypes.CDLL(None, use_errno=True)
-            PR_SET_PDEATHSIG = 1
-            libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL, 0, 0, 0)
-        except (OSError, AttributeError):
-            pass
-    if os.getppid() != parent:  # the parent died before prctl took effect
-        os._exit(1)
-
-    def watch():
-        while True:
-            time.sleep(0.5)
-            if os.getppid() != parent:
-                os._exit(1)
-
-    threading.Thread(target=watch, name="surfopt-parent-watch", daemon=True).start()
 
 
 def _kill_workers(pool) -> None:
@@ -180,7 +149,7 @@ def run_local(tasks, workers: int, on_result, fn=convert_task) -> None:
         return ProcessPoolExecutor(
             max_workers=workers,
             mp_context=ctx,
-            initializer=_die_with_parent,
+            initializer=die_with_parent,
             initargs=(os.getpid(),),
         )
 
@@ -238,20 +207,6 @@ def _worker_check(in_dir: str, out_dir: str) -> dict:
         "out_dir": os.path.isdir(out_dir) and os.access(out_dir, os.W_OK),
         "version": __version__,
     }
-
-
-def connect(address: str, timeout: float = 30.0):
-    """A ``distributed.Client`` on the scheduler at ``address`` (never starts a cluster)."""
-    from distributed import Client
-
-    if "://" not in address:
-        raise ParameterError(f"--scheduler must look like tcp://HOST:PORT, got {address!r}")
-    try:
-        return Client(address, timeout=timeout, set_as_default=False)
-    except (OSError, TimeoutError) as exc:
-        raise ParameterError(
-            f"--scheduler {address}: cannot connect ({_one_line(str(exc))})"
-        ) from None
 
 
 def run_dask(tasks, client, on_result, *, in_dir, out_dir, warn=None, fn=convert_task) -> None:
