@@ -13,6 +13,9 @@ from conftest import load_data_gen
 from conftest import run_cli as run
 from naive import naive_periodic_delaunay_violations, naive_periodic_sse
 from surfopt import evaluate, sse
+from surfopt.engine.periodic import periodic_delaunay, periodic_fixed_points, seam_mask
+from surfopt.engine.periodic.triangulate import _attempt, hull_area, zip_seam
+from surfopt.evaluation.eq1 import delaunay
 from surfopt.exceptions import ParameterError
 from surfopt.grid import CylinderFrame, GridSurface
 from surfopt.io import read_surface
@@ -20,8 +23,6 @@ from surfopt.mesh import to_mesh, world_coordinates
 from surfopt.optimize import optimize
 from surfopt.optimize.periodic import flat_problem
 from surfopt.optimize.problem import Problem
-from surfopt.periodic import periodic_delaunay, periodic_fixed_points, seam_mask
-from surfopt.periodic.triangulate import _attempt, hull_area, zip_seam
 
 FRAME = CylinderFrame((0, 0, 0), ((1, 0, 0), (0, 1, 0), (0, 0, 1)), 0.0, 0.1, 0.0, -1.0, True)
 
@@ -99,7 +100,7 @@ def test_ghost_band_and_zip_agree_without_ties():
     zipped = periodic_delaunay(v, W, H)
     ghost = None
     for g in (10, 20, 40, 80):
-        ghost = _attempt(v, W, g, __import__("surfopt").evaluation.eq1.delaunay)
+        ghost = _attempt(v, W, g, delaunay)
         if ghost is not None:
             break
     assert ghost is not None
@@ -268,3 +269,14 @@ def test_seam_search_only_lowers_the_cylinders_error(head):
     # An evaluation budget bounds it (the uniform grid itself spends none).
     r = optimize(s, 150, method="uniform", max_evaluations=5)
     assert r.info["periodic"].endswith("kept 0 moves") or r.evaluations <= 5
+
+
+def test_the_engines_planar_delaunay_is_the_evaluators():
+    from surfopt.engine.periodic.triangulate import planar_delaunay
+    from surfopt.evaluation.eq1 import same_triangles
+
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        flat = rng.choice(12 * 15, 40, replace=False)
+        v = np.c_[flat // 15, flat % 15]
+        assert same_triangles(planar_delaunay(v), delaunay(v))

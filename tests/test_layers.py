@@ -18,6 +18,7 @@ RANK = {
     "optimize": 4,
     "baselines": 5,
     "mesh": 5,
+    "caps": 5,
     "export": 6,
     "tiles": 7,
     "plots": 7,

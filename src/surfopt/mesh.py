@@ -13,7 +13,7 @@ triangulation minus the triangles that would invent surface:
   edges_jump`, MVE's relative test).
 
 A full-turn cylindrical scan is periodic in θ: its triangles already wrap round the seam
-(:mod:`surfopt.periodic`; the no-data cut measures them in their unwrap, :func:`periodic_keep`),
+(:mod:`surfopt.engine.periodic`; the no-data cut measures them in their unwrap, :func:`periodic_keep`),
 and a closed scan gets a cap on each end (:func:`surfopt.caps.cap_faces`, no new vertex), so the
 mesh is watertight.
 
@@ -227,11 +227,11 @@ def periodic_keep(
 ) -> np.ndarray:
     """:func:`faces_to_keep` for the periodic triangles of a full-turn cylinder.
 
-    Each triangle is measured in its minimal unwrap (:func:`surfopt.periodic.unwrap_columns`)
+    Each triangle is measured in its minimal unwrap (:func:`surfopt.engine.periodic.unwrap_columns`)
     on the grid repeated twice side by side, so a triangle across the seam counts the grid
     points it really covers.
     """
-    from .periodic import unwrap_columns
+    from .engine.periodic import unwrap_columns
 
     max_nodata, tau = _resolve(surface, max_nodata, max_depth_jump)
     v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)

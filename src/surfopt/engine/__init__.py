@@ -79,7 +79,8 @@ the canonical tie-break), ``heap``, ``topology`` (insert, flip, locate, remove, 
 ``search`` (local-search kernels), ``hull``, ``tin`` (:func:`build`, the one triangulation of a
 vertex set, and the :class:`Tin` class), ``fixed`` (kernels on any fixed triangulation),
 ``ddt`` (data-dependent flips), ``raster_mesh`` (meshes with off-grid vertices) and
-``export_kernels`` (which triangles of a grid mesh to export).
+``export_kernels`` (which triangles of a grid mesh to export), and ``periodic`` (a full-turn
+cylinder: its Delaunay triangulation and Eq. (1) with columns wrapping round).
 """
 
 from __future__ import annotations

@@ -1,8 +1,8 @@
 """Eq. (1) of a selection on a full-turn cylinder (θ periodic): the seam is part of the mesh.
 
 The mesh of a vertex set is its Delaunay triangulation on the cylinder
-(:func:`surfopt.periodic.periodic_delaunay`); every valid grid point counts once
-(:func:`surfopt.periodic.periodic_rasterize`). :func:`surfopt.evaluation.eq1.evaluate` comes
+(:func:`surfopt.engine.periodic.periodic_delaunay`); every valid grid point counts once
+(:func:`surfopt.engine.periodic.periodic_rasterize`). :func:`surfopt.evaluation.eq1.evaluate` comes
 here for every surface whose ``periodic`` is True, so ``surfopt.sse`` and the reports agree.
 """
 
@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine.periodic import PeriodicTriangulationError, periodic_delaunay, periodic_rasterize
 from ..exceptions import ParameterError
 from ..grid import GridSurface
-from ..periodic import PeriodicTriangulationError, periodic_delaunay, periodic_rasterize
 
 
 def periodic_triangles(surface: GridSurface, vertices_rc) -> np.ndarray:

@@ -83,7 +83,7 @@ class Problem:
             raise ParameterError(f"surface: {why}")
         if self.fixed is None:
             if s.periodic:  # the cylinder's hull, with a boundary vertex every quarter turn
-                from ..periodic import periodic_fixed_points
+                from ..engine.periodic import periodic_fixed_points
 
                 self.fixed = periodic_fixed_points(s.valid)
             else:

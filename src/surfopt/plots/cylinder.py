@@ -11,7 +11,7 @@ from .common import palette_png, png, pyplot
 def _unwrapped_segments(vertices_rc, triangles, W):
     """Triangle edges as (k, 2, 2) (col, row) segments, each drawn in its minimal unwrap and
     again one turn over, so the triangles across the seam show on both sides."""
-    from ..periodic import unwrap_columns
+    from ..engine.periodic import unwrap_columns
 
     v = np.asarray(vertices_rc, dtype=np.float64)
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)

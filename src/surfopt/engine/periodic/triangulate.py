@@ -5,7 +5,7 @@ Two ways, one answer up to cocircular ties. When the vertices hold the grid's fo
 seam is flipped to Delaunay (:func:`zipped_delaunay`): the planar ties survive. Otherwise, the
 vertex set is replicated into a ghost band of ``g`` columns on each side (copies
 of the opposite columns), the extended set is triangulated in the plane with the one
-triangulation of :func:`surfopt.evaluation.eq1.delaunay`, and each triangle of the cylinder is
+triangulation of :func:`planar_delaunay` (the evaluator's), and each triangle of the cylinder is
 kept once: the copy whose *Delaunay cell* (the triangles joined by exactly cocircular edges, so
 a tie broken differently in two copies never mixes) has its leftmost vertex in the real columns.
 The result is certified, not assumed: it must tile the cylinder's hull exactly once (no
@@ -21,6 +21,28 @@ from scipy.sparse.csgraph import connected_components
 
 #: Columns of the extended grid: each side gets at least this many ghost columns.
 MIN_GHOST = 8
+
+
+class _Shape:
+    """A stand-in surface for the engine's build (geometry needs no heights)."""
+
+    def __init__(self, shape):
+        self.shape = shape
+        self.z = np.zeros(shape)
+        self.valid = np.ones((1, 1), dtype=bool)
+
+
+def planar_delaunay(vertices_rc) -> np.ndarray:
+    """The planar Delaunay triangulation of grid points with the engine's canonical ties.
+
+    The same build as :func:`surfopt.evaluation.eq1.delaunay` (which the evaluator uses), here
+    so the engine layer needs nothing above it. (m, 3) int64 indices, counter-clockwise."""
+    from ..tin import build, state_triangles
+
+    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    shape = (int(v[:, 0].max()) + 1, int(v[:, 1].max()) + 1)
+    st, order = build(_Shape(shape), v, name="vertices_rc")
+    return order[state_triangles(st)]
 
 
 class PeriodicTriangulationError(RuntimeError):
@@ -235,7 +257,7 @@ def periodic_delaunay(vertices_rc, W: int, H: int | None = None, *, triangulate=
         otherwise, or when that fails, through the ghost band.
     triangulate : callable, optional
         Planar triangulation of (k, 2) (row, col) points into ccw triangles (default: the
-        evaluator's :func:`surfopt.evaluation.eq1.delaunay`).
+        evaluator's, :func:`planar_delaunay`).
 
     Returns
     -------
@@ -249,7 +271,7 @@ def periodic_delaunay(vertices_rc, W: int, H: int | None = None, *, triangulate=
         When no band up to two turns wide certifies (only for very few vertices).
     """
     if triangulate is None:
-        from ..evaluation.eq1 import delaunay as triangulate
+        triangulate = planar_delaunay
     v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
     if len(v) < 3 or v[:, 1].min() < 0 or v[:, 1].max() >= W:
         raise PeriodicTriangulationError("vertices_rc: at least 3 points with columns in [0, W)")
@@ -372,7 +394,7 @@ def zipped_delaunay(vertices_rc, W: int, H: int, *, triangulate=None) -> np.ndar
         None without the four corners, or when a triangle would span half the turn.
     """
     if triangulate is None:
-        from ..evaluation.eq1 import delaunay as triangulate
+        triangulate = planar_delaunay
     v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
     cells = set((v[:, 0] * W + v[:, 1]).tolist())
     if not {0, W - 1, (H - 1) * W, (H - 1) * W + W - 1} <= cells or W < 4:
