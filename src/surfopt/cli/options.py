@@ -45,10 +45,24 @@ def budget_options(fn):
     )(fn)
 
 
+#: ``--quality best`` without a budget: the whole run's time limit (the method gets
+#: :data:`surfopt.optimize.refine.METHOD_SHARE` of it, the model search the rest).
+BEST_TIME_LIMIT = 10.0
+
+
 def model_options(fn):
-    """Beyond the paper's model: --triangulation, --heights, --in-loop, --target-rmse,
+    """Beyond the paper's model: --triangulation, --heights, --in-loop, --positions, --target-rmse,
     --target-max-error (part of :func:`budget_options`)."""
     return _compose(
+        click.option(
+            "--quality",
+            type=click.Choice(["default", "best"]),
+            default="default",
+            show_default=True,
+            help="best: the lowest-error combination measured (benchmarks/bench_vs_cgal.py): "
+            "--positions free (vertices off the grid, ddt, lsq, a search under that model), "
+            f"--time-limit {BEST_TIME_LIMIT:g} unless a budget is given.",
+        ),
         click.option(
             "--triangulation",
             type=click.Choice(["delaunay", "ddt"]),
@@ -69,6 +83,14 @@ def model_options(fn):
             default=None,
             metavar="SECONDS",
             help="Then move the selection under that model for this long (needs ddt or lsq).",
+        ),
+        click.option(
+            "--positions",
+            type=click.Choice(["grid", "free"]),
+            default="grid",
+            show_default=True,
+            help="free: vertices may leave the grid points (implies ddt, lsq and a search "
+            "under that model; vertices_rc is then fractional).",
         ),
         click.option(
             "--target-rmse",
@@ -308,6 +330,12 @@ def convert_options(params: dict, **extra):
         **{k: params.pop(k) for k in EXPORT_OPTION_NAMES if k in params},
     )
     method_options = {}
+    if params.pop("quality", "default") == "best":
+        # --positions free implies ddt, lsq and the loop; an explicit budget is kept.
+        if params.get("positions") in (None, "grid"):
+            params["positions"] = "free"
+        if params.get("time_limit") is None and params.get("max_evaluations") is None:
+            params["time_limit"] = BEST_TIME_LIMIT
     preset = params.pop("preset", None)
     if preset is not None:
         if (params.get("method") or "ega") != "ega":
@@ -325,6 +353,7 @@ def convert_options(params: dict, **extra):
         triangulation=params.pop("triangulation", "delaunay"),
         heights=params.pop("heights", "grid"),
         in_loop=params.pop("in_loop", None),
+        positions=params.pop("positions", "grid") or "grid",
         target_rmse=params.pop("target_rmse", None),
         target_max_error=params.pop("target_max_error", None),
         method_options=method_options,
