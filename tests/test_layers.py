@@ -18,6 +18,7 @@ RANK = {
     "optimize": 4,
     "baselines": 5,
     "mesh": 5,
+    "caps": 5,
     "export": 6,
     "tiles": 7,
     "plots": 7,
@@ -25,6 +26,7 @@ RANK = {
     "cli": 9,
     "__init__": 10,
     "__main__": 10,
+    "warmup": 10,
 }
 
 

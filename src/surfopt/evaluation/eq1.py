@@ -140,6 +140,10 @@ def evaluate(
     v = check_points(
         surface.shape, vertices_rc, surface.valid if vertices_z is None else None, "vertices_rc"
     )
+    if surface.periodic:  # a full-turn cylinder: the mesh and Eq. (1) wrap round the seam
+        from .periodic import evaluate_periodic
+
+        return evaluate_periodic(surface, v, triangles, vertices_z=vertices_z, error_map=error_map)
     if vertices_z is None:
         vz = surface.z[v[:, 0], v[:, 1]]
     else:
@@ -209,6 +213,8 @@ def sse(surface: GridSurface, vertices_rc) -> float:
     float
     """
     v = check_points(surface.shape, vertices_rc, surface.valid, "vertices_rc")
+    if surface.periodic:  # a full-turn cylinder: the cylinder's mesh (see evaluate)
+        return evaluate(surface, v).sse
     st, _ = build(surface, v, name="vertices_rc", checked=True)
     # As evaluate() sums it (the vertex points add exactly 0 with the grid's heights).
     return float(sse_all(st)) + 0.0

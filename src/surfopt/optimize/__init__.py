@@ -112,7 +112,7 @@ def optimize(
     # The clock starts before the warm-up (numba compiling, or loading its cache): a time
     # limit is a cap on the whole run, compilation included. The warm-up still runs first so
     # that the kernels are ready before the method looks at the clock; `make` compiles them
-    # at install time (python -m surfopt.optimize.warmup), so it costs a cache load.
+    # at install time (python -m surfopt.warmup), so it costs a cache load.
     termination = Termination(time_limit, max_evaluations, generations)
     if time_limit is not None or not (max_evaluations or generations):
         registry.warm_up(method)
@@ -128,7 +128,19 @@ def optimize(
         method_term = Termination(
             max(time_limit * share - warm, 1e-3), max_evaluations, generations
         )
-    result = solve(problem, rng=rng, termination=method_term, progress=progress, **options)
+    if surface.periodic:  # a full-turn cylinder: the mesh wraps round the seam
+        from .periodic import solve_periodic
+
+        if is_active(triangulation, heights, in_loop, positions):
+            raise ParameterError(
+                "--triangulation ddt, --heights lsq, --in-loop and --positions free do not "
+                "handle a full-turn cylinder (θ periodic) yet"
+            )
+        result = solve_periodic(
+            problem, method, solve, rng=rng, termination=method_term, progress=progress, **options
+        )
+    else:
+        result = solve(problem, rng=rng, termination=method_term, progress=progress, **options)
     stopped_by = result.info.get("stopped_by") or method_term.stopped_by or "completed"
     info = {**result.info, "stopped_by": stopped_by, "warm_up_seconds": round(warm, 3)}
     result = dataclasses.replace(result, method=method, seed=seed, info=info)

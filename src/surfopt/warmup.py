@@ -2,7 +2,7 @@
 
 Run once at install time (``make`` does it after ``pip install -e``)::
 
-    python -m surfopt.optimize.warmup
+    python -m surfopt.warmup
 
 so that the first ``surfopt convert`` of a fresh install loads compiled kernels instead of
 spending tens of seconds compiling them. It converts a tiny synthetic height map with the
@@ -28,8 +28,8 @@ def warm_up(verbose: bool = False) -> float:
     -------
     float
     """
-    from ..grid import GridSurface
-    from . import optimize, registry
+    from .grid import GridSurface
+    from .optimize import optimize, registry
 
     t0 = time.perf_counter()
     z = np.add.outer(np.sin(np.arange(24.0) / 3), np.cos(np.arange(28.0) / 4))
@@ -40,8 +40,9 @@ def warm_up(verbose: bool = False) -> float:
     optimize(s, 30, method="ega", max_evaluations=3000, workers=1)
     optimize(s, 30, method="greedy")
     optimize(s, 30, method="ega", max_evaluations=500, triangulation="ddt", heights="lsq")
+    optimize(s, 30, method="ega", max_evaluations=500, positions="free")  # --quality best
     try:  # the export and report path of a real conversion
-        from ..cli import cli
+        from .cli import cli
 
         with tempfile.TemporaryDirectory() as d:
             src = os.path.join(d, "tiny.npy")
