@@ -41,9 +41,16 @@ def test_convert_takes_workers_and_quality_best(tmp_path):
     assert reports["w1"]["info"]["workers"] == 1
     best = reports["best"]
     assert "vertices_z" in best  # least-squares heights
-    res = run_cli("convert", tmp_path / "z.npy", "-o", tmp_path / "g.ply", "-n", 30,
-                  "--method", "greedy", "--workers", 2)  # fmt: skip
-    assert res.exit_code != 0 and "--workers applies to --method ega only" in res.output
+    # --workers sizes the tiled path's pool too, so other methods take it; greedy itself is
+    # single-threaded and gives the same mesh
+    meshes = []
+    for extra in ([], ["--workers", "2"]):
+        rep = tmp_path / f"g{len(extra)}.json"
+        res = run_cli("convert", tmp_path / "z.npy", "-o", tmp_path / "g.ply", "-n", 30,
+                      "--method", "greedy", "--report", rep, *extra)  # fmt: skip
+        assert res.exit_code == 0, res.output
+        meshes.append(json.loads(rep.read_text())["vertices_rc"])
+    assert meshes[0] == meshes[1]
 
 
 def test_the_summary_line_says_when_no_search_ran():
@@ -60,6 +67,6 @@ def test_the_summary_line_says_when_no_search_ran():
 
 
 def test_the_install_time_warm_up_runs():
-    from surfopt.optimize.warmup import warm_up
+    from surfopt.warmup import warm_up
 
     assert warm_up() > 0
