@@ -1,6 +1,7 @@
 """SSE of the practical optimizer (``ega``) against pydelatin at equal n.
 
-Run: ``.venv/bin/python benchmarks/bench_quality.py [--time-limit 20] [--only NAME ...]``.
+Run: ``.venv/bin/python benchmarks/bench_quality.py [--time-limit 20] [--only NAME ...]``
+(without ``--time-limit``: the default run, until stalled or its cap).
 
 Surfaces: jacksboro (matplotlib's DEM, n = 1 % of N), the motorcycle disparity map
 (scikit-image, +inf = no data, n = 1 % of the valid points), the paper's function (30x30 over
@@ -76,7 +77,9 @@ def real_pydelatin(s, n):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--time-limit", type=float, default=20.0)
+    ap.add_argument(
+        "--time-limit", type=float, default=None, help="seconds (default: ega's own budget)"
+    )
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--only", nargs="*", help="surface names (prefixes) to run")
     ap.add_argument("--option", action="append", default=[], help="key=value for ega")
@@ -86,7 +89,7 @@ def main():
         k, v = kv.split("=", 1)
         opts[k] = eval(v, {}, {})  # benchmark-only convenience: numbers and booleans
     print(f"load average (1 min) {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores; "
-          f"time limit {args.time_limit:g} s; options {opts}")  # fmt: skip
+          f"time limit {args.time_limit or 'default'} s; options {opts}")  # fmt: skip
     head = (f"{'surface':<18}{'shape':>11}{'n':>6}{'pydelatin':>12}{'real pydel':>12}"
             f"{'greedy sse':>12}{'ega':>12}{'ratio':>7}{'qhull':>7}{'time s':>8}")  # fmt: skip
     print(head)
