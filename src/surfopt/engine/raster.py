@@ -31,6 +31,13 @@ Conventions: x = col, y = row; a triangle's corners (x0, y0), (x1, y1), (x2, y2)
 counter-clockwise in (x, y) (``orient > 0``); edge k runs from corner k to corner k + 1, and
 ``i0, i1, i2`` say whether the triangle owns the points on edges 0, 1, 2 (:func:`owns_edge`);
 coordinates are integers (grid points).
+
+Fractional corners (free positions, the model search, any mesh) follow the same rule in its
+symbolic form: :func:`inside_edge` tests a point against an edge's float edge function, computed
+on the edge's canonical direction (lower vertex id first) so the two triangles of an edge see
+bit-identical values of opposite sign, with ties decided by :func:`owns_edge`; the rows are
+walked over a candidate window (:func:`row_window`, the float solution of the same bounds,
+widened by one column) in which the exact test decides.
 """
 
 from __future__ import annotations
@@ -45,6 +52,59 @@ def owns_edge(hull, dx, dy):
     if hull:
         return True
     return dy < 0 or (dy == 0 and dx > 0)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def edge_value(xa, ya, xb, yb, a, b, px, py):
+    """Edge function of a -> b at p, ``(xb - xa)(py - ya) - (yb - ya)(px - xa)`` (> 0: p is on
+    the left, inside a counter-clockwise triangle), computed on the canonical direction (the
+    lower of vertex ids a, b first) and negated for the other, so both sides of an edge get
+    exactly opposite numbers whatever the (float) end points."""
+    if a < b:
+        return (xb - xa) * (py - ya) - (yb - ya) * (px - xa)
+    return -((xa - xb) * (py - yb) - (ya - yb) * (px - xb))
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def inside_edge(xa, ya, xb, yb, a, b, px, py, hull):
+    """Whether edge a -> b of a counter-clockwise triangle lets the triangle own p (the rule
+    above, float end points): strictly left of it, or on it and the edge owned
+    (:func:`owns_edge`; ``hull``: no triangle beyond)."""
+    e = edge_value(xa, ya, xb, yb, a, b, px, py)
+    if e > 0.0:
+        return True
+    if e < 0.0:
+        return False
+    return owns_edge(hull, xb - xa, yb - ya)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def row_window(x0, y0, x1, y1, x2, y2, y, W):
+    """Candidate columns [lo, hi] of row y for a counter-clockwise triangle with float corners.
+
+    The edges' crossings of the row, solved in floats and widened by one column (so rounding
+    never loses a point) and clipped to [0, W - 1]; the exact per-point test
+    (:func:`inside_edge`) decides within it.
+    """
+    lo_f = -1e300
+    hi_f = 1e300
+    for k3 in range(3):
+        if k3 == 0:
+            xa, ya, xb, yb = x0, y0, x1, y1
+        elif k3 == 1:
+            xa, ya, xb, yb = x1, y1, x2, y2
+        else:
+            xa, ya, xb, yb = x2, y2, x0, y0
+        dy = yb - ya
+        if dy != 0.0:
+            xcut = xa + (xb - xa) * (y - ya) / dy
+            if dy > 0:
+                hi_f = min(hi_f, xcut)
+            else:
+                lo_f = max(lo_f, xcut)
+    lo = max(int(np.floor(max(lo_f, -1.0))) - 1, 0)
+    hi = min(int(np.ceil(min(hi_f, float(W)))) + 1, W - 1)
+    return lo, hi
 
 
 @njit(cache=True, _nrt=False, inline="always")

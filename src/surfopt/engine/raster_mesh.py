@@ -3,8 +3,11 @@
 The any-mesh scorer (:mod:`surfopt.evaluation.meshscore`) needs vertices off the grid, so
 this kernel tests each candidate point against float edge functions instead of solving exact
 integer spans; its ownership is the rule of :mod:`surfopt.engine.raster` in symbolic form (the
-``(eps, eps**2)`` nudge), plus a *closed* cover within a tolerance for border points, and the
-plane is :func:`surfopt.engine.raster.plane`.
+``(eps, eps**2)`` nudge, :func:`surfopt.engine.raster.owns_edge`, over the rows' candidate
+windows of :func:`surfopt.engine.raster.row_window`, as the model search's kernels), plus a
+*closed* cover within a tolerance for border points (an arbitrary mesh may leave gaps or fold),
+and the plane is :func:`surfopt.engine.raster.plane`. The edge functions stay precomputed per
+triangle here (a tolerance test needs their length too).
 """
 
 from __future__ import annotations
@@ -12,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .raster import plane
+from .raster import owns_edge, plane, row_window
 
 
 @njit(cache=True)
@@ -90,9 +93,7 @@ def rasterize_mesh(z, valid, vx, vy, vz, tris, tol, height, count, closed):
             ex[e], ey[e] = vx[p], vy[p]
             edx[e], edy[e] = vx[q] - vx[p], vy[q] - vy[p]
             sgn[e] = s
-            # d/dx of the oriented edge function is -s*edy, d/dy is s*edx.
-            ddx = -s * edy[e]
-            tie[e] = ddx > 0 or (ddx == 0 and s * edx[e] > 0)
+            tie[e] = owns_edge(False, s * edx[e], s * edy[e])
             elen[e] = np.sqrt(edx[e] * edx[e] + edy[e] * edy[e])
         ymin = min(y0, min(y1, y2))
         ymax = max(y0, max(y1, y2))
@@ -100,22 +101,7 @@ def rasterize_mesh(z, valid, vx, vy, vz, tris, tol, height, count, closed):
         yhi = min(int(np.ceil(ymax)), H - 1)
         for y in range(ylo, yhi + 1):
             fy = float(y)
-            # Column span from the oriented edges, widened by one so rounding never loses a
-            # point; the exact test below decides.
-            lo_f = -1e300
-            hi_f = 1e300
-            for e in range(3):
-                a = ia[e]
-                b = ia[(e + 1) % 3]
-                dy = vy[b] - vy[a]
-                if dy != 0.0:
-                    xcut = vx[a] + (vx[b] - vx[a]) * (fy - vy[a]) / dy
-                    if dy > 0:
-                        hi_f = min(hi_f, xcut)
-                    else:
-                        lo_f = max(lo_f, xcut)
-            lo = max(int(np.floor(max(lo_f, -1.0))) - 1, 0)
-            hi = min(int(np.ceil(min(hi_f, float(W)))) + 1, W - 1)
+            lo, hi = row_window(x0, y0, x1, y1, x2, y2, fy, W)
             for x in range(lo, hi + 1):
                 fx = float(x)
                 own = True

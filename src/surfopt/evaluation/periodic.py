@@ -23,6 +23,22 @@ def periodic_triangles(surface: GridSurface, vertices_rc) -> np.ndarray:
         raise ParameterError(str(exc)) from None
 
 
+def _lone_edges(tris: np.ndarray) -> np.ndarray:
+    """``out[t, k]``: edge k (corner k -> k + 1) of t belongs to no other triangle, shape (m, 3).
+
+    By vertex ids, whatever the orientation (a caller's triangles need not be consistent: the
+    rasteriser's ``covered`` guard then still counts each point at most once).
+    """
+    m = len(tris)
+    if m == 0:
+        return np.zeros((0, 3), dtype=bool)
+    ends = np.stack([tris, tris[:, [1, 2, 0]]], axis=2)  # (m, 3, 2): edge k's end points
+    lo, hi = ends.min(axis=2), ends.max(axis=2)
+    key = lo * (int(tris.max()) + 1) + hi
+    _, inv, cnt = np.unique(key.ravel(), return_inverse=True, return_counts=True)
+    return (cnt[inv] == 1).reshape(m, 3)
+
+
 def evaluate_periodic(surface: GridSurface, v, triangles=None, *, vertices_z=None, error_map=False):
     """:func:`surfopt.evaluation.eq1.evaluate` on a periodic surface (same arguments, checked).
 
@@ -56,10 +72,11 @@ def evaluate_periodic(surface: GridSurface, v, triangles=None, *, vertices_z=Non
     H, W = surface.shape
     covered = np.zeros((H, W), dtype=np.uint8)
     resid = np.full((H, W), np.nan) if error_map else np.empty((0, 0))
-    per_tri, max_abs = periodic_rasterize(
-        surface.z, surface.valid, v[:, 0].copy(), v[:, 1].copy(), vz, tris, resid, covered
+    hull = _lone_edges(tris)
+    per_tri, vertex_sse, max_abs = periodic_rasterize(
+        surface.z, surface.valid, v[:, 0].copy(), v[:, 1].copy(), vz, tris, hull, resid, covered
     )
-    total = float(per_tri.sum())
+    total = float(per_tri.sum()) + vertex_sse
     n_valid = surface.n_valid
     return Evaluation(
         sse=total,

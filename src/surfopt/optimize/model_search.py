@@ -2,7 +2,7 @@
 
 The in-loop exchanges of :mod:`surfopt.optimize.exchange` re-fit the whole model after every
 trial (0.1-0.3 s on 10^5 points). Here a trial is a local edit of one mesh state
-(:class:`ModelMesh`, kernels in :mod:`surfopt.optimize._model_kernels`):
+(:class:`ModelMesh`, kernels in :mod:`surfopt.engine.model`):
 
 - *relocation* of one vertex to a trial position: only its star is re-rasterised, and its
   height is the exact least-squares optimum on the star with the neighbours' heights fixed
@@ -29,9 +29,9 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
+from ..engine import model as K
 from ..engine.ddt import adjacency
 from ..exceptions import ParameterError
-from . import _model_kernels as K
 
 __all__ = ["ModelMesh", "model_search"]
 
@@ -190,7 +190,7 @@ class ModelMesh:
 
     def relocate(self, order, steps, dirs, *, lsq=True, integer=False, flip=True,
                  max_trials=1 << 62, min_area=0.0):  # fmt: skip
-        """One pass of :func:`surfopt.optimize._model_kernels.relocate`; returns
+        """One pass of :func:`surfopt.engine.model.relocate`; returns
         ``(trials, kept, flips, done)``."""
         s = self.surface
         tol = 1e-12 * self.sse() + 1e-300

@@ -5,15 +5,21 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from ..raster import owns_edge, plane, span_next, span_start
+
 
 @njit(cache=True)
-def periodic_rasterize(z, valid, vr, vc, vz, tris, resid, covered):
+def periodic_rasterize(z, valid, vr, vc, vz, tris, hull, resid, covered):
     """Per-triangle squared errors of a periodic mesh (columns modulo W).
 
     Each triangle is walked in its minimal unwrap (vertex columns shifted by multiples of W to
     within W/2 of its first vertex's); grid point (row, x) stands for column ``x mod W``. The
-    first triangle that reaches a point, edges and corners included, owns it, so each point
-    counts once; on a shared edge both triangles interpolate the same value.
+    points are owned by the rule of :mod:`surfopt.engine.raster` (the same integer row spans:
+    the rule is invariant under a shift by W, so the two triangles of a seam edge split its
+    points as any other pair): a vertex's own point belongs to the vertex (its error
+    ``z - vz`` is added once, into ``vertex_sse``), every other point of a tiling to one
+    triangle. ``covered`` also guards against triangles that overlap (given by a caller): a
+    point already taken is not counted again.
 
     Parameters
     ----------
@@ -23,14 +29,18 @@ def periodic_rasterize(z, valid, vr, vc, vz, tris, resid, covered):
         Vertex rows and real columns in [0, W).
     vz : ndarray of shape (n,), float64
     tris : ndarray of shape (m, 3), int64
+    hull : ndarray of shape (m, 3), bool
+        ``hull[t, k]``: edge k (corner k -> k + 1) of t has no triangle beyond.
     resid : ndarray of shape (H, W) or (0, 0), float64
         Output: signed ``z - interpolation`` at owned valid points ((0, 0): skipped).
     covered : ndarray of shape (H, W), uint8
-        In/out: 1 at owned points; must start at 0.
+        In/out: 1 at owned points and vertex points; must start at 0.
 
     Returns
     -------
     tri_sse : ndarray of shape (m,), float64
+    vertex_sse : float
+        Squared errors at the vertices' own valid points.
     max_abs : float
     """
     H, W = z.shape
@@ -39,33 +49,43 @@ def periodic_rasterize(z, valid, vr, vc, vz, tris, resid, covered):
     out = np.zeros(m, dtype=np.float64)
     want = resid.shape[0] == H and resid.shape[1] == W
     max_abs = 0.0
+    vertex_sse = 0.0
+    for v in range(vr.shape[0]):
+        r, c = vr[v], vc[v]
+        if covered[r, c]:
+            continue
+        covered[r, c] = 1
+        if valid[r, c]:
+            e = z[r, c] - vz[v]
+            vertex_sse += e * e
+            if abs(e) > max_abs:
+                max_abs = abs(e)
+            if want:
+                resid[r, c] = e
     for t in range(m):
         a, b, c = tris[t, 0], tris[t, 1], tris[t, 2]
-        x0 = vc[a]
-        x1 = x0 + (vc[b] - x0 + half) % W - half
-        x2 = x0 + (vc[c] - x0 + half) % W - half
+        # Shifted by +W so every unwrapped column is >= 0 for the span walk (bounded by 3W).
+        x0 = vc[a] + W
+        x1 = x0 + (vc[b] - vc[a] + half) % W - half
+        x2 = x0 + (vc[c] - vc[a] + half) % W - half
         y0, y1, y2 = vr[a], vr[b], vr[c]
         z0, z1, z2 = vz[a], vz[b], vz[c]
+        h0, h1, h2 = hull[t, 0], hull[t, 1], hull[t, 2]
         area2 = (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0)
         if area2 == 0:
             continue
-        if area2 < 0:
+        if area2 < 0:  # counter-clockwise: a, c, b (edges a->c, c->b, b->a)
             x1, y1, z1, x2, y2, z2 = x2, y2, z2, x1, y1, z1
-            area2 = -area2
-        inv = 1.0 / area2
-        gx = ((z1 - z0) * (y2 - y0) - (z2 - z0) * (y1 - y0)) * inv
-        gy = ((x1 - x0) * (z2 - z0) - (x2 - x0) * (z1 - z0)) * inv
-        xlo, xhi = min(x0, x1, x2), max(x0, x1, x2)
-        ylo, yhi = max(min(y0, y1, y2), 0), min(max(y0, y1, y2), H - 1)
+            h0, h2 = h2, h0
+        i0 = owns_edge(h0, x1 - x0, y1 - y0)
+        i1 = owns_edge(h1, x2 - x1, y2 - y1)
+        i2 = owns_edge(h2, x0 - x2, y0 - y2)
+        gx, gy = plane(x0, y0, z0, x1, y1, z1, x2, y2, z2)
         s = 0.0
+        ylo, yhi, w = span_start(x0, y0, x1, y1, x2, y2, i0, i1, i2, H, 3 * W)
         for y in range(ylo, yhi + 1):
-            for x in range(xlo, xhi + 1):
-                if (x1 - x0) * (y - y0) - (y1 - y0) * (x - x0) < 0:
-                    continue
-                if (x2 - x1) * (y - y1) - (y2 - y1) * (x - x1) < 0:
-                    continue
-                if (x0 - x2) * (y - y2) - (y0 - y2) * (x - x2) < 0:
-                    continue
+            lo, hi, w = span_next(x0, y0, x1, y1, x2, y2, y, w)
+            for x in range(lo, hi + 1):
                 col = x % W
                 if covered[y, col]:
                     continue
@@ -79,4 +99,4 @@ def periodic_rasterize(z, valid, vr, vc, vz, tris, resid, covered):
                 if want:
                     resid[y, col] = e
         out[t] = s
-    return out, max_abs
+    return out, vertex_sse, max_abs

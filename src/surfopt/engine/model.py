@@ -7,13 +7,11 @@ Ownership rule (each valid grid point counted once, whatever the vertex position
   always sit on grid points) is owned by no triangle: its error ``z - h_v`` is a vertex term;
 - a point on a hull edge (strictly between its end points) is owned by the edge's triangle;
 - any other point is owned by the triangle that contains the point nudged by
-  ``(eps, eps**2)`` in (x, y) = (col, row): inside edge a->b when its edge function
-  ``E = (xb-xa)(py-ya) - (yb-ya)(px-xa)`` is positive, or when ``E == 0`` and
-  ``ya > yb``, or ``ya == yb`` and ``xb > xa`` (the sign of E at the nudged point).
-
-E is always computed on the edge's canonical direction (lower vertex id first) and negated for
-the other, so the two triangles of an interior edge test bit-identical numbers and exactly one
-of them claims a point on it, even with fractional end points. Interpolation is continuous
+  ``(eps, eps**2)`` in (x, y) = (col, row): the rule of :mod:`surfopt.engine.raster` in its
+  float form (:func:`surfopt.engine.raster.inside_edge` over the rows' candidate windows,
+  :func:`surfopt.engine.raster.row_window`), so the two triangles of an interior edge test
+  bit-identical numbers and exactly one of them claims a point on it, even with fractional end
+  points. Interpolation is continuous
 across edges, so on grid-point vertices this is the Eq. (1) of
 :func:`surfopt.evaluation.eq1.evaluate`, only split differently between triangles.
 
@@ -30,36 +28,12 @@ import math
 import numpy as np
 from numba import njit
 
-
-@njit(cache=True, inline="always")
-def _edge(x, y, a, b, px, py):
-    """Edge function of a->b at p on the canonical direction, and the nudge's sign.
-
-    Returns ``(E, s)``: E as seen from a->b (exactly minus the value seen from b->a), and
-    ``s`` = +1/-1, the sign of E at the nudged point when E == 0.
-    """
-    if a < b:
-        i, j, sg = a, b, 1.0
-    else:
-        i, j, sg = b, a, -1.0
-    dx = x[j] - x[i]
-    dy = y[j] - y[i]
-    e = dx * (py - y[i]) - dy * (px - x[i])
-    if dy != 0.0:
-        s = -1.0 if dy > 0.0 else 1.0
-    else:
-        s = 1.0 if dx > 0.0 else -1.0
-    return sg * e, sg * s
+from .raster import inside_edge, row_window
 
 
 @njit(cache=True, inline="always")
 def _inside(x, y, a, b, px, py, hull):
-    e, s = _edge(x, y, a, b, px, py)
-    if e > 0.0:
-        return True
-    if e < 0.0:
-        return False
-    return hull or s > 0.0
+    return inside_edge(x[a], y[a], x[b], y[b], a, b, px, py, hull)
 
 
 @njit(cache=True, inline="always")
@@ -100,7 +74,8 @@ def tri_stats(z, valid, bmap, x, y, h, a, b, c, hull_a, hull_b, hull_c, k):
     cnt = 0
     for r in range(r0, r1 + 1):
         py = float(r)
-        for col in range(c0, c1 + 1):
+        lo, hi = row_window(x[a], y[a], x[b], y[b], x[c], y[c], py, W)
+        for col in range(max(lo, c0), min(hi, c1) + 1):
             if not valid[r, col] or bmap[r, col]:
                 continue
             px = float(col)
@@ -161,7 +136,8 @@ def blocks(z, valid, bmap, x, y, tv, tn, G, bvec):
         c1 = min(W - 1, int(math.floor(max(x[a], max(x[b], x[c])))))
         for r in range(r0, r1 + 1):
             py = float(r)
-            for col in range(c0, c1 + 1):
+            lo, hi = row_window(x[a], y[a], x[b], y[b], x[c], y[c], py, W)
+            for col in range(max(lo, c0), min(hi, c1) + 1):
                 if not valid[r, col] or bmap[r, col]:
                     continue
                 px = float(col)
