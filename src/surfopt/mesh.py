@@ -13,7 +13,7 @@ triangulation minus the triangles that would invent surface:
   edges_jump`, MVE's relative test).
 
 A full-turn cylindrical scan is periodic in θ: its triangles already wrap round the seam
-(:mod:`surfopt.engine.periodic`; the no-data cut measures them in their unwrap, :func:`periodic_keep`),
+(:mod:`surfopt.engine.periodic`; the no-data cut measures them in their unwrap, :func:`faces_to_keep`),
 and a closed scan gets a cap on each end (:func:`surfopt.caps.cap_faces`, no new vertex), so the
 mesh is watertight.
 
@@ -197,6 +197,10 @@ def faces_to_keep(
 ) -> np.ndarray:
     """Which triangles of the error triangulation to export.
 
+    On a full-turn cylinder (``surface.periodic``) the triangles are periodic: each is measured
+    in its minimal unwrap (:func:`surfopt.engine.periodic.unwrap_columns`) on the grid repeated
+    twice side by side, so a triangle across the seam counts the grid points it really covers.
+
     Parameters
     ----------
     surface : GridSurface
@@ -214,27 +218,10 @@ def faces_to_keep(
     """
     max_nodata, tau = _resolve(surface, max_nodata, max_depth_jump)
     v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
-    return _keep(surface.z, surface.valid, v[:, 0], v[:, 1], triangles, max_nodata, tau)
-
-
-def periodic_keep(
-    surface: GridSurface,
-    vertices_rc: np.ndarray,
-    triangles: np.ndarray,
-    *,
-    max_nodata: float | None = None,
-    max_depth_jump: float | None = None,
-) -> np.ndarray:
-    """:func:`faces_to_keep` for the periodic triangles of a full-turn cylinder.
-
-    Each triangle is measured in its minimal unwrap (:func:`surfopt.engine.periodic.unwrap_columns`)
-    on the grid repeated twice side by side, so a triangle across the seam counts the grid
-    points it really covers.
-    """
+    if not surface.periodic:
+        return _keep(surface.z, surface.valid, v[:, 0], v[:, 1], triangles, max_nodata, tau)
     from .engine.periodic import unwrap_columns
 
-    max_nodata, tau = _resolve(surface, max_nodata, max_depth_jump)
-    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
     t = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
     if not len(t):
         return np.zeros(0, dtype=bool)
@@ -247,6 +234,10 @@ def periodic_keep(
         surface.z[:, twice], surface.valid[:, twice], v[t, 0].ravel(), u.ravel(), own,
         max_nodata, tau,
     )  # fmt: skip
+
+
+#: The periodic case of :func:`faces_to_keep` (it dispatches on ``surface.periodic``).
+periodic_keep = faces_to_keep
 
 
 def to_mesh(
@@ -299,8 +290,7 @@ def to_mesh(
         verts = verts - np.asarray(offset, dtype=np.float64).reshape(3)
     opts = {"max_nodata": max_nodata, "max_depth_jump": max_depth_jump}
     if keep is None:
-        cut = periodic_keep if surface.periodic else faces_to_keep
-        keep = cut(surface, v, tris, **opts)
+        keep = faces_to_keep(surface, v, tris, **opts)
     faces = tris[np.asarray(keep, dtype=bool)]
     # Triangles are counter-clockwise in the (col, row) plane, whose normal is d(col) x d(row)
     # mapped to the world: down for height fields (rows run against world y) unless the

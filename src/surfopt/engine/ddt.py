@@ -96,7 +96,7 @@ def _set_nbr(tv, tn, u, old, new):
 
 
 @njit(cache=True, inline="always")
-def _quad(tv, tn, t, e):
+def quad(tv, tn, t, e):
     """The quadrilateral around the edge opposite corner e of t (t must have a neighbour u there).
 
     Returns ``u, a, b, c, d, n_ab, n_ca, n_bd, n_dc``: t = (a, b, c), u holds b, c and d, and
@@ -131,7 +131,7 @@ def flip_gain(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, t, e):
     """
     if tn[t, e] < 0:
         return -np.inf, 0.0, 0.0
-    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = _quad(tv, tn, t, e)
+    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = quad(tv, tn, t, e)
     # Strictly convex quad a, b, d, c  <=>  both new triangles counter-clockwise.
     if _orient(vr, vc, a, b, d) <= 0 or _orient(vr, vc, a, d, c) <= 0:
         return -np.inf, 0.0, 0.0
@@ -142,17 +142,51 @@ def flip_gain(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, t, e):
     return t_sse[t] + t_sse[u] - (s1 + s2), s1, s2
 
 
-@njit(cache=True)
-def do_flip(tv, tn, t_sse, t, e, s1, s2):
-    """Flip the edge opposite corner e of t (the caller checked convexity): t becomes
-    (a, b, d), its neighbour u becomes (a, d, c). Returns u."""
-    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = _quad(tv, tn, t, e)
+@njit(cache=True, inline="always")
+def flip_edge(tv, tn, t, e):
+    """Flip the edge opposite corner e of t in (m, 3) triangle arrays (the caller checked
+    convexity): t becomes (a, b, d), its neighbour u becomes (a, d, c), for the flip
+    optimizer here and the model search's (:mod:`surfopt.engine.model`). Returns
+    ``(u, a, b, c, d)``."""
+    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = quad(tv, tn, t, e)
     tv[t, 0], tv[t, 1], tv[t, 2] = a, b, d
     tn[t, 0], tn[t, 1], tn[t, 2] = n_bd, u, n_ab
     tv[u, 0], tv[u, 1], tv[u, 2] = a, d, c
     tn[u, 0], tn[u, 1], tn[u, 2] = n_dc, n_ca, t
     _set_nbr(tv, tn, n_bd, u, t)  # b-d used to border u, now borders t
     _set_nbr(tv, tn, n_ca, t, u)  # c-a used to border t, now borders u
+    return u, a, b, c, d
+
+
+@njit(cache=True, inline="always")
+def push_outer(tn, t, u, stack, top, in_stack):
+    """After flipping t's edge into (t, u) = ((a, b, d), (a, d, c)), push the quad's four
+    outer edges (t's 0 and 2, u's 0 and 1) not on the hull and not yet stacked; returns the
+    new stack top."""
+    for tt, ee in ((t, 0), (t, 2), (u, 0), (u, 1)):
+        if tn[tt, ee] < 0:
+            continue
+        cd = 3 * tt + ee
+        if not in_stack[cd]:
+            in_stack[cd] = 1
+            stack[top] = cd
+            top += 1
+    return top
+
+
+@njit(cache=True, inline="always")
+def pop_edge(stack, top, in_stack):
+    """Take the top ``3 t + e`` code off the edge stack; returns ``(top, t, e)``."""
+    top -= 1
+    code = stack[top]
+    in_stack[code] = 0
+    return top, code // 3, code % 3
+
+
+@njit(cache=True)
+def do_flip(tv, tn, t_sse, t, e, s1, s2):
+    """:func:`flip_edge` with the two new triangles' SSE stored. Returns u."""
+    u, _, _, _, _ = flip_edge(tv, tn, t, e)
     t_sse[t] = s1
     t_sse[u] = s2
     return u
@@ -197,11 +231,7 @@ def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_st
     floor = 1e-12 * total + 1e-300
     flips = 0
     while top > 0 and flips < max_flips:
-        top -= 1
-        code = stack[top]
-        in_stack[code] = 0
-        t = code // 3
-        e = code % 3
+        top, t, e = pop_edge(stack, top, in_stack)
         u = tn[t, e]
         if u < 0:
             continue
@@ -210,16 +240,7 @@ def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_st
             continue
         do_flip(tv, tn, t_sse, t, e, s1, s2)
         flips += 1
-        # the four outer edges: t = (a, b, d) edges 0 (b-d) and 2 (a-b); u = (a, d, c) 0, 1
-        for tt, ee in ((t, 0), (t, 2), (u, 0), (u, 1)):
-            nb = tn[tt, ee]
-            if nb < 0:
-                continue
-            c = 3 * tt + ee
-            if not in_stack[c]:
-                in_stack[c] = 1
-                stack[top] = c
-                top += 1
+        top = push_outer(tn, t, u, stack, top, in_stack)
     return flips
 
 

@@ -28,6 +28,7 @@ import math
 import numpy as np
 from numba import njit
 
+from .ddt import flip_edge, pop_edge, push_outer, quad
 from .raster import inside_edge, row_window
 
 
@@ -37,9 +38,95 @@ def _inside(x, y, a, b, px, py, hull):
 
 
 @njit(cache=True, inline="always")
+def _owns(x, y, a, b, c, px, py, hull_a, hull_b, hull_c):
+    """Whether counter-clockwise triangle (a, b, c) owns p (``hull_a``: edge b->c on the hull,
+    and so on)."""
+    if not _inside(x, y, b, c, px, py, hull_a):
+        return False
+    if not _inside(x, y, c, a, px, py, hull_b):
+        return False
+    return _inside(x, y, a, b, px, py, hull_c)
+
+
+@njit(cache=True, inline="always")
+def _weights(x, y, a, b, c, px, py, inv):
+    """Barycentric weights of p for corners a, b, c (``inv`` = 1 / orient(a, b, c))."""
+    wa = ((x[c] - x[b]) * (py - y[b]) - (y[c] - y[b]) * (px - x[b])) * inv
+    wb = ((x[a] - x[c]) * (py - y[c]) - (y[a] - y[c]) * (px - x[c])) * inv
+    return wa, wb, 1.0 - wa - wb
+
+
+@njit(cache=True, inline="always")
+def _box(x, y, a, b, c, H, W):
+    """Grid rows r0..r1 and columns c0..c1 of the triangle's bounding box, clipped."""
+    r0 = max(0, int(math.ceil(min(y[a], min(y[b], y[c])))))
+    r1 = min(H - 1, int(math.floor(max(y[a], max(y[b], y[c])))))
+    c0 = max(0, int(math.ceil(min(x[a], min(x[b], x[c])))))
+    c1 = min(W - 1, int(math.floor(max(x[a], max(x[b], x[c])))))
+    return r0, r1, c0, c1
+
+
+@njit(cache=True, inline="always")
 def orient(x, y, a, b, c):
     """Twice the signed area of (a, b, c) in (x, y)."""
     return (x[b] - x[a]) * (y[c] - y[a]) - (x[c] - x[a]) * (y[b] - y[a])
+
+
+@njit(cache=True, inline="always")
+def _walk(z, valid, bmap, x, y, h, a, b, c, hull_a, hull_b, hull_c, k):
+    """The one walk over the points triangle (a, b, c) owns, and what its callers sum there.
+
+    Returns ``sse, A, B, count`` (as :func:`tri_stats`) and the least-squares moments ``g00,
+    g01, g02, g11, g12, g22`` (``sum w_i w_j``) and ``b0, b1, b2`` (``sum w_i z``) of the
+    barycentric weights of corners a, b, c; inlined, a caller's unused sums compile away.
+    """
+    sse = 0.0
+    A = 0.0
+    B = 0.0
+    cnt = 0
+    g00 = g01 = g02 = g11 = g12 = g22 = 0.0
+    b0 = b1 = b2 = 0.0
+    area = orient(x, y, a, b, c)
+    if area <= 0.0:
+        return sse, A, B, cnt, g00, g01, g02, g11, g12, g22, b0, b1, b2
+    H, W = z.shape
+    r0, r1, c0, c1 = _box(x, y, a, b, c, H, W)
+    inv = 1.0 / area
+    ha, hb, hc = h[a], h[b], h[c]
+    for r in range(r0, r1 + 1):
+        py = float(r)
+        lo, hi = row_window(x[a], y[a], x[b], y[b], x[c], y[c], py, W)
+        for col in range(max(lo, c0), min(hi, c1) + 1):
+            if not valid[r, col] or bmap[r, col]:
+                continue
+            px = float(col)
+            if not _owns(x, y, a, b, c, px, py, hull_a, hull_b, hull_c):
+                continue
+            wa, wb, wc = _weights(x, y, a, b, c, px, py, inv)
+            zz = z[r, col]
+            g00 += wa * wa
+            g01 += wa * wb
+            g02 += wa * wc
+            g11 += wb * wb
+            g12 += wb * wc
+            g22 += wc * wc
+            b0 += wa * zz
+            b1 += wb * zz
+            b2 += wc * zz
+            res = zz - (wa * ha + wb * hb + wc * hc)
+            sse += res * res
+            cnt += 1
+            if k == a:
+                w = wa
+            elif k == b:
+                w = wb
+            elif k == c:
+                w = wc
+            else:
+                continue
+            A += w * w
+            B += w * res
+    return sse, A, B, cnt, g00, g01, g02, g11, g12, g22, b0, b1, b2
 
 
 @njit(cache=True)
@@ -58,50 +145,19 @@ def tri_stats(z, valid, bmap, x, y, h, a, b, c, hull_a, hull_b, hull_c, k):
     count : int
         Points owned.
     """
-    area = orient(x, y, a, b, c)
-    if area <= 0.0:
-        return 0.0, 0.0, 0.0, 0
-    H, W = z.shape
-    r0 = max(0, int(math.ceil(min(y[a], min(y[b], y[c])))))
-    r1 = min(H - 1, int(math.floor(max(y[a], max(y[b], y[c])))))
-    c0 = max(0, int(math.ceil(min(x[a], min(x[b], x[c])))))
-    c1 = min(W - 1, int(math.floor(max(x[a], max(x[b], x[c])))))
-    inv = 1.0 / area
-    ha, hb, hc = h[a], h[b], h[c]
-    sse = 0.0
-    A = 0.0
-    B = 0.0
-    cnt = 0
-    for r in range(r0, r1 + 1):
-        py = float(r)
-        lo, hi = row_window(x[a], y[a], x[b], y[b], x[c], y[c], py, W)
-        for col in range(max(lo, c0), min(hi, c1) + 1):
-            if not valid[r, col] or bmap[r, col]:
-                continue
-            px = float(col)
-            if not _inside(x, y, b, c, px, py, hull_a):
-                continue
-            if not _inside(x, y, c, a, px, py, hull_b):
-                continue
-            if not _inside(x, y, a, b, px, py, hull_c):
-                continue
-            wa = ((x[c] - x[b]) * (py - y[b]) - (y[c] - y[b]) * (px - x[b])) * inv
-            wb = ((x[a] - x[c]) * (py - y[c]) - (y[a] - y[c]) * (px - x[c])) * inv
-            wc = 1.0 - wa - wb
-            res = z[r, col] - (wa * ha + wb * hb + wc * hc)
-            sse += res * res
-            cnt += 1
-            if k == a:
-                w = wa
-            elif k == b:
-                w = wb
-            elif k == c:
-                w = wc
-            else:
-                continue
-            A += w * w
-            B += w * res
+    sse, A, B, cnt, _, _, _, _, _, _, _, _, _ = _walk(
+        z, valid, bmap, x, y, h, a, b, c, hull_a, hull_b, hull_c, k
+    )
     return sse, A, B, cnt
+
+
+@njit(cache=True, inline="always")
+def stats_of(z, valid, bmap, x, y, h, tv, tn, t, k):
+    """:func:`tri_stats` of triangle t of the mesh (its hull edges from ``tn``)."""
+    return tri_stats(
+        z, valid, bmap, x, y, h, tv[t, 0], tv[t, 1], tv[t, 2],
+        tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, k,
+    )  # fmt: skip
 
 
 @njit(cache=True)
@@ -109,10 +165,7 @@ def all_sse(z, valid, bmap, x, y, h, tv, tn, t_sse):
     """Fill ``t_sse`` for every triangle; returns the points owned in all."""
     total = 0
     for t in range(tv.shape[0]):
-        s, _, _, cnt = tri_stats(
-            z, valid, bmap, x, y, h, tv[t, 0], tv[t, 1], tv[t, 2],
-            tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, -1,
-        )  # fmt: skip
+        s, _, _, cnt = stats_of(z, valid, bmap, x, y, h, tv, tn, t, -1)
         t_sse[t] = s
         total += cnt
     return total
@@ -121,45 +174,15 @@ def all_sse(z, valid, bmap, x, y, h, tv, tn, t_sse):
 @njit(cache=True)
 def blocks(z, valid, bmap, x, y, tv, tn, G, bvec):
     """Per-triangle least-squares blocks: ``G[t] = sum w w^T``, ``bvec[t] = sum w z``."""
-    H, W = z.shape
     for t in range(tv.shape[0]):
         a, b, c = tv[t, 0], tv[t, 1], tv[t, 2]
-        G[t, :, :] = 0.0
-        bvec[t, :] = 0.0
-        area = orient(x, y, a, b, c)
-        if area <= 0.0:
-            continue
-        inv = 1.0 / area
-        r0 = max(0, int(math.ceil(min(y[a], min(y[b], y[c])))))
-        r1 = min(H - 1, int(math.floor(max(y[a], max(y[b], y[c])))))
-        c0 = max(0, int(math.ceil(min(x[a], min(x[b], x[c])))))
-        c1 = min(W - 1, int(math.floor(max(x[a], max(x[b], x[c])))))
-        for r in range(r0, r1 + 1):
-            py = float(r)
-            lo, hi = row_window(x[a], y[a], x[b], y[b], x[c], y[c], py, W)
-            for col in range(max(lo, c0), min(hi, c1) + 1):
-                if not valid[r, col] or bmap[r, col]:
-                    continue
-                px = float(col)
-                if not _inside(x, y, b, c, px, py, tn[t, 0] < 0):
-                    continue
-                if not _inside(x, y, c, a, px, py, tn[t, 1] < 0):
-                    continue
-                if not _inside(x, y, a, b, px, py, tn[t, 2] < 0):
-                    continue
-                w0 = ((x[c] - x[b]) * (py - y[b]) - (y[c] - y[b]) * (px - x[b])) * inv
-                w1 = ((x[a] - x[c]) * (py - y[c]) - (y[a] - y[c]) * (px - x[c])) * inv
-                w2 = 1.0 - w0 - w1
-                zz = z[r, col]
-                G[t, 0, 0] += w0 * w0
-                G[t, 0, 1] += w0 * w1
-                G[t, 0, 2] += w0 * w2
-                G[t, 1, 1] += w1 * w1
-                G[t, 1, 2] += w1 * w2
-                G[t, 2, 2] += w2 * w2
-                bvec[t, 0] += w0 * zz
-                bvec[t, 1] += w1 * zz
-                bvec[t, 2] += w2 * zz
+        # h: unused (k = -1, and only the moments are kept; the residuals fold away).
+        _, _, _, _, g00, g01, g02, g11, g12, g22, b0, b1, b2 = _walk(
+            z, valid, bmap, x, y, x, a, b, c, tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, -1
+        )
+        G[t, 0, 0], G[t, 0, 1], G[t, 0, 2] = g00, g01, g02
+        G[t, 1, 1], G[t, 1, 2], G[t, 2, 2] = g11, g12, g22
+        bvec[t, 0], bvec[t, 1], bvec[t, 2] = b0, b1, b2
         G[t, 1, 0] = G[t, 0, 1]
         G[t, 2, 0] = G[t, 0, 2]
         G[t, 2, 1] = G[t, 1, 2]
@@ -214,43 +237,12 @@ def star(tv, tn, vt, v, out):
 
 
 @njit(cache=True)
-def _set_nbr(tn, u, old, new):
-    if u < 0:
-        return
-    for j in range(3):
-        if tn[u, j] == old:
-            tn[u, j] = new
-            return
-
-
-@njit(cache=True)
-def _quad(tv, tn, t, e):
-    u = tn[t, e]
-    a = tv[t, e]
-    b = tv[t, (e + 1) % 3]
-    c = tv[t, (e + 2) % 3]
-    jd = 0
-    jb = 0
-    jc = 0
-    for q in range(3):
-        w = tv[u, q]
-        if w == b:
-            jb = q
-        elif w == c:
-            jc = q
-        else:
-            jd = q
-    d = tv[u, jd]
-    return u, a, b, c, d, tn[t, (e + 2) % 3], tn[t, (e + 1) % 3], tn[u, jc], tn[u, jb]
-
-
-@njit(cache=True)
 def flip_gain(z, valid, bmap, x, y, h, tv, tn, t_sse, t, e, min_area):
     """Gain of flipping the edge opposite corner e of t, and the two new triangles' SSE
     (-inf when on the hull or when the quad is not strictly convex by ``min_area``)."""
     if tn[t, e] < 0:
         return -np.inf, 0.0, 0.0
-    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = _quad(tv, tn, t, e)
+    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = quad(tv, tn, t, e)
     if orient(x, y, a, b, d) <= min_area or orient(x, y, a, d, c) <= min_area:
         return -np.inf, 0.0, 0.0
     s1, _, _, _ = tri_stats(z, valid, bmap, x, y, h, a, b, d, n_bd < 0, False, n_ab < 0, -1)
@@ -260,13 +252,7 @@ def flip_gain(z, valid, bmap, x, y, h, tv, tn, t_sse, t, e, min_area):
 
 @njit(cache=True)
 def do_flip(tv, tn, vt, t_sse, t, e, s1, s2):
-    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = _quad(tv, tn, t, e)
-    tv[t, 0], tv[t, 1], tv[t, 2] = a, b, d
-    tn[t, 0], tn[t, 1], tn[t, 2] = n_bd, u, n_ab
-    tv[u, 0], tv[u, 1], tv[u, 2] = a, d, c
-    tn[u, 0], tn[u, 1], tn[u, 2] = n_dc, n_ca, t
-    _set_nbr(tn, n_bd, u, t)
-    _set_nbr(tn, n_ca, t, u)
+    u, a, b, c, d = flip_edge(tv, tn, t, e)
     t_sse[t] = s1
     t_sse[u] = s2
     vt[a] = t
@@ -283,11 +269,7 @@ def lop(z, valid, bmap, x, y, h, tv, tn, vt, t_sse, stack, top, in_stack, floor,
     the ``3 t + e`` codes to examine (marked in ``in_stack``). Returns the flips made."""
     flips = 0
     while top > 0 and flips < max_flips:
-        top -= 1
-        code = stack[top]
-        in_stack[code] = 0
-        t = code // 3
-        e = code % 3
+        top, t, e = pop_edge(stack, top, in_stack)
         if tn[t, e] < 0:
             continue
         gain, s1, s2 = flip_gain(z, valid, bmap, x, y, h, tv, tn, t_sse, t, e, min_area)
@@ -295,14 +277,7 @@ def lop(z, valid, bmap, x, y, h, tv, tn, vt, t_sse, stack, top, in_stack, floor,
             continue
         u = do_flip(tv, tn, vt, t_sse, t, e, s1, s2)
         flips += 1
-        for tt, ee in ((t, 0), (t, 2), (u, 0), (u, 1)):
-            if tn[tt, ee] < 0:
-                continue
-            cd = 3 * tt + ee
-            if not in_stack[cd]:
-                in_stack[cd] = 1
-                stack[top] = cd
-                top += 1
+        top = push_outer(tn, t, u, stack, top, in_stack)
     return flips
 
 
@@ -322,10 +297,7 @@ def _star_eval(z, valid, bmap, x, y, h, tv, tn, st, k, v, min_area):
             return np.inf, 0.0, 0.0
     for i in range(k):
         t = st[i]
-        s, a2, b2, _ = tri_stats(
-            z, valid, bmap, x, y, h, tv[t, 0], tv[t, 1], tv[t, 2],
-            tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, v,
-        )  # fmt: skip
+        s, a2, b2, _ = stats_of(z, valid, bmap, x, y, h, tv, tn, t, v)
         S += s
         A += a2
         B += b2
@@ -420,10 +392,7 @@ def relocate(z, valid, bmap, movable, x, y, h, tv, tn, vt, t_sse, order, steps, 
             top = 0
             for i in range(k):
                 t = st[i]
-                t_sse[t], _, _, _ = tri_stats(
-                    z, valid, bmap, x, y, h, tv[t, 0], tv[t, 1], tv[t, 2],
-                    tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, -1,
-                )  # fmt: skip
+                t_sse[t], _, _, _ = stats_of(z, valid, bmap, x, y, h, tv, tn, t, -1)
                 if flip:
                     for e in range(3):
                         cd = 3 * t + e
@@ -459,8 +428,5 @@ def height_sweep(z, valid, bmap, x, y, h, tv, tn, vt, t_sse, order, st, vterm):
         gained += B * B / A
         for i in range(k):
             t = st[i]
-            t_sse[t], _, _, _ = tri_stats(
-                z, valid, bmap, x, y, h, tv[t, 0], tv[t, 1], tv[t, 2],
-                tn[t, 0] < 0, tn[t, 1] < 0, tn[t, 2] < 0, -1,
-            )  # fmt: skip
+            t_sse[t], _, _, _ = stats_of(z, valid, bmap, x, y, h, tv, tn, t, -1)
     return gained

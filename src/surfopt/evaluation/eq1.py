@@ -55,6 +55,21 @@ class Evaluation:
     error_map: np.ndarray | None = None
     triangles: np.ndarray | None = None
 
+    @classmethod
+    def of(cls, surface, total, max_abs, per_tri, uncovered, resid, triangles):
+        """The figures from a rasterisation's totals (``resid``: the error map, or None)."""
+        n_valid = surface.n_valid
+        return cls(
+            sse=float(total),
+            rmse=float(np.sqrt(total / n_valid)),
+            max_error=float(max_abs),
+            per_triangle=per_tri,
+            valid_points=n_valid,
+            uncovered=int(uncovered),
+            error_map=resid,
+            triangles=triangles,
+        )
+
 
 def delaunay(vertices_rc) -> np.ndarray:
     """The Delaunay triangulation of grid points: the engine's, canonical tie-break.
@@ -186,17 +201,10 @@ def evaluate(
         max_abs = max(float(max_abs), float(np.abs(d).max()))
         if error_map:
             resid[v[on, 0], v[on, 1]] = d
-    n_valid = surface.n_valid
-    return Evaluation(
-        sse=total,
-        rmse=float(np.sqrt(total / n_valid)),
-        max_error=float(max_abs),
-        per_triangle=per_tri,
-        valid_points=n_valid,
-        uncovered=int(n_valid - owned - int(on.sum())),
-        error_map=resid if error_map else None,
-        triangles=tris if back is None else back[tris],
-    )
+    uncovered = surface.n_valid - owned - int(on.sum())
+    resid = resid if error_map else None
+    tris = tris if back is None else back[tris]
+    return Evaluation.of(surface, total, max_abs, per_tri, uncovered, resid, tris)
 
 
 def sse(surface: GridSurface, vertices_rc) -> float:

@@ -77,14 +77,7 @@ def evaluate_periodic(surface: GridSurface, v, triangles=None, *, vertices_z=Non
         surface.z, surface.valid, v[:, 0].copy(), v[:, 1].copy(), vz, tris, hull, resid, covered
     )
     total = float(per_tri.sum()) + vertex_sse
-    n_valid = surface.n_valid
-    return Evaluation(
-        sse=total,
-        rmse=float(np.sqrt(total / n_valid)),
-        max_error=float(max_abs),
-        per_triangle=per_tri,
-        valid_points=n_valid,
-        uncovered=int(np.count_nonzero(surface.valid & (covered == 0))),
-        error_map=resid if error_map else None,
-        triangles=tris,
+    uncovered = np.count_nonzero(surface.valid & (covered == 0))
+    return Evaluation.of(
+        surface, total, max_abs, per_tri, uncovered, resid if error_map else None, tris
     )

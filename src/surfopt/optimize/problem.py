@@ -6,43 +6,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..engine.hull import convex_hull
+from ..engine.hull import hull_points
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 from .budget import Stall, Termination
 
 __all__ = ["Problem", "Result", "Stall", "Termination", "hull_points"]
-
-
-def hull_points(valid: np.ndarray) -> np.ndarray:
-    """Vertices of the convex hull of the valid grid points.
-
-    Selecting them makes the triangulation cover every valid grid point. For a fully valid grid
-    they are the four corners.
-
-    Parameters
-    ----------
-    valid : ndarray of shape (H, W), bool
-
-    Returns
-    -------
-    ndarray of shape (k, 2), int64
-        (row, col) points in row-major order.
-    """
-    H, W = valid.shape
-    corners = np.array([[0, 0], [0, W - 1], [H - 1, 0], [H - 1, W - 1]], dtype=np.int64)
-    if valid[corners[:, 0], corners[:, 1]].all():
-        return corners
-    # Only the first and last valid cell of each row can be hull vertices.
-    rows = np.flatnonzero(valid.any(axis=1))
-    first = valid[rows].argmax(axis=1)
-    last = W - 1 - valid[rows, ::-1].argmax(axis=1)
-    cand = np.unique(np.concatenate([np.c_[rows, first], np.c_[rows, last]]), axis=0)
-    if len(cand) < 3:
-        return cand.astype(np.int64)
-    # On one line, convex_hull gives the two extreme points, which are enough.
-    pts = cand[np.sort(convex_hull(cand[:, 0], cand[:, 1]))]
-    return pts[np.lexsort((pts[:, 1], pts[:, 0]))].astype(np.int64)
 
 
 @dataclass(eq=False)

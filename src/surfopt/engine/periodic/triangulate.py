@@ -19,6 +19,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from ..hull import hull_points
+
 #: Columns of the extended grid: each side gets at least this many ghost columns.
 MIN_GHOST = 8
 
@@ -146,19 +148,11 @@ def periodic_fixed_points(valid: np.ndarray) -> np.ndarray:
     ndarray of shape (k, 2), int64
         Distinct valid (row, col) points, row-major sorted.
     """
-    from scipy.spatial import ConvexHull, QhullError
-
     H, W = valid.shape
     cols = np.flatnonzero(valid.any(axis=0))
     top = valid[:, cols].argmax(axis=0)
     bot = H - 1 - valid[::-1, cols].argmax(axis=0)
-    cand = np.unique(np.concatenate([np.c_[top, cols], np.c_[bot, cols]]), axis=0)
-    pts = [cand] if len(cand) < 4 else []
-    if len(cand) >= 4:
-        try:
-            pts.append(cand[ConvexHull(cand[:, ::-1].astype(np.float64)).vertices])
-        except QhullError:
-            pts.append(cand)
+    pts = [hull_points(valid)]
     for is_top, rows in ((True, top), (False, bot)):
         x, _ = _periodic_chain(cols, rows, W, is_top)
         xc = np.unique(x[(x >= 0) & (x < W)].astype(np.int64))
