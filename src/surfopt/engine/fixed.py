@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .predicates import _orient, ear_ok
+from .predicates import _orient, pick_ear
 from .raster import tri_setup, tri_sum
 
 
@@ -90,8 +90,19 @@ def removal_cost(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, v, t0, ring, rflag, 
 
     The star polygon (v's neighbours in counter-clockwise order; an open chain closed by a hull
     edge when v is on the hull) is triangulated by ear clipping with the one ear rule of vertex
-    removal (:func:`surfopt.engine.predicates.ear_ok`: the Delaunay criterion, canonical ties,
-    as the engine's own removal); the neighbours keep their heights. The removed vertex's own point becomes an ordinary grid point.
+    removal (:func:`surfopt.engine.predicates.pick_ear`: the Delaunay criterion, canonical ties,
+    as the engine's own removal); the neighbours keep their heights. The removed vertex's own
+    point becomes an ordinary grid point.
+
+    Why a second removal cost beside :func:`surfopt.engine.search.removal_cost`: that one works
+    on the engine's half-edge :class:`~surfopt.engine.state.TinState` (it really removes the
+    vertex, lets the state's accounting re-rasterise the hole, and re-inserts it), for vertex
+    sets whose heights are the grid's. This one prices a removal on the fixed-triangulation
+    arrays ``tv, tn`` (m, 3) of :mod:`surfopt.engine.ddt` with any heights ``vz`` (least-squares
+    heights after ``+lsq``), without changing anything and returning the new triangles, which a
+    TinState cannot hold. Both clip the same ears (:func:`~surfopt.engine.predicates.pick_ear`)
+    and rasterise by the one rule of :mod:`surfopt.engine.raster`; only the walk over the
+    star differs with the data layout.
 
     Parameters
     ----------
@@ -165,14 +176,7 @@ def removal_cost(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, v, t0, ring, rflag, 
     nt = 0
     ok = True
     while k > 3:
-        j = -1
-        for strict in (True, False):
-            for i in range(k):
-                if ear_ok(vr, vc, 1, ring, k, i, strict):
-                    j = i
-                    break
-            if j >= 0:
-                break
+        j = pick_ear(vr, vc, 1, ring, k)
         if j < 0:
             ok = False
             break

@@ -109,3 +109,14 @@ def ear_ok(vr, vc, tie, P, k, j, strict):
         ):
             return False
     return True
+
+
+@njit(cache=True, _nrt=False)
+def pick_ear(vr, vc, tie, P, k):
+    """The ear every vertex removal clips next from polygon ``P[:k]``: the first that passes
+    :func:`ear_ok` strictly, else the first that passes its fallback; -1 when none does."""
+    for strict in (True, False):
+        for i in range(k):
+            if ear_ok(vr, vc, tie, P, k, i, strict):
+                return i
+    return -1

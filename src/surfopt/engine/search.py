@@ -248,7 +248,11 @@ def ils_batch(
 @njit(cache=True, _nrt=False)
 def removal_cost(s, v):
     """Exact SSE increase of removing vertex v (removed, measured, put back); inf if it cannot
-    be removed. Needs a canonical TIN for the mesh to come back the same."""
+    be removed. Needs a canonical TIN for the mesh to come back the same.
+
+    The TinState form; :func:`surfopt.engine.fixed.removal_cost` is the same removal (the same
+    ears, :func:`surfopt.engine.predicates.pick_ear`) on fixed (m, 3) triangle arrays with
+    arbitrary heights, without changing them (its docstring says why both exist)."""
     r0 = s.vr[v]
     c0 = s.vc[v]
     s.tot[1] = 0.0

@@ -9,7 +9,7 @@ from __future__ import annotations
 from numba import njit
 
 from .heap import _h_remove
-from .predicates import _incircle_v, _orient, ear_ok
+from .predicates import _incircle_v, _orient, pick_ear
 from .state import EHEAP_N, FREE_N, HEAP_N, MODE, MODE_GEOM, NT, NV, PEND_N, STACK_N, TIE
 
 
@@ -375,16 +375,9 @@ def _remove_geom(s, v):
     s.vmap[vr[v] * s.z.shape[1] + vc[v]] = -1
     used = 0
     while k > 3:
-        j = -1
-        for i in range(k):
-            if ear_ok(s.vr, s.vc, s.cnt[TIE], P, k, i, True):
-                j = i
-                break
-        if j < 0:  # cannot happen in exact arithmetic; the flips below repair the choice
-            for i in range(k):
-                if ear_ok(s.vr, s.vc, s.cnt[TIE], P, k, i, False):
-                    j = i
-                    break
+        # A non-Delaunay ear (the fallback) cannot happen in exact arithmetic; the flips
+        # below would repair the choice.
+        j = pick_ear(s.vr, s.vc, s.cnt[TIE], P, k)
         j1 = (j + 1) % k
         j2 = (j + 2) % k
         t = slots[used]
