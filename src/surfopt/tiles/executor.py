@@ -47,6 +47,7 @@ class TileExecutor:
         self.client = client
         self._own_client = False
         self._pool = None
+        self._stamp, self._keys = f"{time.time_ns():x}", 0
 
     @property
     def kind(self) -> str:
@@ -78,27 +79,39 @@ class TileExecutor:
             self.client = None
         return False
 
-    def map(self, fn, tasks, progress=None, label="tiles"):
+    def map(self, fn, tasks, progress=None, label="tiles", prepare=None):
         """``[fn(t) for t in tasks]``, in parallel where configured (see :meth:`submit`)."""
-        return self.submit(fn, tasks, label).collect(progress)
+        return self.submit(fn, tasks, label, prepare).collect(progress)
 
-    def submit(self, fn, tasks, label="tiles"):
+    def submit(self, fn, tasks, label="tiles", prepare=None):
         """Start ``fn`` on every task; :meth:`Pending.collect` waits for the results in task
-        order, so this process can do other work meanwhile (serial: the work is done then)."""
+        order, so this process can do other work meanwhile (serial: the work is done then).
+
+        Parameters
+        ----------
+        prepare : callable, optional
+            ``prepare(k, task) -> task``, called just before task ``k`` starts. With it, only
+            :attr:`slots` tasks are in flight and the next one is prepared (and started) when
+            one finishes, so ``prepare`` can size a task by the time left (a time budget
+            shared across tiles).
+        """
         tasks = list(tasks)
         kind = self.kind
         if kind == "serial" or (len(tasks) <= 1 and kind != "dask"):
-            return Pending(self, fn, tasks, label, None)
-        if kind == "dask":
-            stamp = f"{time.time_ns():x}"
-            futures = [
-                self.client.submit(fn, t, key=f"surfopt-tile-{stamp}-{k}", pure=False)
-                for k, t in enumerate(tasks)
-            ]
-        else:
-            pool = self._local_pool()
-            futures = [pool.submit(fn, t) for t in tasks]
-        return Pending(self, fn, tasks, label, futures)
+            return Pending(self, fn, tasks, label, None, prepare)
+        head = len(tasks) if prepare is None else min(len(tasks), self.slots)
+        futures = [self._start(fn, tasks, k, prepare) for k in range(head)]
+        return Pending(self, fn, tasks, label, futures, prepare)
+
+    def _start(self, fn, tasks, k, prepare):
+        """Submit task ``k`` (prepared first when ``prepare`` is given)."""
+        if prepare is not None:
+            tasks[k] = prepare(k, tasks[k])
+        if self.kind == "dask":
+            self._keys += 1  # unique task keys, also across runs on one cluster
+            key = f"surfopt-tile-{self._stamp}-{self._keys}"
+            return self.client.submit(fn, tasks[k], key=key, pure=False)
+        return self._local_pool().submit(fn, tasks[k])
 
     def warm_up(self) -> None:
         """Start the local pool's processes now (they load numba's cache while this process
@@ -125,14 +138,9 @@ class TileExecutor:
 class Pending:
     """Tile tasks in flight (:meth:`TileExecutor.submit`)."""
 
-    def __init__(self, executor, fn, tasks, label, futures):
-        self.executor, self.fn, self.tasks, self.label, self.futures = (
-            executor,
-            fn,
-            tasks,
-            label,
-            futures,
-        )
+    def __init__(self, executor, fn, tasks, label, futures, prepare=None):
+        self.executor, self.fn, self.tasks, self.label = executor, fn, tasks, label
+        self.futures, self.prepare = futures, prepare
 
     def collect(self, progress=None) -> list:
         """The results in task order; raises :class:`TileError` naming the first failed tile
@@ -153,17 +161,34 @@ class Pending:
                 progress(count[0] / max(1, n), f"{self.label}: {count[0]}/{n} tiles")
 
         if self.futures is None:
-            for k, t in enumerate(tasks):
-                out[k] = _call(self.fn, t)
+            for k in range(n):
+                if self.prepare is not None:
+                    tasks[k] = self.prepare(k, tasks[k])
+                out[k] = _call(self.fn, tasks[k])
                 tick()
             return out
+        ex = self.executor
         index = {f: k for k, f in enumerate(self.futures)}
         left = set(self.futures)
+        started = len(self.futures)
+
+        def feed():
+            """Start the next task (lazy submission); returns its future or None."""
+            nonlocal started
+            if started >= n:
+                return None
+            f = ex._start(self.fn, tasks, started, self.prepare)
+            index[f] = started
+            left.add(f)
+            started += 1
+            return f
+
         try:
-            if self.executor.kind == "dask":
+            if ex.kind == "dask":
                 from distributed import as_completed
 
-                for f in as_completed(list(self.futures), loop=self.executor.client.loop):
+                done = as_completed(list(self.futures), loop=ex.client.loop)
+                for f in done:
                     k = index[f]
                     left.discard(f)
                     if f.status != "finished":
@@ -173,6 +198,9 @@ class Pending:
                     out[k] = f.result()
                     f.release()
                     tick()
+                    nxt = feed()
+                    if nxt is not None:
+                        done.add(nxt)
             else:
                 from concurrent.futures import FIRST_COMPLETED, wait
 
@@ -186,6 +214,7 @@ class Pending:
                         except Exception as exc:
                             raise TileError(f"{describe(tasks[k])}: {_why(exc)}") from exc
                         tick()
+                        feed()
         finally:
             for f in left:
                 f.cancel()

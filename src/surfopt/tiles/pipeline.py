@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import os
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -36,6 +36,78 @@ N_BYTES_PER_VERTEX = 400
 LINE_BYTES_PER_POINT = 24
 #: Bytes of the parent's record of one tile (survey curve, hull, fixed points, task).
 TILE_RECORD_BYTES = 4096
+#: Seconds a whole tiled conversion by a searching method (not greedy) takes at most when no
+#: budget is given (the survey, the borders, every tile's greedy seed and search, stitching):
+#: ``DEFAULT_CAP_PER_MPOINT`` per million grid points, within [``DEFAULT_CAP_MIN``,
+#: ``DEFAULT_TOTAL_CAP``] (60 s from 60 M points, e.g. 8192²; 5 s, the untiled default cap,
+#: below 5 M).
+DEFAULT_TOTAL_CAP = 60.0
+DEFAULT_CAP_MIN = 5.0
+DEFAULT_CAP_PER_MPOINT = 1.0
+#: Seconds kept from the cap for stitching and writing: this plus ``RESERVE_PER_VERTEX * n``.
+RESERVE_SECONDS = 2.0
+RESERVE_PER_VERTEX = 25e-6
+#: A tile's time limit is never below this (its search then returns its greedy seed).
+MIN_TILE_SECONDS = 0.01
+
+
+class TimeShares:
+    """Each tile's time limit, set when the tile starts (``TileExecutor.submit(prepare=)``).
+
+    Tile ``k`` gets the seconds left to ``deadline`` on every slot, less what the tiles in
+    flight are still allowed, times its share of the work not started yet (``work[k] /
+    sum(work[k:])``, the work being its vertex count), and never more than the time to the
+    deadline, so that every tile that keeps its limit ends by the deadline. Set at start time, the shares absorb
+    what the estimate misses (reading windows, evaluation, tiles that stall early, a busy
+    machine): a tile that ends early leaves its time to the later ones.
+
+    Parameters
+    ----------
+    deadline : float
+        ``time.perf_counter()`` by which the last tile should end.
+    work : sequence of float
+        Expected work of each task, in task order.
+    slots : int
+        Tiles that run at once.
+    key : str
+        The optimizer option that takes the limit (``time_limit``, or ega's
+        ``default_time_limit``, which keeps its stall rule).
+    """
+
+    def __init__(self, deadline: float, work, slots: int, key: str = "time_limit"):
+        self.deadline, self.slots, self.key = float(deadline), max(1, int(slots)), key
+        w = np.maximum(np.asarray(work, dtype=np.float64), 1.0)
+        self.rest = np.cumsum(w[::-1])[::-1]  # rest[k] = sum(work[k:])
+        self.work = w
+        self.ends: dict[int, float] = {}
+        self.limits: list[float] = []
+
+    def __call__(self, k: int, task):
+        now = time.perf_counter()
+        if self.slots == 1:
+            self.ends.clear()  # serial: the previous tile is done
+        running = sum(e - now for e in self.ends.values() if e > now)
+        capacity = max(0.0, (self.deadline - now) * self.slots - running)
+        # one slot ends by the deadline too, whatever the tile's share of the rest
+        share = min(self.deadline - now, capacity * self.work[k] / self.rest[k])
+        limit = max(MIN_TILE_SECONDS, share)
+        self.ends[k] = now + limit
+        self.limits.append(limit)
+        run = {kk: v for kk, v in task.run.items() if kk != "time_limit"}
+        run[self.key] = limit
+        return replace(task, run=run)
+
+
+def default_total_cap(n_points: int) -> float:
+    """Seconds a tiled run without a budget takes at most (see :data:`DEFAULT_TOTAL_CAP`).
+
+    Examples
+    --------
+    >>> default_total_cap(8192 * 8192), default_total_cap(4097 * 4097), default_total_cap(10**6)
+    (60.0, 16.785409, 5.0)
+    """
+    cap = DEFAULT_CAP_PER_MPOINT * int(n_points) / 1e6
+    return float(np.clip(cap, DEFAULT_CAP_MIN, DEFAULT_TOTAL_CAP))
 
 
 def heap_bound(shape, tile_size: int, n: int) -> int:
@@ -97,6 +169,7 @@ class TiledMesh:
     border_sse: float = 0.0
     evaluations: int = 0
     seconds: float = 0.0
+    budget: dict | None = None
 
 
 def read_segment_profiles(source: RasterSource, plan: TilePlan):
@@ -135,6 +208,7 @@ def mesh_tiled(
     executor: TileExecutor | None = None,
     progress=None,
     max_nodata: float | None = None,
+    start: float | None = None,
     **run,
 ) -> TiledMesh:
     """Mesh ``source`` tile by tile into one triangulation of exactly ``n`` vertices.
@@ -149,13 +223,19 @@ def mesh_tiled(
         Cells per tile side (default: :func:`~surfopt.tiles.plan.auto_tile_size`).
     method, seed, **run
         As for :func:`surfopt.optimize.optimize`, per tile (each tile's seed is derived from
-        ``seed`` and its index; a ``time_limit`` is shared out by the tiles' budgets).
+        ``seed`` and its index). A ``time_limit`` bounds the whole run, counted from ``start``:
+        each tile gets a share of what is left when it starts (:class:`TimeShares`). A method
+        other than greedy given neither ``time_limit`` nor ``max_evaluations`` gets
+        :func:`default_total_cap` seconds in all (ega keeps its stall rule in each tile). With
+        only ``max_evaluations`` every tile runs to it: the mesh is a function of the seed.
     executor : TileExecutor, optional
         Default: this process only.
     progress : callable, optional
         ``progress(fraction, message)``; messages say how many tiles.
     max_nodata : float, optional
         Export option (:func:`surfopt.mesh.faces_to_keep`).
+    start : float, optional
+        ``time.perf_counter()`` when the conversion started (default: this call).
 
     Returns
     -------
@@ -242,14 +322,30 @@ def mesh_tiled(
         [caps[t] for t in live],
     )
     run = dict(run)
-    if run.get("time_limit") is not None:
-        total_work = max(1, int(extra[live].sum()) + len(all_fixed))
-        shares = {t: (extra[t] + len(fixed[t])) / total_work for t in live}
+    prepare, budget = None, None
+    given = run.get("time_limit")
+    if method != "greedy" and (given is not None or run.get("max_evaluations") is None):
+        # one clock for the whole conversion: what the survey and borders took is spent
+        total = float(given) if given is not None else default_total_cap(source.n_points)
+        begin = t0 if start is None else float(start)
+        reserve = min(0.25 * total, RESERVE_SECONDS + RESERVE_PER_VERTEX * n)
+        stall = given is None and method == "ega" and run.get("preset", "practical") == "practical"
+        prepare = TimeShares(
+            begin + total - reserve,
+            [extra[t] + len(fixed[t]) for t in live],
+            ex.slots,
+            "default_time_limit" if stall else "time_limit",
+        )
+        budget = {
+            "total_seconds": total,
+            "default": given is None,
+            "reserve_seconds": reserve,
+            "before_meshing_seconds": time.perf_counter() - begin,
+            "slots": ex.slots,
+        }
+        run.pop("time_limit", None)
     tasks = []
     for t in live:
-        r = dict(run)
-        if run.get("time_limit") is not None:
-            r["time_limit"] = max(0.5, float(run["time_limit"]) * shares[t] * ex.slots)
         tasks.append(
             MeshTask(
                 source.for_window(plan.window(*ids[t])),
@@ -259,12 +355,21 @@ def mesh_tiled(
                 int(extra[t]),
                 method,
                 seed,
-                r,
+                dict(run),
                 max_nodata,
             )
         )
-    meshes = ex.map(mesh_tile, tasks, progress=_sub(progress, 0.15, 1.0), label="meshing")
-    return stitch(
+    meshes = ex.map(
+        mesh_tile, tasks, progress=_sub(progress, 0.15, 1.0), label="meshing", prepare=prepare
+    )
+    if budget is not None:
+        lim = np.asarray(prepare.limits)
+        budget["tile_limit_seconds"] = {
+            "min": float(lim.min()),
+            "median": float(np.median(lim)),
+            "max": float(lim.max()),
+        }
+    tm = stitch(
         plan,
         meshes,
         [ids.index(m.ij) for m in meshes],
@@ -275,6 +380,8 @@ def mesh_tiled(
         border_vertices=int(np.isin(all_fixed, _keys(segs, seg_verts, W)).sum()),
         t0=t0,
     )
+    tm.budget = budget
+    return tm
 
 
 def stitch(

@@ -200,6 +200,7 @@ def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=No
             executor=ex,
             progress=progress,
             max_nodata=mesh_opts.get("max_nodata"),
+            start=t0,
             **run,
         )
         executor_kind = ex.kind
@@ -264,6 +265,7 @@ def _report(input_path, source, tm, method, seed, executor_kind) -> dict:
             "border_sse": float(tm.border_sse),
             "per_tile": tm.tiles,
         },
+        **({"time_budget": tm.budget} if tm.budget is not None else {}),
         "vertices_rc": tm.vertices_rc.tolist(),
         "triangles": tm.triangles.tolist(),
         "history": [[int(tm.evaluations), float(tm.seconds), float(tm.sse)]],
