@@ -331,9 +331,10 @@ def test_cli_tiled_geotiff_world_coordinates_and_no_data(tmp_path):
     v = np.array(rep["vertices_rc"])
     assert (z[v[:, 0], v[:, 1]] != -9999).all()
     mesh = trimesh.load(tmp_path / "d.ply", process=False)
-    # pixel centres through the transform, heights as stored
+    # pixel centres through the transform, heights as stored; exported + world_offset = world
     want = np.c_[1000 + 2 * (v[:, 1] + 0.5), 5000 - 3 * (v[:, 0] + 0.5), z[v[:, 0], v[:, 1]]]
-    assert np.allclose(mesh.vertices, want)
+    assert rep["world_offset"][2] == 0 and rep["world_offset"][0] != 0  # auto, as untiled
+    assert np.allclose(mesh.vertices + rep["world_offset"], want)
     zz = np.where(z == -9999, np.nan, z).astype(np.float64)
     sse, _, unc = naive_sse(np.nan_to_num(zz), np.isfinite(zz), v, np.array(rep["triangles"]))
     assert unc == 0 and rep["sse"] == pytest.approx(sse, rel=1e-9)

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InputError, ParameterError
+from ..grid import CRSInfo
 
 #: Suffixes read by window; every other format is read whole by :func:`surfopt.io.read_surface`.
 NPY_SUFFIXES = (".npy",)
@@ -42,8 +43,10 @@ class RasterSource:
     transform : tuple of 6 floats, optional
         Affine ``(a, b, c, d, e, f)`` of a GeoTIFF: ``x = a col + b row + c``,
         ``y = d col + e row + f`` at pixel corners; grid point (r, c) sits at the pixel centre.
-    crs : str, optional
-        WKT of the GeoTIFF's CRS.
+    crs : CRSInfo, optional
+        The GeoTIFF's CRS (:func:`surfopt.io.geotiff.crs_info`).
+    z_units : str, optional
+        The band's unit, when the file names it.
     array : ndarray of shape (H, W), optional
         The whole raster, for inputs that cannot be read by window (PNG, ...).
     kind : str
@@ -57,11 +60,19 @@ class RasterSource:
     z_scale: float = 1.0
     spacing: tuple[float, float] = (1.0, 1.0)
     transform: tuple | None = None
-    crs: str | None = None
+    crs: CRSInfo | None = None
     array: np.ndarray | None = field(default=None, repr=False)
     kind: str = "height"
     #: Global (row, col) of ``array[0, 0]`` (a crop made by :meth:`for_window`).
     offset: tuple[int, int] = (0, 0)
+    z_units: str | None = None
+
+    @property
+    def georeferenced(self) -> bool:
+        """As :attr:`surfopt.grid.GridSurface.georeferenced`: a transform places the grid in a
+        world frame (so :func:`surfopt.mesh.world_offset` and
+        :func:`surfopt.export.report.georeferencing` take a source as they take a surface)."""
+        return self.transform is not None
 
     def for_window(self, window) -> RasterSource:
         """What a task reading only ``window`` needs: the file's source itself, or, for an
@@ -182,22 +193,7 @@ def open_source(path, *, kind="auto", invalid_value=None, z_scale=None, spacing=
         del arr
         return RasterSource(str(p), shape, dtype, invalid_value, scale, sp)
     if suffix in TIFF_SUFFIXES:
-        try:
-            import rasterio
-
-            with rasterio.open(p) as ds:
-                shape, dtype = (int(ds.height), int(ds.width)), str(ds.dtypes[0])
-                nodata = ds.nodata if invalid_value is None else invalid_value
-                t = ds.transform
-                transform = None
-                if not t.is_identity:
-                    transform = (t.a, t.b, t.c, t.d, t.e, t.f)
-                crs = ds.crs.to_wkt() if ds.crs is not None else None
-        except Exception as exc:  # rasterio raises its own error types for unreadable files
-            raise InputError(p, f"cannot be read as a TIFF ({exc})") from None
-        if transform is not None and spacing is None:
-            sp = (abs(transform[4]), abs(transform[0]))
-        return RasterSource(str(p), shape, dtype, nodata, scale, sp, transform, crs)
+        return _tiff_source(p, invalid_value, scale, sp, spacing, importer)
     from ..io import read_surface
 
     opts = dict(importer)
@@ -210,7 +206,54 @@ def open_source(path, *, kind="auto", invalid_value=None, z_scale=None, spacing=
     s = read_surface(p, kind=kind, **opts)
     if s.kind != "height":
         raise ParameterError(f"--tiles: only height rasters are tiled; {p} reads as {s.kind}")
-    return RasterSource(None, s.shape, "float64", None, 1.0, tuple(s.spacing), array=s.z.copy())
+    return RasterSource(
+        None,
+        s.shape,
+        "float64",
+        None,
+        1.0,
+        tuple(s.spacing),
+        s.transform,
+        s.crs,
+        array=s.z.copy(),
+        z_units=s.z_units,
+    )
+
+
+def _tiff_source(p, invalid_value, scale, sp, spacing, importer) -> RasterSource:
+    """The header of a TIFF, georeferenced as :func:`surfopt.io.geotiff.read_band` does it."""
+    import warnings
+
+    from ..io.geotiff import _is_identity, crs_info
+
+    if importer.get("to_crs") is not None:
+        raise ParameterError("--to-crs is not done by tiles; use --tiles off, or reproject first")
+    try:
+        import rasterio
+        from rasterio.errors import NotGeoreferencedWarning
+
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", NotGeoreferencedWarning)
+            with rasterio.open(p) as ds:
+                shape, dtype = (int(ds.height), int(ds.width)), str(ds.dtypes[0])
+                nodata = ds.nodata if invalid_value is None else invalid_value
+                t = tuple(ds.transform)[:6]
+                crs = ds.crs
+                units = (ds.units[0] or None) if ds.units else None
+    except Exception as exc:  # rasterio raises its own error types for unreadable files
+        raise InputError(p, f"cannot be read as a TIFF ({exc})") from None
+    info = crs_info(crs) if crs is not None else None
+    transform = t if (info is not None or not _is_identity(t)) else None
+    if info is not None and info.geographic and not importer.get("allow_geographic"):
+        raise InputError(
+            p,
+            f"has a geographic CRS ({info.name}): x, y would be degrees beside heights in "
+            "metres; reproject with --to-crs EPSG:... (e.g. the UTM zone) or keep degrees "
+            "with --allow-geographic",
+        )
+    if transform is not None and spacing is None:
+        sp = (abs(transform[4]), abs(transform[0]))
+    return RasterSource(str(p), shape, dtype, nodata, scale, sp, transform, info, z_units=units)
 
 
 def array_source(z, *, nodata=None, spacing=(1.0, 1.0)) -> RasterSource:

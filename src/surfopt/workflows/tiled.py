@@ -175,8 +175,16 @@ def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=No
             raise ParameterError(f"--tiles-out {tiles_dir}: exists and is not a folder")
         if not (tiles_dir if tiles_dir.exists() else tiles_dir.parent or Path(".")).is_dir():
             raise ParameterError(f"--tiles-out {tiles_dir}: its parent folder does not exist")
+    for p in outs:
+        if p.suffix.lower() == ".terrain":
+            raise ParameterError(
+                f"{p}: .terrain (a quantized-mesh tile on the globe) is not written by the tiled "
+                "path; use --tiles off"
+            )
     src_kwargs, mesh_opts = _source_kwargs(options)
     from ..export import MESH_WRITERS, report_bytes
+    from ..export.raster import prj_bytes
+    from ..mesh import world_offset
     from ..optimize import DEFAULT_METHOD
     from ..tiles import mesh_tiled, open_source
 
@@ -206,14 +214,23 @@ def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=No
         executor_kind = ex.kind
     x, y = source.world_xy(tm.vertices_rc[:, 0], tm.vertices_rc[:, 1])
     world = np.c_[x, y, tm.vertices_z]
+    # the untiled export's rules (surfopt.export.bundle): exported + world_offset = world
+    offset = world_offset(source, world, options.export.origin)
+    world = world - offset
+    prj = prj_bytes(source.crs) if source.crs is not None else None
     files = []
     for p in outs:
+        _check_float32(p.suffix.lower(), world)
         mesh = _trimesh(world, tm.triangles[tm.keep], _flip(source))
         files.append((p, MESH_WRITERS[p.suffix.lower()](mesh, ascii=options.ascii)))
+        if prj is not None:
+            files.append((p.with_suffix(".prj"), prj))
     report = _report(input_path, source, tm, method, options.seed, executor_kind)
+    report["world_offset"] = [float(v) for v in offset]
     if tiles_dir is not None:
         ext = outs[0].suffix.lower() if outs else ".ply"
-        files += _tile_files(tiles_dir, ext, world, tm, options, report, _flip(source))
+        _check_float32(ext, world)
+        files += _tile_files(tiles_dir, ext, world, tm, options, report, _flip(source), prj)
     report["seconds_total"] = time.perf_counter() - t0
     report["output"] = str(outs[0]) if len(outs) == 1 else [str(p) for p in outs]
     report["faces_exported"] = int(tm.keep.sum())
@@ -235,8 +252,20 @@ def _trimesh(world, faces, flip=True):
     return mesh
 
 
+def _check_float32(ext, world) -> None:
+    """The untiled rule: float32 formats may not round the exported coordinates."""
+    from ..export.mesh import FLOAT32_FORMATS, needs_float64
+
+    if ext in FLOAT32_FORMATS and needs_float64(world):
+        raise ParameterError(
+            f"{ext} stores float32 coordinates, which would round these world coordinates; "
+            "subtract a world offset (--origin auto) or write PLY"
+        )
+
+
 def _report(input_path, source, tm, method, seed, executor_kind) -> dict:
     from .. import __version__
+    from ..export.report import georeferencing
 
     x0, y0 = source.world_xy(np.array([0.0]), np.array([0.0]))
     return {
@@ -269,6 +298,7 @@ def _report(input_path, source, tm, method, seed, executor_kind) -> dict:
         "vertices_rc": tm.vertices_rc.tolist(),
         "triangles": tm.triangles.tolist(),
         "history": [[int(tm.evaluations), float(tm.seconds), float(tm.sse)]],
+        **georeferencing(source),  # crs, transform, z_units as the untiled report has them
     }
 
 
@@ -280,8 +310,9 @@ def _flip(source) -> bool:
     return a * e - b * d < 0
 
 
-def _tile_files(folder, ext, world, tm, options, report, flip):
-    """One mesh and one report per tile; the union of their faces is the whole mesh."""
+def _tile_files(folder, ext, world, tm, options, report, flip, prj=None):
+    """One mesh (with its ``.prj`` when the CRS is known) and one report per tile; the union of
+    their faces is the whole mesh, in the same exported coordinates (``world_offset``)."""
     from ..export import MESH_WRITERS, report_bytes
 
     files = []
@@ -294,6 +325,8 @@ def _tile_files(folder, ext, world, tm, options, report, flip):
         name = f"tile_{i:03d}_{j:03d}"
         mesh = _trimesh(world[used], local[tm.keep[sel]], flip)
         files.append((folder / f"{name}{ext}", MESH_WRITERS[ext](mesh, ascii=options.ascii)))
+        if prj is not None:
+            files.append((folder / f"{name}.prj", prj))
         rep = {
             "surfopt_version": report["surfopt_version"],
             "input": report["input"],
@@ -306,6 +339,8 @@ def _tile_files(folder, ext, world, tm, options, report, flip):
             "sse": info["sse"],
             "vertices_rc": tm.vertices_rc[used].tolist(),
             "triangles": local.tolist(),
+            "world_offset": report["world_offset"],
+            **{k: report[k] for k in ("crs", "transform", "z_units") if k in report},
         }
         files.append((folder / f"{name}.json", report_bytes(rep)))
     return files

@@ -1,0 +1,117 @@
+"""Georeferenced tiled output (issues 13/15): a GeoTIFF forced through ``--tiles on`` gives what
+the untiled path gives: world coordinates at pixel centres, the ``--origin`` offset, the CRS and
+transform in the report and a ``.prj`` beside every mesh, per-tile meshes included."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+import trimesh
+
+from conftest import assert_fails_cleanly, load_data_gen, run_cli
+
+G = load_data_gen("geotiff_dem")
+TILED = ("--tiles", "on", "--tile-size", 16, "--workers", 1, "--method", "greedy")
+
+
+def pixel_centre(transform, r, c):
+    """The hand formula: x = a(c+.5) + b(r+.5) + xoff, y = d(c+.5) + e(r+.5) + yoff."""
+    a, b, xoff, d, e, yoff = transform
+    return a * (c + 0.5) + b * (r + 0.5) + xoff, d * (c + 0.5) + e * (r + 0.5) + yoff
+
+
+@pytest.fixture(scope="module")
+def utm_dem(tmp_path_factory):
+    z, valid, t = G.dem()  # 48 x 64, UTM 33N, int16 with no-data voids
+    path = tmp_path_factory.mktemp("geo") / "dem.tif"
+    G.write(path, z, t)
+    return path, z, valid, t
+
+
+def convert(path, folder, *args):
+    out, rep = folder / "dem.ply", folder / "dem.json"
+    res = run_cli("convert", path, "-o", out, "-n", 150, "--report", rep, *args)
+    assert res.exit_code == 0, res.output
+    return out, json.loads(rep.read_text())
+
+
+def test_tiled_geotiff_writes_world_coordinates_offset_crs_and_prj(utm_dem, tmp_path):
+    path, z, valid, t = utm_dem
+    tiles = tmp_path / "tiles"
+    out, rep = convert(path, tmp_path, *TILED, "--tiles-out", tiles)
+    assert rep["tiles"]["count"] == 12  # 3 x 4 tiles: the tiled path did run
+    vrc = np.asarray(rep["vertices_rc"])
+    assert valid[vrc[:, 0], vrc[:, 1]].all()  # no vertex on a void
+    offset = np.asarray(rep["world_offset"])
+    assert offset[2] == 0 and np.abs(offset[:2]).min() > 1e5  # auto: near the data
+    mesh = trimesh.load(out, process=False)
+    assert len(mesh.vertices) == len(vrc)
+    x, y = pixel_centre(t, vrc[:, 0], vrc[:, 1])
+    np.testing.assert_allclose(mesh.vertices[:, 0] + offset[0], x, rtol=0, atol=1e-3)
+    np.testing.assert_allclose(mesh.vertices[:, 1] + offset[1], y, rtol=0, atol=1e-3)
+    np.testing.assert_allclose(mesh.vertices[:, 2], z[vrc[:, 0], vrc[:, 1]], atol=1e-3)
+    assert (mesh.face_normals[:, 2] > 0).all()
+    # the same georeferencing fields and .prj as the untiled path
+    flat = tmp_path / "flat"
+    flat.mkdir()
+    _, untiled = convert(path, flat, "--tiles", "off", "--method", "greedy")
+    for key in ("crs", "transform", "z_units"):
+        assert rep[key] == untiled[key], key
+    assert rep["crs"]["epsg"] == 32633 and rep["transform"] == list(t)
+    prj = (tmp_path / "dem.prj").read_bytes()
+    assert prj == (flat / "dem.prj").read_bytes() and prj.startswith(b"PROJCS")
+    # every tile: its mesh in the same exported frame, a .prj, the offset in its report
+    world = {}
+    for mp in sorted(tiles.glob("tile_*.ply")):
+        assert mp.with_suffix(".prj").read_bytes() == prj
+        tr = json.loads(mp.with_suffix(".json").read_text())
+        assert tr["world_offset"] == rep["world_offset"] and tr["crs"] == rep["crs"]
+        tm = trimesh.load(mp, process=False)
+        trc = np.asarray(tr["vertices_rc"])
+        tx, ty = pixel_centre(t, trc[:, 0], trc[:, 1])
+        np.testing.assert_allclose(tm.vertices[:, 0] + offset[0], tx, rtol=0, atol=1e-3)
+        np.testing.assert_allclose(tm.vertices[:, 1] + offset[1], ty, rtol=0, atol=1e-3)
+        world.update({tuple(rc): v for rc, v in zip(trc.tolist(), tm.vertices, strict=True)})
+    assert len(world) == len(vrc)  # the tiles' union is the mesh
+
+
+def test_tiled_origin_none_gives_exact_world_coordinates(utm_dem, tmp_path):
+    path, _, _, t = utm_dem
+    out, rep = convert(path, tmp_path, *TILED, "--origin", "none")
+    assert rep["world_offset"] == [0.0, 0.0, 0.0]
+    assert b"property double x" in out.read_bytes()[:300]
+    vrc = np.asarray(rep["vertices_rc"])
+    mesh = trimesh.load(out, process=False)
+    x, y = pixel_centre(t, vrc[:, 0], vrc[:, 1])
+    np.testing.assert_array_equal(mesh.vertices[:, 0], x)
+    np.testing.assert_array_equal(mesh.vertices[:, 1], y)
+    bad = tmp_path / "w.stl"  # float32 would round UTM metres: refused, as untiled
+    res = run_cli("convert", path, "-o", bad, "-n", 150, *TILED, "--origin", "none")
+    assert_fails_cleanly(res, "float32", tmp_path, bad)
+
+
+def test_tiled_plain_npy_keeps_its_pixel_frame(tmp_path):
+    np.save(tmp_path / "a.npy", G.dem()[0].astype(np.float64))
+    _, rep = convert(tmp_path / "a.npy", tmp_path, *TILED)
+    assert rep["world_offset"] == [0.0, 0.0, 0.0]
+    assert "crs" not in rep and "transform" not in rep
+    assert not (tmp_path / "dem.prj").exists()
+
+
+def test_tiled_geographic_and_reprojection_fail_cleanly(tmp_path):
+    z = (np.arange(30 * 40).reshape(30, 40) % 97 + 10).astype(np.float32)
+    p = tmp_path / "geo.tif"
+    G.write(p, z, (0.001, 0.0, 14.5, 0.0, -0.001, 46.2), crs="EPSG:4326", nodata=None)
+    out = tmp_path / "g.ply"
+    res = run_cli("convert", p, "-o", out, "-n", 40, *TILED)
+    assert_fails_cleanly(res, "geographic CRS", tmp_path, out)
+    res = run_cli("convert", p, "-o", out, "-n", 40, *TILED, "--to-crs", "EPSG:32633")
+    assert_fails_cleanly(res, "--to-crs", tmp_path, out)
+    res = run_cli("convert", p, "-o", out, "-n", 40, *TILED, "--allow-geographic")
+    assert res.exit_code == 0, res.output
+    assert (tmp_path / "g.prj").exists()
+    terrain = tmp_path / "g.terrain"
+    res = run_cli("convert", p, "-o", terrain, "-n", 40, *TILED, "--allow-geographic")
+    assert_fails_cleanly(res, ".terrain", tmp_path, terrain)
