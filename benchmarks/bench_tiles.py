@@ -5,10 +5,13 @@ process and its children, sampled every 50 ms (psutil).
 
     PYTHONPATH=src python benchmarks/bench_tiles.py [--size 8192] [--fraction 0.001]
         [--workers 2] [--tile-size 2048] [--geotiff 16384 --geotiff-fraction 0.0005]
+        [--default] [--skip-pydelatin] [--skip-untiled]
 
 Targets: 8192², n = 0.1 %, greedy, 2 workers: whole convert <= 1.0x pydelatin's time, SSE <=
 1.03x untiled greedy's, peak RSS <= 1.5 GB; 16384² float32 GeoTIFF, n = 0.05 %: completes with
-peak RSS <= 2.5 GB.
+peak RSS <= 2.5 GB. ``--default``, issue 12: 8192², n = 0.1 %, the default method with no
+budget, 2 workers: ends within its cap (the tiled path's total default, 60 s there), SSE <=
+0.70x tiled greedy's.
 """
 
 from __future__ import annotations
@@ -65,10 +68,12 @@ print(r.sse)
 """
 
 
-def convert(path, n, workers, tile_size, cwd, extra=()):
+def convert(path, n, workers, tile_size, cwd, extra=(), method="greedy"):
+    """A tiled ``surfopt convert`` (``method`` None: the default method and budget)."""
     out, rep = Path(cwd) / "out.ply", Path(cwd) / "out.json"
-    args = [PY, "-m", "surfopt", "convert", str(path), "-o", str(out), "-n", str(n), "--method",
-            "greedy", "--tiles", "on", "--workers", str(workers), "--report", str(rep), "-q",
+    args = [PY, "-m", "surfopt", "convert", str(path), "-o", str(out), "-n", str(n),
+            *(["--method", method] if method else []), "--tiles", "on", "--workers",
+            str(workers), "--report", str(rep), "-q",
             *(["--tile-size", str(tile_size)] if tile_size else []), *extra]  # fmt: skip
     wall, peak, _ = measured(args, cwd)
     r = json.loads(rep.read_text())
@@ -86,6 +91,9 @@ def main():
     ap.add_argument("--geotiff", type=int, default=0, help="also the SIZE² GeoTIFF case")
     ap.add_argument("--geotiff-fraction", type=float, default=0.0005)
     ap.add_argument("--skip-untiled", action="store_true")
+    ap.add_argument("--skip-pydelatin", action="store_true")
+    ap.add_argument("--default", action="store_true",
+                    help="also the default method (ega, no budget): wall vs its cap, SSE vs greedy")  # fmt: skip
     a = ap.parse_args()
     gen = str(ROOT / "data_gen" / "large_raster.py")
     with tempfile.TemporaryDirectory(dir="/tmp") as d:
@@ -109,13 +117,22 @@ def npy_case(a, d, gen):
     n = max(3, round(a.fraction * a.size * a.size))
     print(f"{a.size}² fbm float32 .npy, n = {n} ({a.fraction:.3%}), greedy, "
           f"{a.workers} workers, tile size {a.tile_size or 'auto'} (machine shared with other jobs)")  # fmt: skip
-    t_pd, rss_pd, _ = measured([PY, "-c", PYDELATIN, str(npy), str(n)], d)
     t_ti, rss_ti, rep = convert(npy, n, a.workers, a.tile_size, d)
-    print(f"  pydelatin:        {t_pd:7.1f} s  peak RSS {rss_pd / 1e9:.2f} GB")
     print(f"  tiled convert:    {t_ti:7.1f} s  peak RSS {rss_ti / 1e9:.2f} GB  "
           f"{rep['tiles']['count']} tiles of {rep['tiles']['tile_size']}, SSE {rep['sse']:.6g}, n {rep['n_vertices']}")  # fmt: skip
-    print(f"  time ratio tiled / pydelatin: {t_ti / t_pd:.2f} (target <= 1.0)")
+    if not a.skip_pydelatin:
+        t_pd, rss_pd, _ = measured([PY, "-c", PYDELATIN, str(npy), str(n)], d)
+        print(f"  pydelatin:        {t_pd:7.1f} s  peak RSS {rss_pd / 1e9:.2f} GB")
+        print(f"  time ratio tiled / pydelatin: {t_ti / t_pd:.2f} (target <= 1.0)")
     print(f"  peak RSS tiled: {rss_ti / 1e9:.2f} GB (target <= 1.5)")
+    if a.default:
+        # issue 12: the default (ega, no budget) ends within its cap, SSE <= 0.70x greedy's
+        t_de, rss_de, rde = convert(npy, n, a.workers, a.tile_size, d, method=None)
+        b = rde["time_budget"]
+        print(f"  tiled default ({rde['method']}): {t_de:6.1f} s wall (cap {b['total_seconds']:g} s, "
+              f"ratio {t_de / b['total_seconds']:.2f}, target <= 1.0)  peak RSS {rss_de / 1e9:.2f} GB  "
+              f"SSE {rde['sse']:.6g}, median tile limit {b['tile_limit_seconds']['median']:.2f} s")  # fmt: skip
+        print(f"  SSE ratio default / tiled greedy: {rde['sse'] / rep['sse']:.3f} (target <= 0.70)")
     if not a.skip_untiled:
         t_un, rss_un, out = measured([PY, "-c", UNTILED, str(npy), str(n)], d)
         sse_un = float(out.strip().splitlines()[-1])

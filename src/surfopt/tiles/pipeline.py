@@ -44,8 +44,12 @@ TILE_RECORD_BYTES = 4096
 DEFAULT_TOTAL_CAP = 60.0
 DEFAULT_CAP_MIN = 5.0
 DEFAULT_CAP_PER_MPOINT = 1.0
-#: Seconds kept from the cap for stitching and writing: this plus ``RESERVE_PER_VERTEX * n``.
+#: Seconds kept from the cap for stitching, writing and the last tiles' evaluation:
+#: ``RESERVE_SECONDS + RESERVE_FRACTION * cap + RESERVE_PER_VERTEX * n``, at most a quarter of
+#: the cap (8192², n = 67 109, a 60-s cap: 6.7 s; measured ~1.2 s for the writing, the rest is
+#: a margin for a loaded machine and the interpreter's start, which precedes the clock).
 RESERVE_SECONDS = 2.0
+RESERVE_FRACTION = 0.05
 RESERVE_PER_VERTEX = 25e-6
 #: A tile's time limit is never below this (its search then returns its greedy seed).
 MIN_TILE_SECONDS = 0.01
@@ -328,7 +332,8 @@ def mesh_tiled(
         # one clock for the whole conversion: what the survey and borders took is spent
         total = float(given) if given is not None else default_total_cap(source.n_points)
         begin = t0 if start is None else float(start)
-        reserve = min(0.25 * total, RESERVE_SECONDS + RESERVE_PER_VERTEX * n)
+        reserve = RESERVE_SECONDS + RESERVE_FRACTION * total + RESERVE_PER_VERTEX * n
+        reserve = min(0.25 * total, reserve)
         stall = given is None and method == "ega" and run.get("preset", "practical") == "practical"
         prepare = TimeShares(
             begin + total - reserve,
