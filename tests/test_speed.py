@@ -41,9 +41,11 @@ def test_convert_takes_workers_and_quality_best(tmp_path):
     assert reports["w1"]["info"]["workers"] == 1
     best = reports["best"]
     assert "vertices_z" in best  # least-squares heights
+    # one --workers since the merge: ega's threads, or the tiled path's processes; greedy on
+    # an untiled input takes it and runs as before
     res = run_cli("convert", tmp_path / "z.npy", "-o", tmp_path / "g.ply", "-n", 30,
                   "--method", "greedy", "--workers", 2)  # fmt: skip
-    assert res.exit_code != 0 and "--workers applies to --method ega only" in res.output
+    assert res.exit_code == 0, res.output
 
 
 def test_the_summary_line_says_when_no_search_ran():

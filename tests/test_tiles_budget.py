@@ -133,3 +133,38 @@ def test_cli_time_limit_bounds_the_conversion_and_is_reported(tmp_path):
     r = json.loads(rep.read_text())
     assert r["time_budget"]["total_seconds"] == 2.0 and not r["time_budget"]["default"]
     assert r["seconds_total"] < 2.0 + 1.5
+
+
+def _ega(path, out, **tiles):
+    import hashlib
+    from pathlib import Path
+
+    from surfopt.workflows.convert import ConvertOptions
+    from surfopt.workflows.tiled import TileOptions, convert_tiled
+
+    budget = {k: tiles.pop(k) for k in ("max_evaluations", "time_limit") if k in tiles}
+    opts = ConvertOptions(n=300, method="ega", seed=3, **budget)
+    rep = convert_tiled(path, [Path(out)], opts, TileOptions(mode="on", tile_size=40, **tiles))
+    return hashlib.sha256(Path(out).read_bytes()).hexdigest(), rep
+
+
+def test_ega_by_evaluations_gives_the_same_bytes_serial_pool_and_dask(tmp_path):
+    distributed = pytest.importorskip("distributed")
+    z = terrain.fbm(81, 121, seed=8)
+    np.save(tmp_path / "r.npy", z)
+    r = tmp_path / "r.npy"
+    h1, rep1 = _ega(r, tmp_path / "s.ply", workers=1, max_evaluations=500)
+    h2, rep2 = _ega(r, tmp_path / "p.ply", workers=2, max_evaluations=500)
+    assert "time_budget" not in rep1 and h1 == h2 and rep1["sse"] == rep2["sse"]
+    with distributed.LocalCluster(
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
+        host="127.0.0.1",
+    ) as cluster:  # fmt: skip
+        addr = cluster.scheduler_address
+        h3, _ = _ega(r, tmp_path / "d.ply", scheduler=addr, max_evaluations=500)
+        # a time budget on Dask: tiles are fed as slots free up, each with its share
+        _, rep4 = _ega(r, tmp_path / "t.ply", scheduler=addr, time_limit=4.0)
+    assert h3 == h1
+    b = rep4["time_budget"]
+    assert b["slots"] == 2 and not b["default"] and rep4["n_vertices"] == 300
+    assert len(rep4["tiles"]["per_tile"]) == rep4["tiles"]["count"] == 6
