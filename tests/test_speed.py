@@ -62,6 +62,6 @@ def test_the_summary_line_says_when_no_search_ran():
 
 
 def test_the_install_time_warm_up_runs():
-    from surfopt.optimize.warmup import warm_up
+    from surfopt.warmup import warm_up  # moved to the top layer by the cyl merge
 
     assert warm_up() > 0
