@@ -105,3 +105,38 @@ def small_inputs(folder: Path, names, seed: int = 1, shape=(40, 50)) -> Path:
         p.parent.mkdir(parents=True, exist_ok=True)
         np.save(p, rng.normal(size=shape).cumsum(0).cumsum(1) / 10 + rng.normal(size=shape))
     return folder
+
+
+def pixel_centre(transform, r, c):
+    """The hand formula: x = a(c+.5) + b(r+.5) + xoff, y = d(c+.5) + e(r+.5) + yoff."""
+    a, b, xoff, d, e, yoff = transform
+    return a * (c + 0.5) + b * (r + 0.5) + xoff, d * (c + 0.5) + e * (r + 0.5) + yoff
+
+
+@pytest.fixture(scope="module")
+def utm_dem(tmp_path_factory):
+    """(path, z, valid, transform): a 48 x 64 UTM 33N int16 GeoTIFF with no-data voids."""
+    g = load_data_gen("geotiff_dem")
+    z, valid, t = g.dem()
+    path = tmp_path_factory.mktemp("geo") / "dem.tif"
+    g.write(path, z, t)
+    return path, z, valid, t
+
+
+def assert_world_mesh(mesh_path, report, z, valid, transform):
+    """The exported mesh's vertices + ``world_offset`` are the pixel centres to 1 mm, with the
+    grid's heights; no vertex on a void; the offset is the automatic one; faces point up."""
+    import trimesh
+
+    vrc = np.asarray(report["vertices_rc"])
+    assert valid[vrc[:, 0], vrc[:, 1]].all()  # no vertex on a void
+    offset = np.asarray(report["world_offset"])
+    assert offset[2] == 0 and np.abs(offset[:2]).min() > 1e5  # auto: near the data
+    mesh = trimesh.load(mesh_path, process=False)
+    assert len(mesh.vertices) == len(vrc)
+    x, y = pixel_centre(transform, vrc[:, 0], vrc[:, 1])
+    np.testing.assert_allclose(mesh.vertices[:, 0] + offset[0], x, rtol=0, atol=1e-3)
+    np.testing.assert_allclose(mesh.vertices[:, 1] + offset[1], y, rtol=0, atol=1e-3)
+    np.testing.assert_allclose(mesh.vertices[:, 2], z[vrc[:, 0], vrc[:, 1]], atol=1e-3)
+    assert (mesh.face_normals[:, 2] > 0).all()
+    return mesh

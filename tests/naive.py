@@ -26,7 +26,13 @@ def naive_sse(z, valid, vertices_rc, triangles, vertices_z=None):
     uncovered : int
         Valid points in no triangle.
     """
-    H, W = z.shape
+    d, uncovered = _point_errors(z, valid, vertices_rc, triangles, vertices_z)
+    return float((d * d).sum()), float(np.abs(d).max(initial=0.0)), uncovered
+
+
+def _point_errors(z, valid, vertices_rc, triangles, vertices_z=None):
+    """Signed errors at the covered valid points (first triangle holding a point wins) and the
+    count of uncovered ones: the barycentric loop of :func:`naive_sse` and :func:`naive_errors`."""
     v = np.asarray(vertices_rc, dtype=float)
     vz = z[vertices_rc[:, 0], vertices_rc[:, 1]] if vertices_z is None else np.asarray(vertices_z)
     rr, cc = np.nonzero(valid)
@@ -44,8 +50,7 @@ def naive_sse(z, valid, vertices_rc, triangles, vertices_z=None):
         inside = (l0 >= -1e-12) & (l1 >= -1e-12) & (l2 >= -1e-12) & ~done
         interp[inside] = l0[inside] * vz[a] + l1[inside] * vz[b] + l2[inside] * vz[c]
         done |= inside
-    d = z[rr, cc][done] - interp[done]
-    return float((d * d).sum()), float(np.abs(d).max(initial=0.0)), int((~done).sum())
+    return z[rr, cc][done] - interp[done], int((~done).sum())
 
 
 def scipy_sse(z, valid, vertices_rc):
@@ -173,23 +178,7 @@ def naive_errors(z, valid, vertices_rc, triangles):
     ndarray of shape (k,)
         One error per covered valid grid point (in no particular order).
     """
-    v = np.asarray(vertices_rc, dtype=float)
-    vz = z[vertices_rc[:, 0], vertices_rc[:, 1]]
-    rr, cc = np.nonzero(valid)
-    done = np.zeros(len(rr), dtype=bool)
-    interp = np.zeros(len(rr))
-    for a, b, c in np.asarray(triangles):
-        (ra, ca), (rb, cb), (rc, cc_) = v[a], v[b], v[c]
-        det = (cb - ca) * (rc - ra) - (cc_ - ca) * (rb - ra)
-        if det == 0:
-            continue
-        l1 = ((cc - ca) * (rc - ra) - (cc_ - ca) * (rr - ra)) / det
-        l2 = ((cb - ca) * (rr - ra) - (cc - ca) * (rb - ra)) / det
-        l0 = 1.0 - l1 - l2
-        inside = (l0 >= -1e-12) & (l1 >= -1e-12) & (l2 >= -1e-12) & ~done
-        interp[inside] = l0[inside] * vz[a] + l1[inside] * vz[b] + l2[inside] * vz[c]
-        done |= inside
-    return z[rr, cc][done] - interp[done]
+    return _point_errors(z, valid, vertices_rc, triangles)[0]
 
 
 def decode_quantized_mesh(data: bytes) -> dict:

@@ -9,27 +9,13 @@ import rasterio
 import tifffile
 import trimesh
 
-from conftest import assert_fails_cleanly, load_data_gen, run_cli
+from conftest import assert_fails_cleanly, assert_world_mesh, load_data_gen, pixel_centre, run_cli
 from surfopt import read_surface
 from surfopt.exceptions import InputError
 from surfopt.export.mesh import needs_float64
 from surfopt.mesh import to_mesh, world_coordinates
 
 G = load_data_gen("geotiff_dem")
-
-
-def pixel_centre(transform, r, c):
-    """The hand formula: x = a(c+.5) + b(r+.5) + xoff, y = d(c+.5) + e(r+.5) + yoff."""
-    a, b, xoff, d, e, yoff = transform
-    return a * (c + 0.5) + b * (r + 0.5) + xoff, d * (c + 0.5) + e * (r + 0.5) + yoff
-
-
-@pytest.fixture(scope="module")
-def utm_dem(tmp_path_factory):
-    z, valid, t = G.dem()
-    path = tmp_path_factory.mktemp("geo") / "dem.tif"
-    G.write(path, z, t)
-    return path, z, valid, t
 
 
 def test_geotiff_reads_transform_crs_nodata_units(utm_dem):
@@ -51,21 +37,11 @@ def test_cli_geotiff_to_ply_world_coordinates_to_1mm(utm_dem, tmp_path):
     res = run_cli("convert", path, "-o", out, "-n", 120, "--method", "greedy", "--report", rep)
     assert res.exit_code == 0, res.output
     report = json.loads(rep.read_text())
-    vrc = np.asarray(report["vertices_rc"])
-    assert valid[vrc[:, 0], vrc[:, 1]].all()  # no vertex on a void
-    offset = np.asarray(report["world_offset"])
-    assert offset[2] == 0 and np.abs(offset[:2]).min() > 1e5  # auto: near the data
-    mesh = trimesh.load(out, process=False)
-    assert len(mesh.vertices) == len(vrc)
-    x, y = pixel_centre(t, vrc[:, 0], vrc[:, 1])
-    np.testing.assert_allclose(mesh.vertices[:, 0] + offset[0], x, rtol=0, atol=1e-3)
-    np.testing.assert_allclose(mesh.vertices[:, 1] + offset[1], y, rtol=0, atol=1e-3)
-    np.testing.assert_allclose(mesh.vertices[:, 2], z[vrc[:, 0], vrc[:, 1]], atol=1e-3)
+    assert_world_mesh(out, report, z, valid, t)
     assert report["crs"]["epsg"] == 32633 and "UTM zone 33N" in report["crs"]["wkt"]
     assert report["transform"] == list(t) and report["z_units"] == "metre"
     prj = (tmp_path / "dem.prj").read_text()
     assert "UTM_Zone_33N" in prj and prj.startswith("PROJCS")
-    assert (mesh.face_normals[:, 2] > 0).all()
 
 
 def test_origin_none_writes_float64_ply_with_exact_coordinates(utm_dem, tmp_path):

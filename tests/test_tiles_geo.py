@@ -7,27 +7,12 @@ from __future__ import annotations
 import json
 
 import numpy as np
-import pytest
 import trimesh
 
-from conftest import assert_fails_cleanly, load_data_gen, run_cli
+from conftest import assert_fails_cleanly, assert_world_mesh, load_data_gen, pixel_centre, run_cli
 
 G = load_data_gen("geotiff_dem")
 TILED = ("--tiles", "on", "--tile-size", 16, "--workers", 1, "--method", "greedy")
-
-
-def pixel_centre(transform, r, c):
-    """The hand formula: x = a(c+.5) + b(r+.5) + xoff, y = d(c+.5) + e(r+.5) + yoff."""
-    a, b, xoff, d, e, yoff = transform
-    return a * (c + 0.5) + b * (r + 0.5) + xoff, d * (c + 0.5) + e * (r + 0.5) + yoff
-
-
-@pytest.fixture(scope="module")
-def utm_dem(tmp_path_factory):
-    z, valid, t = G.dem()  # 48 x 64, UTM 33N, int16 with no-data voids
-    path = tmp_path_factory.mktemp("geo") / "dem.tif"
-    G.write(path, z, t)
-    return path, z, valid, t
 
 
 def convert(path, folder, *args):
@@ -42,17 +27,9 @@ def test_tiled_geotiff_writes_world_coordinates_offset_crs_and_prj(utm_dem, tmp_
     tiles = tmp_path / "tiles"
     out, rep = convert(path, tmp_path, *TILED, "--tiles-out", tiles)
     assert rep["tiles"]["count"] == 12  # 3 x 4 tiles: the tiled path did run
+    assert_world_mesh(out, rep, z, valid, t)
     vrc = np.asarray(rep["vertices_rc"])
-    assert valid[vrc[:, 0], vrc[:, 1]].all()  # no vertex on a void
     offset = np.asarray(rep["world_offset"])
-    assert offset[2] == 0 and np.abs(offset[:2]).min() > 1e5  # auto: near the data
-    mesh = trimesh.load(out, process=False)
-    assert len(mesh.vertices) == len(vrc)
-    x, y = pixel_centre(t, vrc[:, 0], vrc[:, 1])
-    np.testing.assert_allclose(mesh.vertices[:, 0] + offset[0], x, rtol=0, atol=1e-3)
-    np.testing.assert_allclose(mesh.vertices[:, 1] + offset[1], y, rtol=0, atol=1e-3)
-    np.testing.assert_allclose(mesh.vertices[:, 2], z[vrc[:, 0], vrc[:, 1]], atol=1e-3)
-    assert (mesh.face_normals[:, 2] > 0).all()
     # the same georeferencing fields and .prj as the untiled path
     flat = tmp_path / "flat"
     flat.mkdir()
