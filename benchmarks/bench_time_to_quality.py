@@ -38,21 +38,10 @@ from data_gen.synthetic_terrain import fbm  # noqa: E402
 
 def surfaces():
     import skimage
-    from matplotlib import cbook
 
-    out = []
-    with np.load(cbook.get_sample_data("jacksboro_fault_dem.npz", asfileobj=False)) as d:
-        jz = d["elevation"].astype(np.float64)
-    s = GridSurface.from_array(jz)
-    out.append(("jacksboro", s, s.n_valid // 100))
-    path = os.path.join(os.path.dirname(skimage.__file__), "data", "motorcycle_disp.npz")
-    with np.load(path) as d:
-        m = d[d.files[0]].astype(np.float64)
-    s = GridSurface.from_array(m)  # +inf marks no data
-    out.append(("motorcycle", s, s.n_valid // 100))
-    x = np.linspace(-2.5, 2.5, 30)
-    X, Y = np.meshgrid(x, x)
-    out.append(("paper f(x,y)", GridSurface.from_array(-0.5 * X * np.exp(-(X**2 + Y**2))), 160))
+    from inputs import real_surfaces
+
+    out = real_surfaces()
     s = GridSurface.from_array(skimage.data.moon().astype(np.float64))
     out.append(("moon", s, s.n_valid // 100))
     s = GridSurface.from_array(fbm())
