@@ -140,3 +140,16 @@ def assert_world_mesh(mesh_path, report, z, valid, transform):
     np.testing.assert_allclose(mesh.vertices[:, 2], z[vrc[:, 0], vrc[:, 1]], atol=1e-3)
     assert (mesh.face_normals[:, 2] > 0).all()
     return mesh
+
+
+def assert_exact_world_ply(mesh_path, report, transform):
+    """``--origin none``: a float64 PLY whose x, y are the pixel centres exactly (no offset)."""
+    import trimesh
+
+    assert report["world_offset"] == [0.0, 0.0, 0.0]
+    assert b"property double x" in Path(mesh_path).read_bytes()[:300]
+    vrc = np.asarray(report["vertices_rc"])
+    mesh = trimesh.load(mesh_path, process=False)
+    x, y = pixel_centre(transform, vrc[:, 0], vrc[:, 1])
+    np.testing.assert_array_equal(mesh.vertices[:, 0], x)
+    np.testing.assert_array_equal(mesh.vertices[:, 1], y)

@@ -7,9 +7,15 @@ import numpy as np
 import pytest
 import rasterio
 import tifffile
-import trimesh
 
-from conftest import assert_fails_cleanly, assert_world_mesh, load_data_gen, pixel_centre, run_cli
+from conftest import (
+    assert_exact_world_ply,
+    assert_fails_cleanly,
+    assert_world_mesh,
+    load_data_gen,
+    pixel_centre,
+    run_cli,
+)
 from surfopt import read_surface
 from surfopt.exceptions import InputError
 from surfopt.export.mesh import needs_float64
@@ -49,14 +55,7 @@ def test_origin_none_writes_float64_ply_with_exact_coordinates(utm_dem, tmp_path
     out, rep = tmp_path / "w.ply", tmp_path / "w.json"
     args = ["-n", 60, "--method", "greedy", "--origin", "none", "--report", rep]
     assert run_cli("convert", path, "-o", out, *args).exit_code == 0
-    report = json.loads(rep.read_text())
-    assert report["world_offset"] == [0.0, 0.0, 0.0]
-    assert b"property double x" in out.read_bytes()[:300]
-    vrc = np.asarray(report["vertices_rc"])
-    mesh = trimesh.load(out, process=False)
-    x, y = pixel_centre(t, vrc[:, 0], vrc[:, 1])
-    np.testing.assert_array_equal(mesh.vertices[:, 0], x)
-    np.testing.assert_array_equal(mesh.vertices[:, 1], y)
+    assert_exact_world_ply(out, json.loads(rep.read_text()), t)
     # A float32 format refuses rather than round UTM coordinates silently.
     bad = tmp_path / "w.stl"
     res = run_cli("convert", path, "-o", bad, *args[:-2], "--origin", "none")

@@ -9,7 +9,14 @@ import json
 import numpy as np
 import trimesh
 
-from conftest import assert_fails_cleanly, assert_world_mesh, load_data_gen, pixel_centre, run_cli
+from conftest import (
+    assert_exact_world_ply,
+    assert_fails_cleanly,
+    assert_world_mesh,
+    load_data_gen,
+    pixel_centre,
+    run_cli,
+)
 
 G = load_data_gen("geotiff_dem")
 TILED = ("--tiles", "on", "--tile-size", 16, "--workers", 1, "--method", "greedy")
@@ -57,13 +64,7 @@ def test_tiled_geotiff_writes_world_coordinates_offset_crs_and_prj(utm_dem, tmp_
 def test_tiled_origin_none_gives_exact_world_coordinates(utm_dem, tmp_path):
     path, _, _, t = utm_dem
     out, rep = convert(path, tmp_path, *TILED, "--origin", "none")
-    assert rep["world_offset"] == [0.0, 0.0, 0.0]
-    assert b"property double x" in out.read_bytes()[:300]
-    vrc = np.asarray(rep["vertices_rc"])
-    mesh = trimesh.load(out, process=False)
-    x, y = pixel_centre(t, vrc[:, 0], vrc[:, 1])
-    np.testing.assert_array_equal(mesh.vertices[:, 0], x)
-    np.testing.assert_array_equal(mesh.vertices[:, 1], y)
+    assert_exact_world_ply(out, rep, t)
     bad = tmp_path / "w.stl"  # float32 would round UTM metres: refused, as untiled
     res = run_cli("convert", path, "-o", bad, "-n", 150, *TILED, "--origin", "none")
     assert_fails_cleanly(res, "float32", tmp_path, bad)

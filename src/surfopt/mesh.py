@@ -236,10 +236,6 @@ def faces_to_keep(
     )  # fmt: skip
 
 
-#: The periodic case of :func:`faces_to_keep` (it dispatches on ``surface.periodic``).
-periodic_keep = faces_to_keep
-
-
 def to_mesh(
     surface: GridSurface,
     result,

@@ -87,30 +87,6 @@ def _part_prefix(name: str) -> str:
     return f".{name}."
 
 
-def same_file(a, b) -> bool:
-    """Whether paths ``a`` and ``b`` name the same file.
-
-    True when they resolve to the same path, when both exist and share inode and device (hard
-    links), or when they lie in the same folder under names equal after case folding (what a
-    case-insensitive file system makes of ``face.ply`` and ``face.PLY``).
-    """
-    pa, pb = Path(os.fspath(a)), Path(os.fspath(b))
-    ra, rb = pa.resolve(), pb.resolve()
-    if ra == rb:
-        return True
-    try:
-        if os.path.samefile(ra, rb):
-            return True
-    except OSError:  # one of them does not exist (yet)
-        pass
-    if ra.name.casefold() == rb.name.casefold():
-        try:
-            return ra.parent == rb.parent or os.path.samefile(ra.parent, rb.parent)
-        except OSError:
-            return False
-    return False
-
-
 def _keys(path: Path) -> list:
     """What identifies the file at ``path``: its resolved path, its folder and case-folded
     name, and (when it exists) its device and inode."""
