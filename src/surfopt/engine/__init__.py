@@ -44,7 +44,8 @@ tot           (2,) f8             ``tot[0]``: running total of ``t_sse`` (refres
                                   :func:`resum`); ``tot[1]``: the change since it was last
                                   zeroed, summed from the touched triangles only, so the delta
                                   of one operation is exact to the rounding of local sums
-vmap          (H W,) i4           vertex id at each grid cell (row-major), -1 if none
+vmap          (H W,) or (0,) i4   vertex id at each grid cell (row-major), -1 if none (empty in an
+                                  evaluation-only build, MODE_GEOM)
 vfix          (vcap,) u1          1 for vertices that must not be removed or moved
 ring          (4 (vcap + 8),) i8  scratch for a vertex's star and the hole polygon
 ============  ==================  ============================================================

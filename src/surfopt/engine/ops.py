@@ -178,7 +178,8 @@ def add_vertex_raw(s, r, c):
     s.vr[v] = r
     s.vc[v] = c
     s.vz[v] = s.z[r, c]
-    s.vmap[r * s.z.shape[1] + c] = v
+    if s.vmap.shape[0] > 0:
+        s.vmap[r * s.z.shape[1] + c] = v
     return v
 
 

@@ -147,13 +147,25 @@ def _bound(xa, ya, xb, yb, inc, y):
 
 
 @njit(cache=True, _nrt=False, inline="always")
+def _edge_walker(x0, y0, x1, y1, x2, y2, i0, i1, i2, k3, y):
+    """:func:`_bound` of edge k3 (corner k3 -> k3 + 1) at row y."""
+    if k3 == 0:
+        return _bound(x0, y0, x1, y1, i0, y)
+    if k3 == 1:
+        return _bound(x1, y1, x2, y2, i1, y)
+    return _bound(x2, y2, x0, y0, i2, y)
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def span_start(x0, y0, x1, y1, x2, y2, i0, i1, i2, H, W):
     """Set up the row walk of a triangle's owned grid points (see :func:`span_next`).
 
     Returns (ylo, yhi, walker): the rows to visit, clipped to the grid, and the state
-    :func:`span_next` steps. Spans are clipped to the columns [0, W - 1] only when an edge
-    leaves them unbounded on that side: corners off the grid's columns need the caller to clip. At most two edges bound a row from above and two from below;
-    a horizontal edge the triangle does not own removes its whole row (its top or bottom).
+    :func:`span_next` steps; spans are clipped to the columns [0, W - 1]. One edge bounds every
+    row on one side; on the other, the two edges meeting at the middle corner take turns at
+    its row ``ym`` (at that row both bounds are the corner, which the span loses anyway), so a
+    row steps two walkers. A triangle with a horizontal edge has one edge a side; a horizontal
+    edge the triangle does not own removes its whole row (its top or bottom).
     """
     ylo = min(y0, min(y1, y2))
     yhi = max(y0, max(y1, y2))
@@ -174,58 +186,57 @@ def span_start(x0, y0, x1, y1, x2, y2, i0, i1, i2, H, W):
             yhi -= 1
     ylo = max(ylo, 0)
     yhi = min(yhi, H - 1)
-    # Unused bound slots never bind: upper W - 1 + 0, lower 0 - 0, steps 0.
-    u0 = (W - 1, 0, 0, 1, 0, 0)
-    u1 = u0
-    l0 = (0, 0, 0, 1, 0, 0)
-    l1 = l0
-    nu = 0
-    nl = 0
-    for k3 in range(3):
-        if k3 == 0:
-            xa, ya, xb, yb, inc = x0, y0, x1, y1, i0
-        elif k3 == 1:
-            xa, ya, xb, yb, inc = x1, y1, x2, y2, i1
+    if y0 != y1 and y1 != y2 and y2 != y0:
+        # m: the middle corner; edges m - 1 -> m and m -> m + 1 share a side, the edge
+        # m + 1 -> m - 1 (k3 = m + 1) is the other. An edge running down (dy > 0) bounds its
+        # rows from above.
+        if (y0 - y1) * (y0 - y2) < 0:
+            m, ym, yp = 0, y0, y2
+        elif (y1 - y0) * (y1 - y2) < 0:
+            m, ym, yp = 1, y1, y0
         else:
-            xa, ya, xb, yb, inc = x2, y2, x0, y0, i2
-        if yb == ya:
-            continue
-        w = _bound(xa, ya, xb, yb, inc, ylo)
-        if yb > ya:
-            if nu == 0:
-                u0 = w
-            else:
-                u1 = w
-            nu += 1
+            m, ym, yp = 2, y2, y1
+        e_in = (m + 2) % 3  # ends at m, from corner m - 1 at row yp
+        first, second = (e_in, m) if yp < ym else (m, e_in)
+        short_up = ym > yp  # edge e_in runs down
+        w_one = _edge_walker(x0, y0, x1, y1, x2, y2, i0, i1, i2, (m + 1) % 3, ylo)
+        if ylo >= ym:
+            w_a = _edge_walker(x0, y0, x1, y1, x2, y2, i0, i1, i2, second, ylo)
+            w_b = w_a
+            ym = -1
         else:
-            if nl == 0:
-                l0 = w
-            else:
-                l1 = w
-            nl += 1
-    return ylo, yhi, (u0, u1, l0, l1)
+            w_a = _edge_walker(x0, y0, x1, y1, x2, y2, i0, i1, i2, first, ylo)
+            w_b = _edge_walker(x0, y0, x1, y1, x2, y2, i0, i1, i2, second, ym)
+        if short_up:
+            return ylo, yhi, (w_a, w_one, w_b, ym, True, W)
+        return ylo, yhi, (w_one, w_a, w_b, ym, False, W)
+    # One horizontal edge: the two others, one running down (upper bound), one up.
+    if y0 == y1:
+        ku = 1 if y2 > y1 else 2
+    elif y1 == y2:
+        ku = 2 if y0 > y2 else 0
+    else:
+        ku = 0 if y1 > y0 else 1
+    kl = 3 - ku - (0 if y0 == y1 else (1 if y1 == y2 else 2))
+    w_u = _edge_walker(x0, y0, x1, y1, x2, y2, i0, i1, i2, ku, ylo)
+    w_l = _edge_walker(x0, y0, x1, y1, x2, y2, i0, i1, i2, kl, ylo)
+    return ylo, yhi, (w_u, w_l, w_u, -1, True, W)
 
 
 @njit(cache=True, _nrt=False, inline="always")
 def _up(w):
     x, q, r, m, qs, rs = w
-    q += qs
     r += rs
-    if r >= m:
-        r -= m
-        q += 1
-    return (x, q, r, m, qs, rs)
+    carry = np.int64(r >= m)  # branch-free: the carries are as good as random
+    return (x, q + qs + carry, r - carry * m, m, qs, rs)
 
 
 @njit(cache=True, _nrt=False, inline="always")
 def _down(w):
     x, q, r, m, qs, rs = w
-    q += qs
     r += rs
-    if r <= -m:
-        r += m
-        q -= 1
-    return (x, q, r, m, qs, rs)
+    carry = np.int64(r <= -m)
+    return (x, q + qs - carry, r + carry * m, m, qs, rs)
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -236,10 +247,15 @@ def span_next(x0, y0, x1, y1, x2, y2, y, walker):
     their vertices own, are cut off the span ends (a corner is an extreme point of the
     triangle, so it can only end its row's span).
     """
-    u0, u1, l0, l1 = walker
-    hi = min(u0[0] + u0[1], u1[0] + u1[1])
-    lo = max(l0[0] + l0[1], l1[0] + l1[1])
-    walker = (_up(u0), _up(u1), _down(l0), _down(l1))
+    up, lw, nxt, ym, short_up, W = walker
+    if y == ym:
+        if short_up:
+            up = nxt
+        else:
+            lw = nxt
+    hi = min(up[0] + up[1], W - 1)
+    lo = max(lw[0] + lw[1], 0)
+    walker = (_up(up), _down(lw), nxt, ym, short_up, W)
     if lo <= hi and (y == y0 or y == y1 or y == y2):
         for _ in range(2):  # twice: two corners can end one row (a horizontal edge)
             if y == y0:

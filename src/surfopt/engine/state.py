@@ -87,7 +87,7 @@ def allocate(z, valid, vcap: int, mode: int = MODE_MAX_ERROR, canonical: bool = 
         free=np.zeros(tcap, np.int64),
         cnt=cnt,
         tot=np.zeros(2, np.float64),
-        vmap=np.full(z.size, -1, np.int32),
+        vmap=np.full(0 if mode == MODE_GEOM else z.size, -1, np.int32),
         vfix=np.zeros(vcap, np.uint8),
         ring=np.zeros(4 * (vcap + 8), np.int64),
     )

@@ -190,7 +190,7 @@ def _insert_geom(s, t, r, c):
     """
     pn = s.cnt[NV]
     if pn >= s.vr.shape[0]:
-        if s.vmap[r * s.z.shape[1] + c] >= 0:
+        if s.vmap.shape[0] > 0 and s.vmap[r * s.z.shape[1] + c] >= 0:
             return -1
         return -3
     code = _insert_as(s, t, r, c, pn)
@@ -208,7 +208,10 @@ def _insert_as(s, t, r, c, pn):
     """
     tv, vr, vc = s.tv, s.vr, s.vc
     W = s.z.shape[1]
-    if s.vmap[r * W + c] >= 0:
+    # An evaluation-only state has no vertex map (its cells would cost more to fill than the
+    # whole build): a repeated point shows as a corner of its triangle below.
+    has_map = s.vmap.shape[0] > 0
+    if has_map and s.vmap[r * W + c] >= 0:
         return -1
     e0 = 3 * t
     p0 = tv[e0]
@@ -224,7 +227,8 @@ def _insert_as(s, t, r, c, pn):
     vr[pn] = r
     vc[pn] = c
     s.vz[pn] = s.z[r, c]
-    s.vmap[r * W + c] = pn
+    if has_map:
+        s.vmap[r * W + c] = pn
     if o0 == 0:
         _split_edge(s, pn, e0)
     elif o1 == 0:
