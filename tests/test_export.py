@@ -374,7 +374,9 @@ def test_convert_removes_what_a_killed_convert_left(tmp_path):
         real = os.replace
         def replace(src, dst):
             real(src, dst)
-            os.kill(os.getpid(), signal.SIGKILL)  # killed after its first rename
+            # Killed after its first rename of an output (numba's cache writes rename too).
+            if os.path.dirname(os.path.abspath(dst)) == {str(tmp_path)!r}:
+                os.kill(os.getpid(), signal.SIGKILL)
         files.os.replace = replace
         from surfopt.cli import cli
         sys.argv = ["surfopt", "convert", {str(tmp_path / "a.npy")!r}, "-o", {str(out)!r},

@@ -29,7 +29,7 @@ import numpy as np
 from numba import njit
 
 from .ddt import flip_edge, pop_edge, push_outer, quad
-from .raster import inside_edge, row_window
+from .raster import NO_MOMENTS, add_moments, inside_edge, row_window
 
 
 @njit(cache=True, inline="always")
@@ -84,11 +84,10 @@ def _walk(z, valid, bmap, x, y, h, a, b, c, hull_a, hull_b, hull_c, k):
     A = 0.0
     B = 0.0
     cnt = 0
-    g00 = g01 = g02 = g11 = g12 = g22 = 0.0
-    b0 = b1 = b2 = 0.0
+    mom = NO_MOMENTS
     area = orient(x, y, a, b, c)
     if area <= 0.0:
-        return sse, A, B, cnt, g00, g01, g02, g11, g12, g22, b0, b1, b2
+        return (sse, A, B, cnt) + mom
     H, W = z.shape
     r0, r1, c0, c1 = _box(x, y, a, b, c, H, W)
     inv = 1.0 / area
@@ -104,15 +103,7 @@ def _walk(z, valid, bmap, x, y, h, a, b, c, hull_a, hull_b, hull_c, k):
                 continue
             wa, wb, wc = _weights(x, y, a, b, c, px, py, inv)
             zz = z[r, col]
-            g00 += wa * wa
-            g01 += wa * wb
-            g02 += wa * wc
-            g11 += wb * wb
-            g12 += wb * wc
-            g22 += wc * wc
-            b0 += wa * zz
-            b1 += wb * zz
-            b2 += wc * zz
+            mom = add_moments(mom, wa, wb, wc, zz)
             res = zz - (wa * ha + wb * hb + wc * hc)
             sse += res * res
             cnt += 1
@@ -126,7 +117,7 @@ def _walk(z, valid, bmap, x, y, h, a, b, c, hull_a, hull_b, hull_c, k):
                 continue
             A += w * w
             B += w * res
-    return sse, A, B, cnt, g00, g01, g02, g11, g12, g22, b0, b1, b2
+    return (sse, A, B, cnt) + mom
 
 
 @njit(cache=True)

@@ -422,6 +422,22 @@ def owner_counts(vr, vc, tris, hull, counts):
                 counts[y, x] += 1
 
 
+#: Zero least-squares moments ``(g00, g01, g02, g11, g12, g22, b0, b1, b2)``.
+NO_MOMENTS = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def add_moments(mom, w0, w1, w2, zp):
+    """The least-squares moments of a triangle plus one point with barycentric weights
+    (w0, w1, w2) and height zp: ``g_ij += w_i w_j`` (upper triangle) and ``b_i += w_i zp``, in
+    the order ``(g00, g01, g02, g11, g12, g22, b0, b1, b2)``."""
+    g00, g01, g02, g11, g12, g22, b0, b1, b2 = mom
+    return (
+        g00 + w0 * w0, g01 + w0 * w1, g02 + w0 * w2, g11 + w1 * w1, g12 + w1 * w2,
+        g22 + w2 * w2, b0 + w0 * zp, b1 + w1 * zp, b2 + w2 * zp,
+    )  # fmt: skip
+
+
 @njit(cache=True)
 def tri_blocks(z, valid, vr, vc, tris, hull, G, bvec):
     """Per-triangle blocks of the least-squares normal equations (the module's rule).
@@ -455,8 +471,7 @@ def tri_blocks(z, valid, vr, vc, tris, hull, G, bvec):
         # The weights of corners b and c are the planes through (0, 1, 0) and (0, 0, 1).
         g1x, g1y = plane(x0, y0, 0.0, x1, y1, 1.0, x2, y2, 0.0)
         g2x, g2y = plane(x0, y0, 0.0, x1, y1, 0.0, x2, y2, 1.0)
-        g00 = g01 = g02 = g11 = g12 = g22 = 0.0
-        b0 = b1 = b2 = 0.0
+        mom = NO_MOMENTS
         ylo, yhi, w = span_start(x0, y0, x1, y1, x2, y2, i0, i1, i2, H, W)
         for y in range(ylo, yhi + 1):
             lo, hi, w = span_next(x0, y0, x1, y1, x2, y2, y, w)
@@ -465,17 +480,8 @@ def tri_blocks(z, valid, vr, vc, tris, hull, G, bvec):
                     continue
                 w1 = g1x * (x - x0) + g1y * (y - y0)
                 w2 = g2x * (x - x0) + g2y * (y - y0)
-                w0 = 1.0 - w1 - w2
-                zp = z[y, x]
-                g00 += w0 * w0
-                g01 += w0 * w1
-                g02 += w0 * w2
-                g11 += w1 * w1
-                g12 += w1 * w2
-                g22 += w2 * w2
-                b0 += w0 * zp
-                b1 += w1 * zp
-                b2 += w2 * zp
+                mom = add_moments(mom, 1.0 - w1 - w2, w1, w2, z[y, x])
+        g00, g01, g02, g11, g12, g22, b0, b1, b2 = mom
         G[t, 0, 0], G[t, 1, 1], G[t, 2, 2] = g00, g11, g22
         G[t, 0, 1] = G[t, 1, 0] = g01
         G[t, 0, 2] = G[t, 2, 0] = g02

@@ -41,7 +41,7 @@ from ..engine import Tin
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 from .fill import top_up
-from .problem import Problem, Result
+from .problem import Problem, Result, non_negative
 from .registry import register
 
 VARIANTS = ("max_error", "sse")
@@ -53,14 +53,7 @@ CHUNK = 20_000
 def _check_options(variant, max_error):
     if variant not in VARIANTS:
         raise ParameterError(f"variant: must be one of {', '.join(VARIANTS)}, got {variant!r}")
-    if max_error is not None:
-        try:
-            max_error = float(max_error)
-        except (TypeError, ValueError):
-            raise ParameterError(f"max_error: must be a number, got {max_error!r}") from None
-        if not (np.isfinite(max_error) and max_error >= 0):
-            raise ParameterError(f"max_error: must be a non-negative number, got {max_error!r}")
-    return max_error
+    return non_negative(max_error, "max_error")
 
 
 def run_greedy(

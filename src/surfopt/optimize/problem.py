@@ -113,3 +113,17 @@ class Result:
     @property
     def n_vertices(self) -> int:
         return len(self.vertices_rc)
+
+
+def non_negative(value, name):
+    """``value`` as a non-negative finite float (None stays None); ParameterError naming
+    ``name`` otherwise (the options' error bounds)."""
+    if value is None:
+        return None
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ParameterError(f"{name}: must be a number, got {value!r}") from None
+    if not (np.isfinite(v) and v >= 0):
+        raise ParameterError(f"{name}: must be a non-negative number, got {value!r}")
+    return v

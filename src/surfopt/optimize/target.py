@@ -22,29 +22,15 @@ from __future__ import annotations
 
 import time
 
-import numpy as np
-
 from ..evaluation.eq1 import evaluate
 from ..exceptions import ParameterError
-from .problem import Problem
-
-
-def _bound(value, name):
-    if value is None:
-        return None
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ParameterError(f"{name}: must be a number, got {value!r}") from None
-    if not (np.isfinite(v) and v >= 0):
-        raise ParameterError(f"{name}: must be a non-negative number, got {value!r}")
-    return v
+from .problem import Problem, non_negative
 
 
 def check_targets(target_rmse=None, target_max_error=None):
     """Validated ``(target_rmse, target_max_error)``; at least one must be given."""
-    r = _bound(target_rmse, "target_rmse")
-    m = _bound(target_max_error, "target_max_error")
+    r = non_negative(target_rmse, "target_rmse")
+    m = non_negative(target_max_error, "target_max_error")
     if r is None and m is None:
         raise ParameterError("target: give --target-rmse and/or --target-max-error")
     return r, m
