@@ -284,3 +284,14 @@ def test_golden_counts_against_pydelatin_error_threshold(jacksboro, threshold):
     assert (len(v), len(tris)) == (len(d.vertices), len(d.triangles))
     r = surfopt.optimize(GridSurface.from_array(z), z.size, method="greedy", max_error=threshold)
     assert r.n_vertices == len(d.vertices) and r.info["stopped_early"]
+
+
+@pytest.mark.parametrize("k", [0, 1, 7, 50, 199, 200])
+def test_largest_first_is_the_sorted_prefix_with_ties_by_index(k):
+    from surfopt.optimize.fill import largest_first
+
+    rng = np.random.default_rng(k)
+    values = rng.integers(0, 6, 200).astype(float)  # ties everywhere
+    values[rng.integers(0, 200, 5)] = -np.inf
+    want = sorted(range(200), key=lambda i: (-values[i], i))[:k]
+    assert largest_first(values, k).tolist() == want

@@ -44,5 +44,33 @@ def top_up(problem: Problem, flat: np.ndarray, triangles=None) -> tuple[np.ndarr
     err[~s.valid.ravel()] = -1.0
     err[np.isnan(err)] = -1.0  # uncovered (cannot happen with the hull fixed)
     err[flat] = -np.inf
-    order = np.lexsort((np.arange(err.size), -err))
-    return np.concatenate([flat, order[:need]]), need
+    return np.concatenate([flat, largest_first(err, need)]), need
+
+
+def largest_first(values, k: int) -> np.ndarray:
+    """Indices of the ``k`` largest of ``values``, largest first, ties by index.
+
+    The first k of ``np.lexsort((np.arange(N), -values))`` in O(N): a full sort of a 67 M-point
+    grid took 26 s, a partition 0.6 s.
+
+    Parameters
+    ----------
+    values : ndarray of shape (N,), float64
+        No NaN.
+    k : int
+        ``0 <= k <= N``.
+
+    Returns
+    -------
+    ndarray of shape (k,), int64
+    """
+    if k <= 0:
+        return np.zeros(0, dtype=np.int64)
+    neg = -np.asarray(values, dtype=np.float64)
+    if k >= neg.size:
+        return np.lexsort((np.arange(neg.size), neg)).astype(np.int64)
+    cut = np.partition(neg, k - 1)[k - 1]  # the k-th largest value
+    above = np.flatnonzero(neg < cut)
+    ties = np.flatnonzero(neg == cut)[: k - len(above)]  # lowest indices first
+    pick = np.concatenate([above, ties])
+    return pick[np.lexsort((pick, neg[pick]))].astype(np.int64)
