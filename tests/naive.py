@@ -640,3 +640,80 @@ def naive_free_sse(z, valid, vertices_rc, triangles, vertices_z):
                 wc = 1.0 - wa - wb
                 sse += (z[r, c] - (wa * hz[a] + wb * hz[b] + wc * hz[cc])) ** 2
     return float(sse), owners
+
+
+def naive_periodic_design(z, valid, vertices_rc, triangles):
+    """Dense design matrix of the least-squares heights on a cylinder of W columns, point by point.
+
+    Each valid grid point gets the barycentric weights (exact rationals) of the first periodic
+    triangle that holds it (closed; the triangle in its minimal unwrap, tried at the shifts -W,
+    0, +W); a vertex's own point is a unit row. The mesh is continuous, so which of the
+    triangles sharing an edge is taken does not change the row. Returns (A, rhs).
+    """
+    from fractions import Fraction
+
+    z = np.asarray(z, dtype=float)
+    H, W = z.shape
+    v = np.asarray(vertices_rc, dtype=np.int64)
+    vindex = {(int(r), int(c)): k for k, (r, c) in enumerate(v.tolist())}
+    placed = []
+    for a, b, c in np.asarray(triangles).tolist():
+        cols = [int(v[a, 1])]
+        for k in (b, c):
+            cols.append(cols[0] + (int(v[k, 1]) - cols[0] + W // 2) % W - W // 2)
+        placed.append(((a, b, c), [int(v[a, 0]), int(v[b, 0]), int(v[c, 0])], cols))
+    rows, rhs = [], []
+    for r in range(H):
+        for col in range(W):
+            if not valid[r, col]:
+                continue
+            row = np.zeros(len(v))
+            if (r, col) in vindex:
+                row[vindex[(r, col)]] = 1.0
+            else:
+                hit = False
+                for ids, (y0, y1, y2), (x0, x1, x2) in placed:
+                    den = (y1 - y2) * (x0 - x2) + (x2 - x1) * (y0 - y2)
+                    if den == 0:
+                        continue
+                    for x in (col - W, col, col + W):
+                        l0 = Fraction((y1 - y2) * (x - x2) + (x2 - x1) * (r - y2), den)
+                        l1 = Fraction((y2 - y0) * (x - x2) + (x0 - x2) * (r - y2), den)
+                        l2 = 1 - l0 - l1
+                        if l0 >= 0 and l1 >= 0 and l2 >= 0:
+                            row[list(ids)] = [float(l0), float(l1), float(l2)]
+                            hit = True
+                            break
+                    if hit:
+                        break
+                if not hit:
+                    raise AssertionError(f"point {(r, col)} in no triangle")
+            rows.append(row)
+            rhs.append(z[r, col])
+    return np.array(rows), np.array(rhs)
+
+
+def naive_periodic_cover(vertices_rc, triangles, W, H):
+    """(H, W) int: how many periodic triangles hold each grid point strictly inside (any shift).
+
+    A valid cylinder triangulation gives 0 or 1 everywhere (1 only off the edges)."""
+    v = np.asarray(vertices_rc, dtype=np.int64)
+    out = np.zeros((H, W), dtype=np.int64)
+    for a, b, c in np.asarray(triangles).tolist():
+        ys = [int(v[a, 0]), int(v[b, 0]), int(v[c, 0])]
+        xs = [int(v[a, 1])]
+        for k in (b, c):
+            xs.append(xs[0] + (int(v[k, 1]) - xs[0] + W // 2) % W - W // 2)
+        area = (xs[1] - xs[0]) * (ys[2] - ys[0]) - (xs[2] - xs[0]) * (ys[1] - ys[0])
+        sgn = 1 if area > 0 else -1
+        for r in range(H):
+            for col in range(W):
+                for x in (col - W, col, col + W):
+                    e = [
+                        sgn * ((xs[(k + 1) % 3] - xs[k]) * (r - ys[k])
+                               - (ys[(k + 1) % 3] - ys[k]) * (x - xs[k]))
+                        for k in range(3)
+                    ]  # fmt: skip
+                    if min(e) > 0:
+                        out[r, col] += 1
+    return out

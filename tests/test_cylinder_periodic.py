@@ -125,10 +125,147 @@ def test_sse_is_the_report_on_a_cylinder_and_order_free():
     assert sse(cylinder(np.full((20, 32), 7.0)), r.vertices_rc) == 0.0
 
 
-def test_ddt_on_a_cylinder_is_refused():
+def test_the_model_search_on_a_cylinder_is_refused():
     s = cylinder(np.random.default_rng(0).normal(size=(10, 16)))
-    with pytest.raises(ParameterError, match="cylinder"):
-        optimize(s, 20, method="greedy", triangulation="ddt")
+    for kw in ({"heights": "lsq", "in_loop": 1.0}, {"positions": "free"}):
+        with pytest.raises(ParameterError, match="cylinder"):
+            optimize(s, 20, method="greedy", **kw)
+
+
+# ----------------------------------------------------------------------------------------------
+# Least-squares heights and data-dependent flips on the cylinder
+
+
+def seam_case(seed, H=11, W=18, k=40, holes=True):
+    """A cylinder with a ridge across the seam, some no-data cells, and a random selection."""
+    rng = np.random.default_rng(seed)
+    cols = np.arange(W)
+    z = 20 + 3 * np.cos(2 * np.pi * cols / W)[None, :] + rng.normal(scale=0.5, size=(H, W))
+    z += np.linspace(0, 2, H)[:, None] * (cols[None, :] % 5)
+    valid = np.ones((H, W), bool)
+    if holes:
+        valid[rng.integers(1, H - 1, 6), rng.integers(0, W, 6)] = False
+    s = cylinder(z, valid)
+    fixed = periodic_fixed_points(valid)
+    v = random_selection(rng, valid, k, fixed)
+    return s, v
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_periodic_lsq_is_dense_least_squares_over_the_cylinder(seed):
+    from naive import naive_periodic_design
+    from surfopt.evaluation.periodic import evaluate_periodic, periodic_triangles
+    from surfopt.optimize.lsq import lsq_heights, normal_equations
+
+    s, v = seam_case(seed, holes=seed > 0)
+    tris = periodic_triangles(s, v)
+    assert seam_mask(v, tris, s.shape[1]).any()
+    A, rhs = naive_periodic_design(s.z, s.valid, v, tris)
+    ref, *_ = np.linalg.lstsq(A, rhs, rcond=None)
+    h = lsq_heights(s, v, tris)
+    assert np.allclose(h, ref, atol=1e-8)
+    e = evaluate_periodic(s, v, tris, vertices_z=h).sse
+    assert e == pytest.approx(float(np.sum((A @ ref - rhs) ** 2)), rel=1e-9)
+    assert e < evaluate_periodic(s, v, tris).sse  # never above the grid heights' (here below)
+    # Each cylinder point counted once, as the periodic rasteriser owns it: the normal
+    # equations' Eq. (1) is the evaluator's for any heights.
+    G, b, zz = normal_equations(s, v, tris)
+    for hh in (s.z[v[:, 0], v[:, 1]], h + np.random.default_rng(seed).normal(size=len(v))):
+        want = evaluate_periodic(s, v, tris, vertices_z=hh).sse
+        assert zz - 2 * b @ hh + hh @ (G @ hh) == pytest.approx(want, rel=1e-9)
+
+
+@pytest.mark.parametrize("shift", [3, 9, 14])
+def test_periodic_lsq_and_ddt_do_not_see_the_seam(shift):
+    """Rolling the image's columns by k and the vertices with them: the same fit and SSE."""
+    from surfopt.optimize.refine import fit_model
+
+    s, v = seam_case(7, holes=False)
+    H, W = s.shape
+    rolled = cylinder(np.roll(s.z, shift, axis=1))
+    vr = np.c_[v[:, 0], (v[:, 1] + shift) % W]
+    tris = periodic_delaunay(v, W, H)
+    for tri in ("delaunay", "ddt"):
+        t1, h1, e1, _ = fit_model(s, v, tris, triangulation=tri, heights="lsq")
+        t2, h2, e2, _ = fit_model(rolled, vr, tris, triangulation=tri, heights="lsq")
+        assert e2 == pytest.approx(e1, rel=1e-9)
+        assert np.allclose(h1, h2, atol=1e-8)
+        key = lambda t: sorted(tuple(sorted(x)) for x in np.asarray(t).tolist())  # noqa: E731
+        assert key(t1) == key(t2)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_periodic_ddt_flips_across_the_seam_and_keeps_a_cylinder_mesh(seed):
+    from naive import naive_periodic_cover
+    from surfopt.engine.periodic.ddt import PeriodicDdt
+
+    s, v = seam_case(10 + seed, holes=seed == 1)
+    H, W = s.shape
+    start = periodic_delaunay(v, W, H)
+    d = PeriodicDdt(s, v, start)
+    before = d.sse()
+    assert before == pytest.approx(naive_periodic_sse(s.z, s.valid, v, start)[0], rel=1e-9)
+    flips = d.optimize()
+    tris = d.triangles()
+    assert flips > 0 and d.sse() < before
+    want, uncovered = naive_periodic_sse(s.z, s.valid, v, tris)
+    assert d.sse() == pytest.approx(want, rel=1e-9) and uncovered == 0
+    assert evaluate(s, v, tris).sse == pytest.approx(want, rel=1e-9)
+    # Still a triangulation of the cylinder: the hull's area once, no point in two triangles,
+    # every triangle under half the turn; and the seam's edges were flipped too.
+    cover = naive_periodic_cover(v, tris, W, H)
+    assert cover.max() == 1
+    u = np.asarray(v)
+    area = 0.0
+    for a, b, c in tris.tolist():
+        cols = [u[a, 1]] + [u[a, 1] + (u[k, 1] - u[a, 1] + W // 2) % W - W // 2 for k in (b, c)]
+        assert 2 * (max(cols) - min(cols)) < W
+        area += 0.5 * ((cols[1] - cols[0]) * (u[c, 0] - u[a, 0])
+                       - (cols[2] - cols[0]) * (u[b, 0] - u[a, 0]))  # fmt: skip
+    assert area == pytest.approx(hull_area(v, W))
+    key = lambda t: {tuple(sorted(x)) for x in np.asarray(t).tolist()}  # noqa: E731
+    new = np.array(sorted(key(tris) - key(start)))
+    assert seam_mask(v, new, W).any()
+
+
+def test_lsq_and_ddt_on_a_cylinder_report_the_periodic_sse():
+    from surfopt.evaluation.periodic import evaluate_periodic
+
+    s, _ = seam_case(3)
+    plain = optimize(s, 50, method="greedy")
+    for tri, hh in (("delaunay", "lsq"), ("ddt", "grid"), ("ddt", "lsq")):
+        r = optimize(s, 50, method="greedy", triangulation=tri, heights=hh)
+        assert np.array_equal(r.vertices_rc, plain.vertices_rc)
+        ev = evaluate_periodic(s, r.vertices_rc, r.triangles, vertices_z=r.vertices_z)
+        assert r.sse == pytest.approx(ev.sse, rel=1e-9) and ev.uncovered == 0
+        assert r.sse < plain.sse
+        assert (r.vertices_z is None) == (hh == "grid")
+
+
+def test_closed_head_with_lsq_heights_and_flips_stays_closed(head, tmp_path):
+    from surfopt.evaluation.periodic import evaluate_periodic
+
+    mesh, path = head
+    s = read_surface(path, grid="48x96")
+    sses = {}
+    for opts in ((), ("--heights", "lsq"), ("--triangulation", "ddt", "--heights", "lsq")):
+        out, rep = tmp_path / "h.ply", tmp_path / "h.json"
+        res = run("convert", path, "-o", out, "-n", 1500, "--grid", "48x96", "--method",
+                  "greedy", *opts, "--report", rep, "-q")  # fmt: skip
+        assert res.exit_code == 0, res.output
+        report = json.loads(rep.read_text())
+        m = trimesh.load(out, process=False)
+        assert len(m.vertices) == 1500 and m.is_watertight and m.is_winding_consistent
+        # Flips lower Eq. (1) in ρ over the (θ, ζ) grid, not the 3-D distance: their long
+        # triangles stray more from the scan in 3-D (measured -0.8 %, -0.7 %, -1.1 %).
+        assert abs(m.volume / mesh.volume - 1) < (0.015 if "ddt" in opts else 0.01)
+        v, vz = np.asarray(report["vertices_rc"]), report.get("vertices_z")
+        vz = None if vz is None else np.asarray(vz)
+        ev = evaluate_periodic(s, v, np.asarray(report["triangles"]), vertices_z=vz)
+        assert report["sse"] == pytest.approx(ev.sse, rel=1e-9)
+        sses[opts] = report["sse"]
+    a, b, c = sses.values()
+    assert c < b < a
 
 
 # ----------------------------------------------------------------------------------------------

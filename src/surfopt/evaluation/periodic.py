@@ -23,7 +23,7 @@ def periodic_triangles(surface: GridSurface, vertices_rc) -> np.ndarray:
         raise ParameterError(str(exc)) from None
 
 
-def _lone_edges(tris: np.ndarray) -> np.ndarray:
+def lone_edges(tris: np.ndarray) -> np.ndarray:
     """``out[t, k]``: edge k (corner k -> k + 1) of t belongs to no other triangle, shape (m, 3).
 
     By vertex ids, whatever the orientation (a caller's triangles need not be consistent: the
@@ -72,7 +72,7 @@ def evaluate_periodic(surface: GridSurface, v, triangles=None, *, vertices_z=Non
     H, W = surface.shape
     covered = np.zeros((H, W), dtype=np.uint8)
     resid = np.full((H, W), np.nan) if error_map else np.empty((0, 0))
-    hull = _lone_edges(tris)
+    hull = lone_edges(tris)
     per_tri, vertex_sse, max_abs = periodic_rasterize(
         surface.z, surface.valid, v[:, 0].copy(), v[:, 1].copy(), vz, tris, hull, resid, covered
     )

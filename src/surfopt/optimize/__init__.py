@@ -131,10 +131,10 @@ def optimize(
     if surface.periodic:  # a full-turn cylinder: the mesh wraps round the seam
         from .periodic import solve_periodic
 
-        if is_active(triangulation, heights, in_loop, positions):
+        if check_options(triangulation, heights, in_loop, positions)[2] is not None:
             raise ParameterError(
-                "--triangulation ddt, --heights lsq, --in-loop and --positions free do not "
-                "handle a full-turn cylinder (θ periodic) yet"
+                "--in-loop and --positions free do not handle a full-turn cylinder (θ periodic) "
+                "yet; --triangulation ddt and --heights lsq do"
             )
         result = solve_periodic(
             problem, method, solve, rng=rng, termination=method_term, progress=progress, **options

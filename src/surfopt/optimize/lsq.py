@@ -37,13 +37,18 @@ def normal_equations(surface: GridSurface, vertices_rc, triangles, hull=None):
     Parameters
     ----------
     surface : GridSurface
+        On a full-turn cylinder (``surface.periodic``) the triangles are periodic (each in its
+        minimal unwrap, :func:`surfopt.engine.periodic.unwrap_columns`) and every grid point of
+        the cylinder counts once, by the periodic rasteriser's rule
+        (:func:`surfopt.engine.periodic.raster.periodic_tri_blocks`).
     vertices_rc : ndarray of shape (n, 2), int
         Distinct grid points.
     triangles : ndarray of shape (m, 3), int
-        A planar triangulation of them, counter-clockwise in (col, row) (clockwise ones are
-        turned).
+        A planar (or periodic) triangulation of them, counter-clockwise in (col, row)
+        (clockwise ones are turned).
     hull : ndarray of shape (m, 3), bool, optional
-        Which edges are on the hull (computed from the triangles when not given).
+        Which edges are on the hull: ``hull[t, k]`` for the edge opposite corner k (computed
+        from the triangles when not given).
 
     Returns
     -------
@@ -52,6 +57,10 @@ def normal_equations(surface: GridSurface, vertices_rc, triangles, hull=None):
     zz : float
         Sum of z^2 over the valid points, so that Eq. (1) = ``zz - 2 b.h + h.G h``.
     """
+    if surface.periodic:
+        return _assemble(
+            surface, vertices_rc, *_periodic_blocks(surface, vertices_rc, triangles, hull)
+        )
     vr, vc, tris, area, vmap = oriented(surface, vertices_rc, triangles)
     cw = area < 0
     if hull is None:
@@ -65,6 +74,26 @@ def normal_equations(surface: GridSurface, vertices_rc, triangles, hull=None):
     # tri_blocks indexes edge k (corner k -> k + 1); ``hull`` the edge opposite each corner.
     own = np.ascontiguousarray(np.asarray(hull, bool)[:, [2, 0, 1]])
     tri_blocks(surface.z, surface.valid, vr, vc, tris, own, Gt, bt)
+    return _assemble(surface, vertices_rc, tris, Gt, bt)
+
+
+def _periodic_blocks(surface: GridSurface, vertices_rc, triangles, hull):
+    """:func:`normal_equations`' per-triangle blocks on a cylinder: (tris, Gt, bt)."""
+    from ..engine.periodic.raster import periodic_tri_blocks
+    from ..evaluation.periodic import lone_edges
+
+    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    tris = np.asarray(triangles, dtype=np.int64).reshape(-1, 3)
+    # The rasteriser's flags are per edge k (corner k -> k + 1), the edge opposite corner k + 2.
+    own = lone_edges(tris) if hull is None else np.asarray(hull, bool)[:, [2, 0, 1]]
+    return periodic_tri_blocks(surface.z, surface.valid, v[:, 0].copy(), v[:, 1].copy(), tris, own)
+
+
+def _assemble(surface: GridSurface, vertices_rc, tris, Gt, bt):
+    """Scatter per-triangle blocks (m, 3, 3), (m, 3) into the system, plus one unit row per
+    vertex on a valid cell (its own point); returns (G, b, zz)."""
+    v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
+    vr, vc = v[:, 0], v[:, 1]
     n = len(vr)
     on_valid = surface.valid[vr, vc]
     rows = np.concatenate([np.repeat(tris, 3, axis=1).ravel(), np.flatnonzero(on_valid)])
@@ -85,7 +114,8 @@ def lsq_heights(surface: GridSurface, vertices_rc, triangles, *, hull=None) -> n
     ----------
     surface, vertices_rc, triangles, hull
         As :func:`normal_equations` (the triangles e.g. from
-        :func:`surfopt.evaluation.eq1.delaunay`).
+        :func:`surfopt.evaluation.eq1.delaunay`, or on a full-turn cylinder
+        :func:`surfopt.evaluation.periodic.periodic_triangles`).
 
     Returns
     -------

@@ -242,18 +242,23 @@ def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, pr
         info["periodic"] = (
             f"cut-open {method}, re-triangulated on the cylinder; seam search kept {moves} moves"
         )
-        evaluations = res.evaluations
+        ev = evaluate_periodic(problem.surface, v)
         return Result(
-            v,
-            periodic_triangles(problem.surface, v),
-            np.nan,
-            history=res.history,
-            evaluations=evaluations,
-            info=info,
+            v, ev.triangles, ev.sse, history=res.history, evaluations=res.evaluations, info=info
         )
-    return Result(
-        v, periodic_triangles(problem.surface, v), np.nan, evaluations=evaluations, info=info
-    )
+    # The SSE measured now (a refinement after the method reports it as the method's).
+    ev = evaluate_periodic(problem.surface, v)
+    return Result(v, ev.triangles, ev.sse, evaluations=evaluations, info=info)
+
+
+def periodic_model(surface: GridSurface):
+    """The cylinder's pieces of :func:`surfopt.optimize.refine.fit_model`: the starting mesh of
+    a vertex set (its periodic Delaunay triangulation) and the flip state
+    (:class:`surfopt.engine.periodic.ddt.PeriodicDdt`); the least-squares heights come from
+    :func:`surfopt.optimize.lsq.lsq_heights`, which counts the cylinder's points once."""
+    from ..engine.periodic.ddt import PeriodicDdt
+
+    return (lambda v: periodic_triangles(surface, v)), PeriodicDdt
 
 
 def _seam_budget(termination):

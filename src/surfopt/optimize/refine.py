@@ -139,7 +139,8 @@ def fit_model(
     surface : GridSurface
     vertices_rc : ndarray of shape (n, 2), int
     triangles : ndarray of shape (m, 3), int, optional
-        Starting triangulation (default: Delaunay).
+        Starting triangulation (default: Delaunay; on a full-turn cylinder the cylinder's,
+        and the flips and heights then work on the cylinder: :mod:`surfopt.optimize.periodic`).
     triangulation : {"delaunay", "ddt"}
     heights : {"grid", "lsq"}
     max_rounds : int
@@ -156,8 +157,13 @@ def fit_model(
         SSE after each stage, and the flips and rounds spent.
     """
     v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
-    tris = delaunay(v) if triangles is None or len(triangles) == 0 else np.asarray(triangles)
-    d = Ddt(surface, v, tris)
+    mesh, flips = delaunay, Ddt
+    if surface.periodic:  # a full-turn cylinder: the mesh, its flips and heights wrap round
+        from .periodic import periodic_model
+
+        mesh, flips = periodic_model(surface)
+    tris = mesh(v) if triangles is None or len(triangles) == 0 else np.asarray(triangles)
+    d = flips(surface, v, tris)
     stages = {"start": d.sse(), "flips": 0, "rounds": 0}
     h = None
     if triangulation == "ddt":
