@@ -274,19 +274,39 @@ def test_closed_head_with_lsq_heights_and_flips_stays_closed(head, tmp_path):
 
 @pytest.mark.parametrize("seed", range(4))
 def test_greedy_on_the_cylinder_is_never_worse_than_cut_open(seed, tmp_path):
+    from surfopt.evaluation.periodic import evaluate_periodic
+
     mesh = load_data_gen("head_mesh").head_mesh(np.random.default_rng(seed), n_lat=32, n_lon=64)
     path = tmp_path / "h.ply"
     mesh.export(path)
     s = read_surface(path, grid="32x64")
     assert s.periodic
     flat = flat_problem(Problem(s, 10)).surface
-    n = 60  # 3 % of the grid: where the seam decides most (at larger n cocircular ties do)
-    periodic = optimize(s, n, method="greedy")
-    cut = optimize(flat, n, method="greedy")
-    # The cut-open grid's error of its own selection, on the evaluator's one mesh of it.
-    assert periodic.sse <= sse(flat, cut.vertices_rc), seed
-    assert len(periodic.vertices_rc) == n
-    assert periodic.info["greedy_mesh_sse"] <= sse(flat, cut.vertices_rc)
+    # 2 % to 10 % of the grid. At 1 % (n = 20-25 here) the cylinder's 10 fixed boundary
+    # points (a vertex every quarter turn on both ends) against the cut-open grid's 4 corners
+    # decide, and the cylinder loses (README, cylinder section).
+    for n in (41, 60, 102, 150, 205):
+        periodic = optimize(s, n, method="greedy")
+        assert len(periodic.vertices_rc) == n
+        assert periodic.sse == pytest.approx(sse(s, periodic.vertices_rc), rel=1e-12)
+        # The cut-open grid's error of its own selection, on the evaluator's one mesh of it.
+        cut = optimize(flat, n, method="greedy")
+        assert periodic.sse <= sse(flat, cut.vertices_rc), (seed, n)
+        # By construction never worse than the cut-open greedy run on the same fixed points
+        # and re-triangulated on the cylinder, nor than greedy on the cylinder alone.
+        same = optimize(flat, n, method="greedy", fixed=Problem(s, n).fixed)
+        assert periodic.sse <= evaluate_periodic(s, same.vertices_rc).sse
+        runs = periodic.info["greedy_runs"]
+        assert len(runs) == 3 and periodic.sse == pytest.approx(min(runs.values()), rel=1e-12)
+
+
+def test_greedy_on_the_cylinder_keeps_its_budget():
+    s, _ = seam_case(4, holes=False)
+    r = optimize(s, 60, method="greedy", max_evaluations=40)
+    assert len(r.vertices_rc) == 60 and r.info["stopped_by"] == "max_evaluations"
+    assert "greedy_runs" not in r.info  # the budget ran out in the first run: no others
+    r = optimize(s, 60, method="greedy", max_error=0.5)
+    assert "greedy_runs" not in r.info
 
 
 # ----------------------------------------------------------------------------------------------

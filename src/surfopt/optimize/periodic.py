@@ -77,7 +77,9 @@ def _ghost(W: int) -> int:
     return max(8, W // 2)
 
 
-def periodic_greedy(problem: Problem, variant="max_error", max_error=None, termination=None):
+def periodic_greedy(
+    problem: Problem, variant="max_error", max_error=None, termination=None, canonical=False
+):
     """Greedy insertion on the cylinder.
 
     Returns
@@ -97,7 +99,7 @@ def periodic_greedy(problem: Problem, variant="max_error", max_error=None, termi
     W, g = ext.W, ext.g
     seeds = ext.seeds(problem.fixed)
     cap = len(seeds) + 3 * problem.n
-    tin = Tin(ext.surface, seeds, capacity=cap, variant=variant)
+    tin = Tin(ext.surface, seeds, capacity=cap, variant=variant, canonical=canonical)
     st = tin.state
     chosen = [tuple(p) for p in problem.fixed.tolist()]
     stopped_early = False
@@ -207,26 +209,80 @@ def seam_search(problem: Problem, v: np.ndarray, termination=None) -> tuple[np.n
     return cur, kept
 
 
+def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", max_error=None):
+    """Greedy insertion for a periodic problem: the best of a few deterministic greedy runs.
+
+    Greedy is a heuristic whose picks hinge on cocircular ties (a tie broken the other way
+    changes the next worst point) and on where the fixed points sit, so one run on the cylinder
+    can end above another run of the same rule. Without ``max_error``, three runs are measured
+    on the cylinder's one mesh of their selection (:func:`evaluate_periodic`, the reported SSE)
+    and the lowest kept (ties: the first): greedy on the cylinder with ties kept as they come
+    (pydelatin's picks, as planar greedy), the same with canonical ties (the mesh greedy works
+    on is then, up to the extended grid's tie-break, the one reported), and greedy on the
+    cut-open grid with the same fixed points, re-triangulated on the cylinder. The result is
+    never worse on the cylinder than any of the three. A run the budget cut short is not a
+    candidate (the first is completed to n as before).
+
+    Returns
+    -------
+    vertices_rc : ndarray of shape (k, 2), int64
+    info : dict
+    """
+    from .greedy import run_greedy
+
+    v, early, own = periodic_greedy(problem, variant, max_error, termination)
+    info = {
+        "variant": variant,
+        "periodic": "greedy on the cylinder",
+        # Eq. (1) of the mesh the first run built (its cocircular ties); the reported mesh is
+        # the cylinder's one Delaunay mesh of the selection.
+        "greedy_mesh_sse": own,
+    }
+    if max_error is not None:
+        info["max_error"] = float(max_error)
+        info["stopped_early"] = bool(early and len(v) < problem.n)
+    if len(v) < problem.n and not info.get("stopped_early"):
+        v, added = _fill(problem, v)
+        info["topped_up"] = int(added)
+    if max_error is None and len(v) == problem.n and not termination.done():
+        s = problem.surface
+        # The other runs get what is left of the budget, on their own count: one cut short
+        # is dropped, and the run as a whole still completed.
+        left = None if termination.max_evaluations is None else termination.left_evaluations()
+        sub = termination.share(left)
+        found = {"cylinder": evaluate_periodic(s, v).sse}
+        best = v
+        runs = (
+            ("cylinder, canonical ties", lambda: periodic_greedy(
+                problem, variant, None, sub, canonical=True)[0]),
+            ("cut-open", lambda: run_greedy(
+                flat_problem(problem), variant, None, termination=sub)[0].vertices_rc()),
+        )  # fmt: skip
+        for name, run in runs:
+            if sub.done():
+                break
+            cand = np.asarray(run(), dtype=np.int64).reshape(-1, 2)
+            if len(cand) != problem.n or sub.stopped_by is not None:
+                continue  # cut short by the budget
+            try:
+                e = evaluate_periodic(s, cand).sse
+            except ParameterError:  # no certified mesh of that selection on the cylinder
+                continue
+            if e < min(found.values()):
+                best = cand
+            found[name] = e
+        v = best
+        winner = min(found, key=found.get)  # the first of equals: dicts keep their order
+        info["periodic"] = f"greedy, best of {len(found)} runs: {winner}"
+        info["greedy_runs"] = {k: float(e) for k, e in found.items()}
+    termination.stop("target" if info.get("stopped_early") else "completed")
+    return v, info
+
+
 def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, progress, **options):
     """Run ``method`` on a periodic problem; returns a Result with periodic triangles."""
     if method == "greedy":
-        v, early, own = periodic_greedy(
-            problem, options.get("variant", "max_error"), options.get("max_error"), termination
-        )
-        info = {
-            "variant": options.get("variant", "max_error"),
-            "periodic": "greedy on the cylinder",
-            # Eq. (1) of the mesh greedy built (its cocircular ties); the reported mesh is the
-            # cylinder's one Delaunay mesh of the selection.
-            "greedy_mesh_sse": own,
-        }
-        if options.get("max_error") is not None:
-            info["max_error"] = float(options["max_error"])
-            info["stopped_early"] = bool(early and len(v) < problem.n)
-        if len(v) < problem.n and not info.get("stopped_early"):
-            v, added = _fill(problem, v)
-            info["topped_up"] = int(added)
-        termination.stop("target" if info.get("stopped_early") else "completed")
+        v, info = _greedy_on_the_cylinder(problem, termination, **options)
         evaluations = len(v) - len(problem.fixed)
     else:
         flat = flat_problem(problem)

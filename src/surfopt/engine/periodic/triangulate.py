@@ -23,6 +23,8 @@ from ..hull import hull_points
 
 #: Columns of the extended grid: each side gets at least this many ghost columns.
 MIN_GHOST = 8
+#: A periodic problem keeps a boundary vertex (top and bottom) every 1/BOUNDARY_PARTS turn.
+BOUNDARY_PARTS = 4
 
 
 class _Shape:
@@ -156,7 +158,9 @@ def periodic_fixed_points(valid: np.ndarray) -> np.ndarray:
     for is_top, rows in ((True, top), (False, bot)):
         x, _ = _periodic_chain(cols, rows, W, is_top)
         xc = np.unique(x[(x >= 0) & (x < W)].astype(np.int64))
-        quarter = np.unique(np.round(np.arange(4) * W / 4).astype(np.int64))
+        quarter = np.unique(
+            np.round(np.arange(BOUNDARY_PARTS) * W / BOUNDARY_PARTS).astype(np.int64)
+        )
         for c in np.union1d(xc, quarter):
             k = np.searchsorted(cols, c)
             if k < len(cols) and cols[k] == c:
