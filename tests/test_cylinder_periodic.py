@@ -291,13 +291,13 @@ def test_greedy_on_the_cylinder_is_never_worse_than_cut_open(seed, tmp_path):
         assert periodic.sse == pytest.approx(sse(s, periodic.vertices_rc), rel=1e-12)
         # The cut-open grid's error of its own selection, on the evaluator's one mesh of it.
         cut = optimize(flat, n, method="greedy")
-        assert periodic.sse <= sse(flat, cut.vertices_rc), (seed, n)
+        assert periodic.sse <= sse(flat, cut.vertices_rc) * (1 + 1e-12), (seed, n)
         # By construction never worse than the cut-open greedy run on the same fixed points
         # and re-triangulated on the cylinder, nor than greedy on the cylinder alone.
         same = optimize(flat, n, method="greedy", fixed=Problem(s, n).fixed)
         assert periodic.sse <= evaluate_periodic(s, same.vertices_rc).sse
         runs = periodic.info["greedy_runs"]
-        assert len(runs) == 3 and periodic.sse == pytest.approx(min(runs.values()), rel=1e-12)
+        assert len(runs) >= 3 and periodic.sse == pytest.approx(min(runs.values()), rel=1e-12)
 
 
 def test_greedy_on_the_cylinder_keeps_its_budget():

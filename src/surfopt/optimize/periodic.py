@@ -24,7 +24,7 @@ from ..engine import NT, Tin
 from ..evaluation.periodic import evaluate_periodic, periodic_triangles
 from ..exceptions import ParameterError
 from ..grid import GridSurface
-from .problem import Problem, Result
+from .problem import Problem, Result, hull_points
 
 #: Seam search: vertices within this share of the turn from the seam (at least 2 columns).
 SEAM_SHARE = 1 / 12
@@ -214,14 +214,19 @@ def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", 
 
     Greedy is a heuristic whose picks hinge on cocircular ties (a tie broken the other way
     changes the next worst point) and on where the fixed points sit, so one run on the cylinder
-    can end above another run of the same rule. Without ``max_error``, three runs are measured
-    on the cylinder's one mesh of their selection (:func:`evaluate_periodic`, the reported SSE)
-    and the lowest kept (ties: the first): greedy on the cylinder with ties kept as they come
-    (pydelatin's picks, as planar greedy), the same with canonical ties (the mesh greedy works
-    on is then, up to the extended grid's tie-break, the one reported), and greedy on the
-    cut-open grid with the same fixed points, re-triangulated on the cylinder. The result is
-    never worse on the cylinder than any of the three. A run the budget cut short is not a
-    candidate (the first is completed to n as before).
+    can end above another run of the same rule. Without ``max_error``, each run's selection is
+    measured on the cylinder's one mesh of it (:func:`evaluate_periodic`, the reported SSE) and
+    the lowest kept (ties: the first): greedy on the cylinder with ties kept as they come
+    (pydelatin's picks, as planar greedy); the same with canonical ties (the mesh greedy works
+    on is then, up to the extended grid's tie-break, the one reported); greedy on the cut-open
+    grid with the same fixed points; and, when the fixed points are the default, greedy on the
+    cut-open grid's own problem (its hull alone fixed), whose selection counts when the
+    cylinder's mesh of it is certified and covers every point (the quarter-turn boundary
+    points are only there to make sure of that). The result is never worse on the cylinder
+    than any of them; against the cut-open grid's own error of the last one it is never worse
+    by more than what the Delaunay flips across the seam change (in our runs they lowered it,
+    or nothing flipped and it was equal). A run the budget cut short is not a candidate (the first
+    is completed to n as before).
 
     Returns
     -------
@@ -258,6 +263,13 @@ def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", 
             ("cut-open", lambda: run_greedy(
                 flat_problem(problem), variant, None, termination=sub)[0].vertices_rc()),
         )  # fmt: skip
+        if _default_fixed(problem):
+            # The cut-open grid's own problem (its hull alone fixed): its selection is a
+            # candidate when the cylinder's mesh of it is certified and covers every point
+            # (the quarter-turn boundary points are only there to make sure of that).
+            own_fixed = Problem(flat_problem(problem).surface, problem.n, hull_points(s.valid))
+            runs += (("cut-open, hull fixed", lambda: run_greedy(
+                own_fixed, variant, None, termination=sub)[0].vertices_rc()),)  # fmt: skip
         for name, run in runs:
             if sub.done():
                 break
@@ -265,9 +277,12 @@ def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", 
             if len(cand) != problem.n or sub.stopped_by is not None:
                 continue  # cut short by the budget
             try:
-                e = evaluate_periodic(s, cand).sse
+                ev = evaluate_periodic(s, cand)
             except ParameterError:  # no certified mesh of that selection on the cylinder
                 continue
+            if ev.uncovered:
+                continue
+            e = ev.sse
             if e < min(found.values()):
                 best = cand
             found[name] = e
@@ -277,6 +292,15 @@ def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", 
         info["greedy_runs"] = {k: float(e) for k, e in found.items()}
     termination.stop("target" if info.get("stopped_early") else "completed")
     return v, info
+
+
+def _default_fixed(problem: Problem) -> bool:
+    """Whether the problem's fixed points are the periodic default (no caller's points)."""
+    from ..engine.periodic import periodic_fixed_points
+
+    d = periodic_fixed_points(problem.surface.valid)
+    f = problem.fixed
+    return len(f) == len(d) and bool((np.unique(f, axis=0) == d).all())
 
 
 def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, progress, **options):
