@@ -220,12 +220,13 @@ def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", 
     (pydelatin's picks, as planar greedy); the same with canonical ties (the mesh greedy works
     on is then, up to the extended grid's tie-break, the one reported); greedy on the cut-open
     grid with the same fixed points; and, when the fixed points are the default, greedy on the
-    cut-open grid's own problem (its hull alone fixed), whose selection counts when the
-    cylinder's mesh of it is certified and covers every point (the quarter-turn boundary
-    points are only there to make sure of that). The result is never worse on the cylinder
-    than any of them; against the cut-open grid's own error of the last one it is never worse
-    by more than what the Delaunay flips across the seam change (in our runs they lowered it,
-    or nothing flipped and it was equal). A run the budget cut short is not a candidate (the first
+    cut-open grid's own problem and on the cylinder with the flat hull alone fixed, whose
+    selections count when the cylinder's mesh of them is certified and covers every point (the
+    quarter-turn boundary points are only there to make sure of that). The result is never
+    worse on the cylinder than any of them; against the cut-open grid's own error of its own
+    problem it is never worse by more than what the Delaunay flips across the seam change (in
+    our runs they lowered it, or nothing flipped and it was equal), once that selection
+    certifies (on the test heads: from 5-10 % of the grid on, not at 2 %). A run the budget cut short is not a candidate (the first
     is completed to n as before).
 
     Returns
@@ -267,9 +268,14 @@ def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", 
             # The cut-open grid's own problem (its hull alone fixed): its selection is a
             # candidate when the cylinder's mesh of it is certified and covers every point
             # (the quarter-turn boundary points are only there to make sure of that).
-            own_fixed = Problem(flat_problem(problem).surface, problem.n, hull_points(s.valid))
-            runs += (("cut-open, hull fixed", lambda: run_greedy(
-                own_fixed, variant, None, termination=sub)[0].vertices_rc()),)  # fmt: skip
+            hull = hull_points(s.valid)
+            own_fixed = Problem(flat_problem(problem).surface, problem.n, hull)
+            runs += (
+                ("cut-open, hull fixed", lambda: run_greedy(
+                    own_fixed, variant, None, termination=sub)[0].vertices_rc()),
+                ("cylinder, hull fixed", lambda: periodic_greedy(
+                    Problem(s, problem.n, hull), variant, None, sub)[0]),
+            )  # fmt: skip
         for name, run in runs:
             if sub.done():
                 break
