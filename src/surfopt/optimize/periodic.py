@@ -226,8 +226,8 @@ def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", 
     worse on the cylinder than any of them; against the cut-open grid's own error of its own
     problem it is never worse by more than what the Delaunay flips across the seam change (in
     our runs they lowered it, or nothing flipped and it was equal), once that selection
-    certifies (on the test heads: from 5-10 % of the grid on, not at 2 %). A run the budget cut short is not a candidate (the first
-    is completed to n as before).
+    certifies (on the test heads: from 5-10 % of the grid on, not at 2 %). A run the budget
+    cut short is not a candidate (the first is completed to n as before).
 
     Returns
     -------
