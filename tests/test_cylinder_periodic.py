@@ -294,7 +294,7 @@ def test_greedy_on_the_cylinder_is_never_worse_than_cut_open(seed, tmp_path):
         assert periodic.sse <= sse(flat, cut.vertices_rc) * (1 + 1e-12), (seed, n)
         # By construction never worse than the cut-open greedy run on the same fixed points
         # and re-triangulated on the cylinder, nor than greedy on the cylinder alone.
-        same = optimize(flat, n, method="greedy", fixed=Problem(s, n).fixed)
+        same = optimize(flat, n, method="greedy", fixed=flat_problem(Problem(s, n)).fixed)
         assert periodic.sse <= evaluate_periodic(s, same.vertices_rc).sse
         runs = periodic.info["greedy_runs"]
         assert len(runs) >= 3 and periodic.sse == pytest.approx(min(runs.values()), rel=1e-12)
@@ -418,7 +418,9 @@ def test_seam_search_only_lowers_the_cylinders_error(head):
     s = read_surface(path, grid="24x48")
     flat = flat_problem(Problem(s, 10)).surface
     for n in (40, 150):
-        cut = optimize(flat, n, method="uniform", fixed=Problem(s, n).fixed)  # what it runs
+        cut = optimize(
+            flat, n, method="uniform", fixed=flat_problem(Problem(s, n)).fixed
+        )  # what it runs
         r = optimize(s, n, method="uniform")
         assert r.sse <= evaluate_periodic(s, cut.vertices_rc).sse
         assert r.sse == pytest.approx(sse(s, r.vertices_rc), rel=1e-12)

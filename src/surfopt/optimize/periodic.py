@@ -41,7 +41,10 @@ def flat_problem(problem: Problem) -> Problem:
     flat = dataclasses.replace(
         s, cylinder=dataclasses.replace(s.cylinder, full_turn=False), metadata=dict(s.metadata)
     )
-    return Problem(flat, problem.n, problem.fixed)
+    from .problem import hull_points
+
+    fixed = np.unique(np.concatenate([problem.fixed, hull_points(s.valid)]), axis=0)
+    return Problem(flat, problem.n, fixed)
 
 
 class Extended:

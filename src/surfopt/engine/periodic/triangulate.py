@@ -19,12 +19,12 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
-from ..hull import hull_points
-
 #: Columns of the extended grid: each side gets at least this many ghost columns.
 MIN_GHOST = 8
-#: A periodic problem keeps a boundary vertex (top and bottom) every 1/BOUNDARY_PARTS turn.
-BOUNDARY_PARTS = 4
+#: A periodic problem keeps a boundary vertex (top and bottom) every 1/BOUNDARY_PARTS turn: the
+#: fewest that keep every triangle under half the turn (each a budget vertex taken from the
+#: method, so few matter at small n).
+BOUNDARY_PARTS = 3
 
 
 class _Shape:
@@ -134,12 +134,14 @@ def hull_area(vertices_rc, W: int) -> float:
 
 
 def periodic_fixed_points(valid: np.ndarray) -> np.ndarray:
-    """The points a periodic problem keeps: its hull, both in the plane and on the cylinder.
+    """The points a periodic problem keeps: its hull on the cylinder, and a boundary vertex
+    every third of a turn.
 
-    The flat hull of the valid points (so a method that works on the cut-open grid covers every
-    valid point), the vertices of the cylinder's top and bottom chains, and the top and bottom
-    valid point of the columns at 0, W/4, W/2 and 3W/4 (so the boundary of a periodic mesh has
-    a vertex at least every quarter turn, and no triangle spans half of it).
+    The vertices of the cylinder's top and bottom chains (so the mesh covers every valid
+    point), and the top and bottom valid point of the valid columns nearest 0, W/3 and 2W/3
+    (so the boundary of a periodic mesh has a vertex at least every third of a turn, and no
+    triangle spans half of it). The flat hull is not among them: a method that works on the
+    cut-open grid adds it (:func:`surfopt.optimize.periodic.flat_problem`).
 
     Parameters
     ----------
@@ -154,17 +156,16 @@ def periodic_fixed_points(valid: np.ndarray) -> np.ndarray:
     cols = np.flatnonzero(valid.any(axis=0))
     top = valid[:, cols].argmax(axis=0)
     bot = H - 1 - valid[::-1, cols].argmax(axis=0)
-    pts = [hull_points(valid)]
+    parts = np.round(np.arange(BOUNDARY_PARTS) * W / BOUNDARY_PARTS).astype(np.int64)
+    # The valid column nearest each target, round the turn (the lower one of a tie).
+    d = np.abs(cols[None, :] - parts[:, None])
+    near = cols[np.argmin(np.minimum(d, W - d), axis=1)]
+    pts = [np.zeros((0, 2), dtype=np.int64)]
     for is_top, rows in ((True, top), (False, bot)):
         x, _ = _periodic_chain(cols, rows, W, is_top)
         xc = np.unique(x[(x >= 0) & (x < W)].astype(np.int64))
-        quarter = np.unique(
-            np.round(np.arange(BOUNDARY_PARTS) * W / BOUNDARY_PARTS).astype(np.int64)
-        )
-        for c in np.union1d(xc, quarter):
-            k = np.searchsorted(cols, c)
-            if k < len(cols) and cols[k] == c:
-                pts.append(np.array([[rows[k], c]]))
+        k = np.searchsorted(cols, np.union1d(xc, near))
+        pts.append(np.c_[rows[k], cols[k]])
     out = np.unique(np.concatenate(pts), axis=0).astype(np.int64)
     return out[np.lexsort((out[:, 1], out[:, 0]))]
 
