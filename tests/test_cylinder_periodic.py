@@ -282,9 +282,9 @@ def test_greedy_on_the_cylinder_is_never_worse_than_cut_open(seed, tmp_path):
     s = read_surface(path, grid="32x64")
     assert s.periodic
     flat = flat_problem(Problem(s, 10)).surface
-    # 2 % to 10 % of the grid. At 1 % (n = 20-25 here) the cylinder's 10 fixed boundary
-    # points (a vertex every quarter turn on both ends) against the cut-open grid's 4 corners
-    # decide, and the cylinder loses (README, cylinder section).
+    # 2 % to 10 % of the grid. At 1 % (n = 20 here) the cylinder's 6 fixed boundary points (a
+    # vertex every third of a turn on both ends) against the cut-open grid's 4 corners weigh,
+    # and seeds 3 and 4 lose (README, cylinder section).
     for n in (41, 60, 102, 150, 205):
         periodic = optimize(s, n, method="greedy")
         assert len(periodic.vertices_rc) == n
