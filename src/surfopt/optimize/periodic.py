@@ -36,14 +36,24 @@ _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
 
 
 def flat_problem(problem: Problem) -> Problem:
-    """The same problem on the cut-open grid (θ not periodic), fixed points unchanged."""
+    """The same problem on the cut-open grid (θ not periodic), with the fixed points a method
+    there needs: the problem's and the flat hull (see below for the default)."""
     s = problem.surface
     flat = dataclasses.replace(
         s, cylinder=dataclasses.replace(s.cylinder, full_turn=False), metadata=dict(s.metadata)
     )
-    from .problem import hull_points
+    from ..engine.periodic import periodic_fixed_points
 
-    fixed = np.unique(np.concatenate([problem.fixed, hull_points(s.valid)]), axis=0)
+    if _default_fixed(problem):
+        # A cut-open method also needs the flat hull; it gets the former default, a boundary
+        # vertex every quarter turn (measured better for them than every third: on the 40 x 80
+        # head at n = 100 and 300, ega came to 1.06-1.24x its cut-open SSE with the thirds,
+        # 0.96-1.11x with the quarters; README, cylinder section).
+        # Its selection then holds those instead of the thirds, which is as good for the
+        # cylinder: they only make sure no triangle spans half the turn.
+        fixed = periodic_fixed_points(s.valid, parts=4, flat_hull=True)
+    else:
+        fixed = np.unique(np.concatenate([problem.fixed, hull_points(s.valid)]), axis=0)
     return Problem(flat, problem.n, fixed)
 
 
@@ -173,7 +183,9 @@ def seam_search(problem: Problem, v: np.ndarray, termination=None) -> tuple[np.n
     """
     s = problem.surface
     H, W = s.shape
-    fixed = {tuple(p) for p in problem.fixed.tolist()}
+    # The cut-open run's fixed points too: moving a boundary point could uncover grid points.
+    keep = np.concatenate([problem.fixed, flat_problem(problem).fixed])
+    fixed = {tuple(p) for p in keep.tolist()}
     cur = np.asarray(v, dtype=np.int64).copy()
     taken = set((cur[:, 0] * W + cur[:, 1]).tolist())
     band = max(2, int(round(W * SEAM_SHARE)))

@@ -19,6 +19,8 @@ import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import connected_components
 
+from ..hull import hull_points
+
 #: Columns of the extended grid: each side gets at least this many ghost columns.
 MIN_GHOST = 8
 #: A periodic problem keeps a boundary vertex (top and bottom) every 1/BOUNDARY_PARTS turn: the
@@ -133,19 +135,25 @@ def hull_area(vertices_rc, W: int) -> float:
     return integral(xb, yb) - integral(xt, yt)
 
 
-def periodic_fixed_points(valid: np.ndarray) -> np.ndarray:
+def periodic_fixed_points(
+    valid: np.ndarray, parts: int = BOUNDARY_PARTS, flat_hull: bool = False
+) -> np.ndarray:
     """The points a periodic problem keeps: its hull on the cylinder, and a boundary vertex
     every third of a turn.
 
     The vertices of the cylinder's top and bottom chains (so the mesh covers every valid
     point), and the top and bottom valid point of the valid columns nearest 0, W/3 and 2W/3
     (so the boundary of a periodic mesh has a vertex at least every third of a turn, and no
-    triangle spans half of it). The flat hull is not among them: a method that works on the
-    cut-open grid adds it (:func:`surfopt.optimize.periodic.flat_problem`).
+    triangle spans half of it). The flat hull is not among them by default: a method that
+    works on the cut-open grid needs it (:func:`surfopt.optimize.periodic.flat_problem`).
 
     Parameters
     ----------
     valid : ndarray of shape (H, W), bool
+    parts : int
+        A boundary vertex every 1/parts turn (at least 3).
+    flat_hull : bool
+        Add the hull of the valid points in the plane.
 
     Returns
     -------
@@ -156,11 +164,11 @@ def periodic_fixed_points(valid: np.ndarray) -> np.ndarray:
     cols = np.flatnonzero(valid.any(axis=0))
     top = valid[:, cols].argmax(axis=0)
     bot = H - 1 - valid[::-1, cols].argmax(axis=0)
-    parts = np.round(np.arange(BOUNDARY_PARTS) * W / BOUNDARY_PARTS).astype(np.int64)
+    at = np.round(np.arange(parts) * W / parts).astype(np.int64)
     # The valid column nearest each target, round the turn (the lower one of a tie).
-    d = np.abs(cols[None, :] - parts[:, None])
+    d = np.abs(cols[None, :] - at[:, None])
     near = cols[np.argmin(np.minimum(d, W - d), axis=1)]
-    pts = [np.zeros((0, 2), dtype=np.int64)]
+    pts = [hull_points(valid) if flat_hull else np.zeros((0, 2), dtype=np.int64)]
     for is_top, rows in ((True, top), (False, bot)):
         x, _ = _periodic_chain(cols, rows, W, is_top)
         xc = np.unique(x[(x >= 0) & (x < W)].astype(np.int64))
