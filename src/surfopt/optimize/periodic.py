@@ -234,10 +234,12 @@ def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", 
     the lowest kept (ties: the first): greedy on the cylinder with ties kept as they come
     (pydelatin's picks, as planar greedy); the same with canonical ties (the mesh greedy works
     on is then, up to the extended grid's tie-break, the one reported); greedy on the cut-open
-    grid with the same fixed points; and, when the fixed points are the default, greedy on the
-    cut-open grid's own problem and on the cylinder with the flat hull alone fixed, whose
-    selections count when the cylinder's mesh of them is certified and covers every point (the
-    quarter-turn boundary points are only there to make sure of that). The result is never
+    grid with its fixed points (:func:`flat_problem`); and, when the fixed points are the
+    default, greedy on the cylinder with the cut-open grid's fixed points (a boundary vertex
+    every quarter turn, not third), and greedy on the cut-open grid's own problem and on the
+    cylinder with the flat hull alone fixed, whose selections count when the cylinder's mesh
+    of them is certified and covers every point (the default boundary points are only there to
+    make sure of that). The result is never
     worse on the cylinder than any of them; against the cut-open grid's own error of its own
     problem it is never worse by more than what the Delaunay flips across the seam change (in
     our runs they lowered it, or nothing flipped and it was equal), once that selection
@@ -290,6 +292,8 @@ def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", 
                     own_fixed, variant, None, termination=sub)[0].vertices_rc()),
                 ("cylinder, hull fixed", lambda: periodic_greedy(
                     Problem(s, problem.n, hull), variant, None, sub)[0]),
+                ("cylinder, quarter turns fixed", lambda: periodic_greedy(
+                    Problem(s, problem.n, flat_problem(problem).fixed), variant, None, sub)[0]),
             )  # fmt: skip
         for name, run in runs:
             if sub.done():
