@@ -24,7 +24,7 @@ from ..engine import NT, Tin
 from ..evaluation.periodic import evaluate_periodic, periodic_triangles
 from ..exceptions import ParameterError
 from ..grid import GridSurface
-from .problem import Problem, Result
+from .problem import Problem, Result, hull_points
 
 #: Seam search: vertices within this share of the turn from the seam (at least 2 columns).
 SEAM_SHARE = 1 / 12
@@ -36,12 +36,25 @@ _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
 
 
 def flat_problem(problem: Problem) -> Problem:
-    """The same problem on the cut-open grid (θ not periodic), fixed points unchanged."""
+    """The same problem on the cut-open grid (θ not periodic), with the fixed points a method
+    there needs: the problem's and the flat hull (see below for the default)."""
     s = problem.surface
     flat = dataclasses.replace(
         s, cylinder=dataclasses.replace(s.cylinder, full_turn=False), metadata=dict(s.metadata)
     )
-    return Problem(flat, problem.n, problem.fixed)
+    from ..engine.periodic import periodic_fixed_points
+
+    if _default_fixed(problem):
+        # A cut-open method also needs the flat hull; it gets the former default, a boundary
+        # vertex every quarter turn (measured better for them than every third: on the 40 x 80
+        # head at n = 100 and 300, ega came to 1.06-1.24x its cut-open SSE with the thirds,
+        # 0.96-1.11x with the quarters; README, cylinder section).
+        # Its selection then holds those instead of the thirds, which is as good for the
+        # cylinder: they only make sure no triangle spans half the turn.
+        fixed = periodic_fixed_points(s.valid, parts=4, flat_hull=True)
+    else:
+        fixed = np.unique(np.concatenate([problem.fixed, hull_points(s.valid)]), axis=0)
+    return Problem(flat, problem.n, fixed)
 
 
 class Extended:
@@ -77,7 +90,9 @@ def _ghost(W: int) -> int:
     return max(8, W // 2)
 
 
-def periodic_greedy(problem: Problem, variant="max_error", max_error=None, termination=None):
+def periodic_greedy(
+    problem: Problem, variant="max_error", max_error=None, termination=None, canonical=False
+):
     """Greedy insertion on the cylinder.
 
     Returns
@@ -97,7 +112,7 @@ def periodic_greedy(problem: Problem, variant="max_error", max_error=None, termi
     W, g = ext.W, ext.g
     seeds = ext.seeds(problem.fixed)
     cap = len(seeds) + 3 * problem.n
-    tin = Tin(ext.surface, seeds, capacity=cap, variant=variant)
+    tin = Tin(ext.surface, seeds, capacity=cap, variant=variant, canonical=canonical)
     st = tin.state
     chosen = [tuple(p) for p in problem.fixed.tolist()]
     stopped_early = False
@@ -168,7 +183,9 @@ def seam_search(problem: Problem, v: np.ndarray, termination=None) -> tuple[np.n
     """
     s = problem.surface
     H, W = s.shape
-    fixed = {tuple(p) for p in problem.fixed.tolist()}
+    # The cut-open run's fixed points too: moving a boundary point could uncover grid points.
+    keep = np.concatenate([problem.fixed, flat_problem(problem).fixed])
+    fixed = {tuple(p) for p in keep.tolist()}
     cur = np.asarray(v, dtype=np.int64).copy()
     taken = set((cur[:, 0] * W + cur[:, 1]).tolist())
     band = max(2, int(round(W * SEAM_SHARE)))
@@ -207,26 +224,114 @@ def seam_search(problem: Problem, v: np.ndarray, termination=None) -> tuple[np.n
     return cur, kept
 
 
+def _greedy_on_the_cylinder(problem: Problem, termination, variant="max_error", max_error=None):
+    """Greedy insertion for a periodic problem: the best of a few deterministic greedy runs.
+
+    Greedy is a heuristic whose picks hinge on cocircular ties (a tie broken the other way
+    changes the next worst point) and on where the fixed points sit, so one run on the cylinder
+    can end above another run of the same rule. Without ``max_error``, each run's selection is
+    measured on the cylinder's one mesh of it (:func:`evaluate_periodic`, the reported SSE) and
+    the lowest kept (ties: the first): greedy on the cylinder with ties kept as they come
+    (pydelatin's picks, as planar greedy); the same with canonical ties (the mesh greedy works
+    on is then, up to the extended grid's tie-break, the one reported); greedy on the cut-open
+    grid with its fixed points (:func:`flat_problem`); and, when the fixed points are the
+    default, greedy on the cylinder with the cut-open grid's fixed points (a boundary vertex
+    every quarter turn, not third), and greedy on the cut-open grid's own problem and on the
+    cylinder with the flat hull alone fixed, whose selections count when the cylinder's mesh
+    of them is certified and covers every point (the default boundary points are only there to
+    make sure of that). The result is never
+    worse on the cylinder than any of them; against the cut-open grid's own error of its own
+    problem it is never worse by more than what the Delaunay flips across the seam change (in
+    our runs they lowered it, or nothing flipped and it was equal), once that selection
+    certifies (on the test heads: from 5-10 % of the grid on, not at 2 %). A run the budget
+    cut short is not a candidate (the first is completed to n as before).
+
+    Returns
+    -------
+    vertices_rc : ndarray of shape (k, 2), int64
+    info : dict
+    """
+    from .greedy import run_greedy
+
+    v, early, own = periodic_greedy(problem, variant, max_error, termination)
+    info = {
+        "variant": variant,
+        "periodic": "greedy on the cylinder",
+        # Eq. (1) of the mesh the first run built (its cocircular ties); the reported mesh is
+        # the cylinder's one Delaunay mesh of the selection.
+        "greedy_mesh_sse": own,
+    }
+    if max_error is not None:
+        info["max_error"] = float(max_error)
+        info["stopped_early"] = bool(early and len(v) < problem.n)
+    if len(v) < problem.n and not info.get("stopped_early"):
+        v, added = _fill(problem, v)
+        info["topped_up"] = int(added)
+    if max_error is None and len(v) == problem.n and not termination.done():
+        s = problem.surface
+        # The other runs get what is left of the budget, on their own count: one cut short
+        # is dropped, and the run as a whole still completed.
+        left = None if termination.max_evaluations is None else termination.left_evaluations()
+        sub = termination.share(left)
+        found = {"cylinder": evaluate_periodic(s, v).sse}
+        best = v
+        runs = (
+            ("cylinder, canonical ties", lambda: periodic_greedy(
+                problem, variant, None, sub, canonical=True)[0]),
+            ("cut-open", lambda: run_greedy(
+                flat_problem(problem), variant, None, termination=sub)[0].vertices_rc()),
+        )  # fmt: skip
+        if _default_fixed(problem):
+            # The cut-open grid's own problem (its hull alone fixed): its selection is a
+            # candidate when the cylinder's mesh of it is certified and covers every point
+            # (the quarter-turn boundary points are only there to make sure of that).
+            hull = hull_points(s.valid)
+            own_fixed = Problem(flat_problem(problem).surface, problem.n, hull)
+            runs += (
+                ("cut-open, hull fixed", lambda: run_greedy(
+                    own_fixed, variant, None, termination=sub)[0].vertices_rc()),
+                ("cylinder, hull fixed", lambda: periodic_greedy(
+                    Problem(s, problem.n, hull), variant, None, sub)[0]),
+                ("cylinder, quarter turns fixed", lambda: periodic_greedy(
+                    Problem(s, problem.n, flat_problem(problem).fixed), variant, None, sub)[0]),
+            )  # fmt: skip
+        for name, run in runs:
+            if sub.done():
+                break
+            cand = np.asarray(run(), dtype=np.int64).reshape(-1, 2)
+            if len(cand) != problem.n or sub.stopped_by is not None:
+                continue  # cut short by the budget
+            try:
+                ev = evaluate_periodic(s, cand)
+            except ParameterError:  # no certified mesh of that selection on the cylinder
+                continue
+            if ev.uncovered:
+                continue
+            e = ev.sse
+            if e < min(found.values()):
+                best = cand
+            found[name] = e
+        v = best
+        winner = min(found, key=found.get)  # the first of equals: dicts keep their order
+        info["periodic"] = f"greedy, best of {len(found)} runs: {winner}"
+        info["greedy_runs"] = {k: float(e) for k, e in found.items()}
+    termination.stop("target" if info.get("stopped_early") else "completed")
+    return v, info
+
+
+def _default_fixed(problem: Problem) -> bool:
+    """Whether the problem's fixed points are the periodic default (no caller's points)."""
+    from ..engine.periodic import periodic_fixed_points
+
+    d = periodic_fixed_points(problem.surface.valid)
+    f = problem.fixed
+    return len(f) == len(d) and bool((np.unique(f, axis=0) == d).all())
+
+
 def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, progress, **options):
     """Run ``method`` on a periodic problem; returns a Result with periodic triangles."""
     if method == "greedy":
-        v, early, own = periodic_greedy(
-            problem, options.get("variant", "max_error"), options.get("max_error"), termination
-        )
-        info = {
-            "variant": options.get("variant", "max_error"),
-            "periodic": "greedy on the cylinder",
-            # Eq. (1) of the mesh greedy built (its cocircular ties); the reported mesh is the
-            # cylinder's one Delaunay mesh of the selection.
-            "greedy_mesh_sse": own,
-        }
-        if options.get("max_error") is not None:
-            info["max_error"] = float(options["max_error"])
-            info["stopped_early"] = bool(early and len(v) < problem.n)
-        if len(v) < problem.n and not info.get("stopped_early"):
-            v, added = _fill(problem, v)
-            info["topped_up"] = int(added)
-        termination.stop("target" if info.get("stopped_early") else "completed")
+        v, info = _greedy_on_the_cylinder(problem, termination, **options)
         evaluations = len(v) - len(problem.fixed)
     else:
         flat = flat_problem(problem)
@@ -242,18 +347,23 @@ def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, pr
         info["periodic"] = (
             f"cut-open {method}, re-triangulated on the cylinder; seam search kept {moves} moves"
         )
-        evaluations = res.evaluations
+        ev = evaluate_periodic(problem.surface, v)
         return Result(
-            v,
-            periodic_triangles(problem.surface, v),
-            np.nan,
-            history=res.history,
-            evaluations=evaluations,
-            info=info,
+            v, ev.triangles, ev.sse, history=res.history, evaluations=res.evaluations, info=info
         )
-    return Result(
-        v, periodic_triangles(problem.surface, v), np.nan, evaluations=evaluations, info=info
-    )
+    # The SSE measured now (a refinement after the method reports it as the method's).
+    ev = evaluate_periodic(problem.surface, v)
+    return Result(v, ev.triangles, ev.sse, evaluations=evaluations, info=info)
+
+
+def periodic_model(surface: GridSurface):
+    """The cylinder's pieces of :func:`surfopt.optimize.refine.fit_model`: the starting mesh of
+    a vertex set (its periodic Delaunay triangulation) and the flip state
+    (:class:`surfopt.engine.periodic.ddt.PeriodicDdt`); the least-squares heights come from
+    :func:`surfopt.optimize.lsq.lsq_heights`, which counts the cylinder's points once."""
+    from ..engine.periodic.ddt import PeriodicDdt
+
+    return (lambda v: periodic_triangles(surface, v)), PeriodicDdt
 
 
 def _seam_budget(termination):
