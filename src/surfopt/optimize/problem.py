@@ -51,7 +51,7 @@ class Problem:
         if why:
             raise ParameterError(f"surface: {why}")
         if self.fixed is None:
-            if s.periodic:  # the cylinder's hull, with a boundary vertex every quarter turn
+            if s.periodic:  # the cylinder's hull, with a boundary vertex every third of a turn
                 from ..engine.periodic import periodic_fixed_points
 
                 self.fixed = periodic_fixed_points(s.valid)
