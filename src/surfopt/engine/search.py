@@ -10,7 +10,7 @@ import numpy as np
 from numba import njit
 
 from .ops import _flush, move_vertex
-from .state import HEAP_N, NV
+from .state import HEAP_N, NT, NV
 from .topology import _insert_as, _locate, _move_geom, _remove_geom, star_of
 
 
@@ -175,7 +175,6 @@ def relocate_queue(s, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, log, logn
     return _relocate_q(s, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, log, logn)
 
 
-@njit(cache=True, _nrt=False)
 def ils_batch(
     s, kick_v, kick_dr, kick_dc, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, kv, log, logn
 ):
@@ -189,8 +188,114 @@ def ils_batch(
     canonical TIN restores the mesh exactly. ``log`` (m, 3) i8 (with ``logn`` (1,) i8) bounds
     the moves per iteration; ``kv`` (k,) i8 is scratch. Stops after ``max_trials`` trial moves.
 
+    A Python entry point to :func:`ils_mixed` without exchange kicks.
+
     Returns (iterations, improved, trials, delta).
     """
+    xv = np.zeros((kick_v.shape[0], 0), np.int64)  # no exchange kicks
+    return ils_mixed(
+        s, kick_v, kick_dr, kick_dc, xv, np.zeros(0), dr, dc, tol_rel, max_trials,
+        queue, inq, qh, nb, kv, log, logn, np.zeros((0, 3)),
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False)
+def ils_mixed(
+    s, kick_v, kick_dr, kick_dc, xv, xu, dr, dc, tol_rel, max_trials,
+    queue, inq, qh, nb, kv, log, logn, kstat,
+):  # fmt: skip
+    """:func:`ils_batch` whose iterations may also be *exchange* kicks.
+
+    Iteration b with ``xv[b, 0] >= 0`` (``xv`` (B, m) i8, ``xu`` (B,) f8) is an exchange: of the
+    candidates ``xv[b]`` (vertex ids; negative entries skipped) the one whose removal costs
+    least (:func:`removal_cost`, one trial each) jumps to the worst point of a triangle drawn
+    with probability proportional to its SSE (``xu[b]`` in [0, 1) picks it), then the queue
+    relocation repairs both neighbourhoods; kept only if the total dropped, otherwise undone
+    exactly, as a local kick. This moves vertex density across the surface, which kicks of a
+    few cells cannot. Other iterations are :func:`ils_batch`'s local kicks. ``kstat`` (2, 3)
+    f8 accumulates, for local kicks (row 0) and exchanges (row 1): iterations, trials and the
+    SSE gained (kept drops, positive).
+
+    Returns (iterations, improved, trials, delta).
+    """
+    return _ils(
+        s, kick_v, kick_dr, kick_dc, xv, xu, dr, dc, tol_rel, max_trials,
+        queue, inq, qh, nb, kv, log, logn, kstat,
+    )  # fmt: skip
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _open_tri(s, t):
+    """Whether triangle t is live and has a corner that may move."""
+    e = 3 * t
+    a = s.tv[e]
+    if a < 0:
+        return False
+    return not (s.vfix[a] and s.vfix[s.tv[e + 1]] and s.vfix[s.tv[e + 2]])
+
+
+@njit(cache=True, _nrt=False)
+def _pick_triangle(s, u):
+    """A live triangle with a movable corner, drawn with probability proportional to its SSE
+    (u in [0, 1)); -1 if every such triangle is exact. (A region worker's copy has every
+    vertex outside its region fixed, so its exchanges stay in and around its region.)"""
+    tot = 0.0
+    for t in range(s.cnt[NT]):
+        if _open_tri(s, t):
+            tot += s.t_sse[t]
+    if not tot > 0:
+        return -1
+    x = u * tot
+    last = -1
+    for t in range(s.cnt[NT]):
+        if s.t_sse[t] > 0 and _open_tri(s, t):
+            last = t
+            x -= s.t_sse[t]
+            if x < 0:
+                return t
+    return last
+
+
+@njit(cache=True, _nrt=False)
+def _exchange_kick(s, xv, xu, b, queue, inq, qh, nb, log, logn):
+    """The exchange kick of :func:`ils_mixed` iteration b. Returns the trials it spent."""
+    trials = 0
+    bv = -1
+    bcost = np.inf
+    for j in range(xv.shape[1]):
+        v = xv[b, j]
+        if v < 0 or v >= s.cnt[NV] or s.vfix[v]:
+            continue
+        trials += 1
+        cost = removal_cost(s, v)
+        if cost < bcost:
+            bcost = cost
+            bv = v
+    if bv < 0:
+        return trials
+    t = _pick_triangle(s, xu[b])
+    if t < 0:
+        return trials
+    r = s.cand_r[t]
+    c = s.cand_c[t]
+    if not _free_cell(s, r, c):
+        return trials
+    r0 = s.vr[bv]
+    c0 = s.vc[bv]
+    m = _neighbours(s, bv, nb)
+    if _move_geom(s, bv, r, c) < 0:
+        return trials
+    _flush(s)
+    trials += 1
+    _kept(s, bv, r0, c0, m, nb, queue, inq, qh, log, logn)
+    return trials
+
+
+@njit(cache=True, _nrt=False)
+def _ils(
+    s, kick_v, kick_dr, kick_dc, xv, xu, dr, dc, tol_rel, max_trials,
+    queue, inq, qh, nb, kv, log, logn, kstat,
+):  # fmt: skip
     trials = 0
     improved = 0
     total = 0.0
@@ -200,32 +305,37 @@ def ils_batch(
         if trials >= max_trials:
             break
         it += 1
-        v0 = kick_v[b]
-        if v0 >= s.cnt[NV] or s.vfix[v0]:
-            continue
         e0 = s.tot[0]
+        t_start = trials
         logn[0] = 0
-        m = _neighbours(s, v0, nb)
-        # The kicked vertices: v0 then its neighbours (copied out of nb before it is reused).
-        nk = min(kk, m + 1)
-        for j in range(nk):
-            kv[j] = v0 if j == 0 else nb[j - 1]
-        for j in range(nk):
-            v = kv[j]
-            if s.vfix[v]:
+        ex = xv.shape[1] > 0 and xv[b, 0] >= 0
+        if ex:
+            trials += _exchange_kick(s, xv, xu, b, queue, inq, qh, nb, log, logn)
+        else:
+            v0 = kick_v[b]
+            if v0 >= s.cnt[NV] or s.vfix[v0]:
                 continue
-            r0 = s.vr[v]
-            c0 = s.vc[v]
-            r = r0 + kick_dr[b, j]
-            c = c0 + kick_dc[b, j]
-            if not _free_cell(s, r, c):
-                continue
-            mm = _neighbours(s, v, nb)
-            if _move_geom(s, v, r, c) < 0:
-                continue
-            _flush(s)
-            trials += 1
-            _kept(s, v, r0, c0, mm, nb, queue, inq, qh, log, logn)
+            m = _neighbours(s, v0, nb)
+            # The kicked vertices: v0 then its neighbours (copied out of nb before it is reused).
+            nk = min(kk, m + 1)
+            for j in range(nk):
+                kv[j] = v0 if j == 0 else nb[j - 1]
+            for j in range(nk):
+                v = kv[j]
+                if s.vfix[v]:
+                    continue
+                r0 = s.vr[v]
+                c0 = s.vc[v]
+                r = r0 + kick_dr[b, j]
+                c = c0 + kick_dc[b, j]
+                if not _free_cell(s, r, c):
+                    continue
+                mm = _neighbours(s, v, nb)
+                if _move_geom(s, v, r, c) < 0:
+                    continue
+                _flush(s)
+                trials += 1
+                _kept(s, v, r0, c0, mm, nb, queue, inq, qh, log, logn)
         tr, _, _ = _relocate_q(
             s, dr, dc, tol_rel, max_trials - trials, queue, inq, qh, nb, log, logn
         )
@@ -235,13 +345,20 @@ def ils_batch(
             qh[0] = (qh[0] + 1) % queue.shape[0]
             qh[1] -= 1
         d = s.tot[0] - e0
-        if d < -tol_rel * abs(e0):
+        kept = d < -tol_rel * abs(e0)
+        if kept:
             improved += 1
             total += d
         else:
             for i in range(logn[0] - 1, -1, -1):
                 _move_geom(s, log[i, 0], log[i, 1], log[i, 2])
             _flush(s)
+        if kstat.shape[0] > 0:
+            row = 1 if ex else 0
+            kstat[row, 0] += 1
+            kstat[row, 1] += trials - t_start
+            if kept:
+                kstat[row, 2] -= d
     return it, improved, trials, total
 
 

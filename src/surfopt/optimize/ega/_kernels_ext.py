@@ -11,14 +11,16 @@ from __future__ import annotations
 
 from numba import njit
 
-from ... import engine as _tin
+from ...engine import search as _search
 
 
 @njit(cache=True, nogil=True, _nrt=False)
-def ils_batch(
-    s, kick_v, kick_dr, kick_dc, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, kv, log, logn
-):
-    """:func:`surfopt.engine.search.ils_batch` without the GIL."""
-    return _tin.ils_batch(
-        s, kick_v, kick_dr, kick_dc, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, kv, log, logn
-    )
+def ils_mixed(
+    s, kick_v, kick_dr, kick_dc, xv, xu, dr, dc, tol_rel, max_trials,
+    queue, inq, qh, nb, kv, log, logn, kstat,
+):  # fmt: skip
+    """:func:`surfopt.engine.search.ils_mixed` without the GIL."""
+    return _search.ils_mixed(
+        s, kick_v, kick_dr, kick_dc, xv, xu, dr, dc, tol_rel, max_trials,
+        queue, inq, qh, nb, kv, log, logn, kstat,
+    )  # fmt: skip

@@ -97,7 +97,7 @@ class Practical(LocalSearch):
         Threads for the iterated local search (:mod:`surfopt.optimize.ega.regions`).
     """
 
-    def __init__(self, problem, rng, budget, population=1, radius=2, crossover=True, block=2,
+    def __init__(self, problem, rng, budget, population=1, radius=1, crossover=True, block=2,
                  chunk=20000, workers=1):  # fmt: skip
         super().__init__(rng, budget, radius, chunk, workers)
         self.problem = problem

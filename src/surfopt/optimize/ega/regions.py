@@ -153,14 +153,10 @@ class RegionSearch:
         """One round of ILS, ``target`` trial moves per worker, on ``ind`` (in place; never
         worse). Returns (iterations, improved, trials), summed over the workers."""
         S = self.search
-        rng = S.rng
-        k_, R, B = S.kick_size, S.kick_radius, S.ils_batch
+        B = S.ils_batch
         jobs = self._split(ind)
-        kicks = [
-            (rng.choice(mine, size=B), rng.integers(-R, R + 1, size=(B, k_)),
-             rng.integers(-R, R + 1, size=(B, k_))) if len(mine) else None
-            for _, mine in jobs
-        ]  # fmt: skip
+        kicks = [S.kicks(mine, B) if len(mine) else None for _, mine in jobs]
+        kstats = np.zeros((self.workers, 2, 3))
         limit = max(min(4 * target, S.budget.left_evaluations() // self.workers), 1)
         if target < SLICE_CAP:
             limit = min(limit, target)
@@ -169,16 +165,17 @@ class RegionSearch:
             w, _ = jobs[k]
             if kicks[k] is None:
                 return 0, 0, 0, 0.0
-            kv, kr, kc = kicks[k]
+            kv, kr, kc, xv, xu = kicks[k]
             q = w.queue
             q.inq[:] = 0
             q.qh[:] = 0
-            return ext.ils_batch(
-                w.tin.state, kv, kr, kc, S.near[0], S.near[1], TOL_REL, limit, q.queue, q.inq,
-                q.qh, q.nb, q.kv, q.log, q.logn,
+            return ext.ils_mixed(
+                w.tin.state, kv, kr, kc, xv, xu, S.near[0], S.near[1], TOL_REL, limit, q.queue, q.inq,
+                q.qh, q.nb, q.kv, q.log, q.logn, kstats[k],
             )  # fmt: skip
 
         out = self._run(ind, jobs, work)
+        S._adapt(kstats.sum(axis=0))
         it = sum(int(o[0]) for o in out)
         imp = sum(int(o[1]) for o in out)
         tr = sum(int(o[2]) for o in out)

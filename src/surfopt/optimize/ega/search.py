@@ -13,6 +13,7 @@ import time
 import numpy as np
 
 from ... import engine as _tin
+from ...engine import search as _search
 from .individual import NO_LOG, TOL_REL, Individual, offsets
 from .regions import RegionSearch
 
@@ -21,6 +22,10 @@ from .regions import RegionSearch
 #: adapts to the trials an iteration took, never to the clock, so a run bounded by
 #: evaluations is a function of its seed.
 SLICE_TRIALS = 12_000
+#: Each kick type of the ILS keeps at least this share of the iterations.
+SHARE_MIN = 0.05
+#: Weight of the past in the kick statistics, per slice.
+STAT_DECAY = 0.9
 
 
 class LocalSearch:
@@ -36,7 +41,7 @@ class LocalSearch:
         Trial moves per kernel call (the granularity of budget checks).
     """
 
-    def __init__(self, rng, budget, radius=2, chunk=20000, workers=1):
+    def __init__(self, rng, budget, radius=1, chunk=20000, workers=1):
         self.rng = rng
         self.budget = budget
         self.radius = radius
@@ -44,6 +49,10 @@ class LocalSearch:
         self.near = offsets(1)
         self.far = offsets(radius) if radius > 1 else None
         self.kick_size, self.kick_radius, self.ils_batch = 3, 3, 64
+        self.exchange_share, self.exchange_candidates = 0.8, 32
+        self.adaptive = True
+        self.kstat = np.zeros((2, 3))  # decayed [iterations, trials, gain] of local / exchange
+        self.ils_tol = TOL_REL
         self.stats = {"relocated": 0, "exchanged": 0, "oax": 0, "oax_children_kept": 0,
                       "ils_iterations": 0, "ils_improved": 0}  # fmt: skip
         self.regions = RegionSearch(self, workers) if workers > 1 else None
@@ -139,6 +148,36 @@ class LocalSearch:
             return trials
         return int(max(min(trials, 0.8 * left * rate), 200))
 
+    def kicks(self, movable, B):
+        """The random part of ``B`` ILS iterations on vertices ``movable``: (kick_v, kick_dr,
+        kick_dc, xv, xu) of :func:`surfopt.engine.search.ils_mixed`."""
+        rng = self.rng
+        k, R, m = self.kick_size, self.kick_radius, self.exchange_candidates
+        kick_v = rng.choice(movable, size=B)
+        kick_dr = rng.integers(-R, R + 1, size=(B, k))
+        kick_dc = rng.integers(-R, R + 1, size=(B, k))
+        xv = np.full((B, m), -1, np.int64)
+        xu = rng.random(B)
+        ex = rng.random(B) < self.exchange_share
+        xv[ex] = rng.choice(movable, size=(int(ex.sum()), m))
+        return kick_v, kick_dr, kick_dc, xv, xu
+
+    def _adapt(self, kstat) -> None:
+        """Fold one slice's kick statistics in and re-choose the exchange share: the shares of
+        the two kicks go as the square of their SSE gain per trial (decayed sums; a count,
+        not a time), each kept within [SHARE_MIN, 1 - SHARE_MIN] so that both stay measured."""
+        self.kstat *= STAT_DECAY
+        self.kstat += kstat
+        if not self.adaptive:
+            return
+        t = self.kstat[:, 1]
+        if t.min() <= 0:
+            return
+        rate = self.kstat[:, 2] / t
+        w = rate**2
+        if w.sum() > 0:
+            self.exchange_share = float(np.clip(w[1] / w.sum(), SHARE_MIN, 1 - SHARE_MIN))
+
     def ils(self, ind: Individual) -> Individual:
         """A slice of iterated local search on a converged individual: kick a vertex and two
         of its neighbours up to 3 cells, repair by queue relocation, keep only if better
@@ -170,21 +209,20 @@ class LocalSearch:
             return ind
         q = ind.queue
         st = ind.tin.state
-        k, R = self.kick_size, self.kick_radius
         B = self.ils_batch
-        kick_v = self.rng.choice(ind.movable, size=B)
-        kick_dr = self.rng.integers(-R, R + 1, size=(B, k))
-        kick_dc = self.rng.integers(-R, R + 1, size=(B, k))
+        kick_v, kick_dr, kick_dc, xv, xu = self.kicks(ind.movable, B)
+        kstat = np.zeros((2, 3))
         q.inq[:] = 0
         q.qh[:] = 0
         target = self._slice_target()
         left = min(4 * target if target >= SLICE_TRIALS else target, self.budget.left_evaluations())
         t0 = time.perf_counter()
-        it, imp, tr, _ = _tin.ils_batch(
-            st, kick_v, kick_dr, kick_dc, self.near[0], self.near[1], TOL_REL, left,
-            q.queue, q.inq, q.qh, q.nb, q.kv, q.log, q.logn,
+        it, imp, tr, _ = _search.ils_mixed(
+            st, kick_v, kick_dr, kick_dc, xv, xu, self.near[0], self.near[1], self.ils_tol, left,
+            q.queue, q.inq, q.qh, q.nb, q.kv, q.log, q.logn, kstat,
         )  # fmt: skip
         self._rate(tr, time.perf_counter() - t0)
+        self._adapt(kstat)
         if it == B and tr > 0:
             self.ils_batch = int(np.clip(B * target / tr, 16, 1 << 16))
         self.budget.spend(tr)

@@ -87,7 +87,7 @@ def solve(
     termination,
     progress=None,
     population=1,
-    radius=2,
+    radius=1,
     crossover=True,
     block=2,
     default_time_limit=DEFAULT_TIME_CAP,
@@ -98,7 +98,7 @@ def solve(
     """The default ``ega`` (``preset="practical"``); see :mod:`surfopt.optimize.ega.practical`.
 
     Options: ``population`` (1, per worker; >= 2 turns the OAX generations on: measured
-    slower to quality, see the module docstring), ``radius`` (2), ``crossover`` (True),
+    slower to quality, see the module docstring), ``radius`` (1), ``crossover`` (True),
     ``block`` (2); when ``termination`` has no budget, the run stops when stalled
     (``stall_rtol``, 1e-3; ``stall_window``, 2000 evaluations per vertex) or after
     ``default_time_limit`` seconds (5); ``workers`` (default: the cores this process may
