@@ -134,6 +134,7 @@ class RegionSearch:
         st = ind.tin.state
         base = jobs[0][0]
         bs = base.tin.state
+        bs.vfix[:] = st.vfix  # the other stripes' vertices may move again (or none would land)
         for k in range(1, K):
             w, mine = jobs[k]
             ws = w.tin.state
