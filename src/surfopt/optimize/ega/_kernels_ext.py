@@ -24,3 +24,9 @@ def ils_mixed(
         s, kick_v, kick_dr, kick_dc, xv, xu, dr, dc, tol_rel, max_trials,
         queue, inq, qh, nb, kv, log, logn, kstat,
     )  # fmt: skip
+
+
+@njit(cache=True, nogil=True, _nrt=False)
+def relocate_queue(s, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, log, logn):
+    """:func:`surfopt.engine.search.relocate_queue` without the GIL."""
+    return _search.relocate_queue(s, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, log, logn)

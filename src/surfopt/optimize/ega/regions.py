@@ -23,12 +23,13 @@ both); every worker's trials are charged to the one budget.
 from __future__ import annotations
 
 import threading
+import time
 
 import numpy as np
 
 from ... import engine as _tin
 from . import _kernels_ext as ext
-from .individual import TOL_REL, Individual
+from .individual import NO_LOG, TOL_REL, Individual
 
 #: A slice target below this is the last one before a time limit: no 4x slack then.
 SLICE_CAP = 12_000  # search.SLICE_TRIALS (not imported: search imports this module)
@@ -104,6 +105,7 @@ class RegionSearch:
         part = stripes(
             np.c_[st.vr[mov], st.vc[mov]], self.workers, axis, float(self.search.rng.random())
         )
+        self._last_split = (mov, part)
         jobs = []
         for k in range(self.workers):
             tin = ind.tin.copy()
@@ -111,8 +113,8 @@ class RegionSearch:
             jobs.append((Individual(tin, ind.origin), mov[part == k]))
         return jobs
 
-    def _run(self, ind: Individual, jobs, work) -> list:
-        """``work(k)`` in ``K`` threads, then merge every stripe's moves into ``ind``."""
+    def _threads(self, work) -> list:
+        """``work(k)`` for k in 0 .. K-1, in K threads (k = 0 in this one); their results."""
         K = self.workers
         out = [None] * K
         errors = []
@@ -131,11 +133,16 @@ class RegionSearch:
             t.join()
         if errors:
             raise errors[0]
+        return out
+
+    def _merge(self, ind: Individual, jobs) -> None:
+        """Merge every stripe's moves into worker 0's copy; ``ind`` becomes the best of the
+        merged mesh and the workers' own meshes if that is better than ``ind``."""
         st = ind.tin.state
         base = jobs[0][0]
         bs = base.tin.state
         bs.vfix[:] = st.vfix  # the other stripes' vertices may move again (or none would land)
-        for k in range(1, K):
+        for k in range(1, self.workers):
             w, mine = jobs[k]
             ws = w.tin.state
             moved = mine[(ws.vr[mine] != st.vr[mine]) | (ws.vc[mine] != st.vc[mine])]
@@ -148,7 +155,72 @@ class RegionSearch:
         best = min(cands, key=lambda c: (c[0], c[1]))[2]
         if best.sse < ind.sse:
             _adopt(ind, best)
+
+    def _run(self, ind: Individual, jobs, work) -> list:
+        """``work(k)`` in ``K`` threads, then merge every stripe's moves into ``ind``."""
+        out = self._threads(work)
+        self._merge(ind, jobs)
         return out
+
+    def relocate(self, ind: Individual, offs) -> tuple[int, int]:
+        """Queue relocation (offsets ``offs``) of every stripe in its own thread until each
+        queue is empty or the budget ends, then the merge (in place; never worse).
+
+        Returns (kept, trials), summed over the workers. The vertices near the stripes'
+        borders were relocated against a fixed other side: :meth:`border` lists them for a
+        serial pass.
+        """
+        S = self.search
+        K = self.workers
+        jobs = self._split(ind)
+        for w, mine in jobs:
+            q = w.queue
+            q.inq[:] = 0
+            order = S.rng.permutation(mine)
+            q.queue[: len(order)] = order
+            q.inq[order] = 1
+            q.qh[:] = (0, len(order))
+        kept = trials = 0
+        while not S.budget.done() and any(w.queue.qh[1] > 0 for w, _ in jobs):
+            left = min(S._slice_target(S.chunk * K), S.budget.left_evaluations()) // K
+            left = max(left, 1)
+
+            def work(k, left=left):
+                w, _ = jobs[k]
+                q = w.queue
+                if q.qh[1] == 0:
+                    return 0, 0, 0.0
+                return ext.relocate_queue(
+                    w.tin.state, offs[0], offs[1], TOL_REL, left, q.queue, q.inq, q.qh, q.nb,
+                    NO_LOG, q.logn,
+                )  # fmt: skip
+
+            t0 = time.perf_counter()
+            out = self._threads(work)
+            tr = sum(int(o[0]) for o in out)
+            S._rate(tr, time.perf_counter() - t0)
+            S.budget.spend(tr)
+            trials += tr
+            kept += sum(int(o[1]) for o in out)
+        self._merge(ind, jobs)
+        return kept, trials
+
+    def border(self, ind: Individual) -> np.ndarray:
+        """Movable vertices of ``ind`` joined by an edge to a vertex of another stripe of the
+        last split."""
+        mov, part = self._last_split
+        st = ind.tin.state
+        lab = np.full(len(st.vr), -1, np.int64)
+        lab[mov] = part
+        nt = int(st.cnt[_tin.NT])
+        tv = st.tv[: 3 * nt].reshape(-1, 3)
+        tv = tv[tv[:, 0] >= 0]
+        L = lab[tv]
+        cross = np.zeros(len(tv), bool)
+        for a, b in ((0, 1), (1, 2), (2, 0)):
+            cross |= (L[:, a] >= 0) & (L[:, b] >= 0) & (L[:, a] != L[:, b])
+        out = np.unique(tv[cross])
+        return out[lab[out] >= 0]
 
     def slice(self, ind: Individual, target: int) -> tuple[int, int, int]:
         """One round of ILS, ``target`` trial moves per worker, on ``ind`` (in place; never

@@ -51,6 +51,7 @@ class LocalSearch:
         self.kick_size, self.kick_radius, self.ils_batch = 3, 3, 64
         self.exchange_share, self.exchange_candidates = 0.8, 32
         self.adaptive = True
+        self.parallel_relocation = True
         self.kstat = np.zeros((2, 3))  # decayed [iterations, trials, gain] of local / exchange
         self.ils_tol = TOL_REL
         self.stats = {"relocated": 0, "exchanged": 0, "oax": 0, "oax_children_kept": 0,
@@ -64,17 +65,24 @@ class LocalSearch:
         """Relocation until no vertex in the work queue improves (every movable vertex is
         queued at the start, in random order). Returns the moves kept.
 
-        Serial even with several workers: stripes relocated to convergence in threads and
-        merged reached a worse SSE in the same time on Jacksboro and the motorcycle map (the
-        stripes' boundary moves conflict), so only the ILS is region-parallel."""
+        With several workers (and enough vertices) the stripes of
+        :mod:`~surfopt.optimize.ega.regions` are relocated in threads first, then the vertices
+        along the stripes' borders (relocated against a fixed other side) start the serial
+        queue here."""
+        kept = 0
+        order = ind.movable
+        K = 0 if self.regions is None else self.regions.workers
+        if K and self.parallel_relocation and len(ind.movable) >= 64 * K:
+            kept, _ = self.regions.relocate(ind, offs)
+            self._note(ind.sse)
+            order = self.regions.border(ind)
         st = ind.tin.state
         q = ind.queue
         q.inq[:] = 0
-        order = self.rng.permutation(ind.movable)
+        order = self.rng.permutation(order)
         q.queue[: len(order)] = order
         q.inq[order] = 1
         q.qh[:] = (0, len(order))
-        kept = 0
         while q.qh[1] > 0 and not self.budget.done():
             left = min(self.chunk, self._slice_target(self.chunk), self.budget.left_evaluations())
             t0 = time.perf_counter()
@@ -157,7 +165,7 @@ class LocalSearch:
         kick_dr = rng.integers(-R, R + 1, size=(B, k))
         kick_dc = rng.integers(-R, R + 1, size=(B, k))
         xv = np.full((B, m), -1, np.int64)
-        xu = rng.random(B)
+        xu = rng.random((B, 2))
         ex = rng.random(B) < self.exchange_share
         xv[ex] = rng.choice(movable, size=(int(ex.sum()), m))
         return kick_v, kick_dr, kick_dc, xv, xu
