@@ -8,14 +8,17 @@ Surfaces: Jacksboro DEM, the motorcycle disparity map and skimage's moon (512^2)
 (``data_gen/synthetic_terrain.py``, 384^2, n = 1 %). For each, with the same seeds:
 
 * **baseline**: the old default, ``population=2, workers=1`` with ``time_limit = --long``
-  (20 s, what main's default ran);
+  (20 s, what main's default ran before issue 12), with that default's search: ``radius=2``
+  (a radius-2 relocation pass) and ``exchange_kicks=False`` (local ILS kicks only);
 * **default**: ``surfopt.optimize(s, n)`` with no budget: its wall time (warm-up included)
   and SSE;
 * **1 worker** at 5 s and **2 workers** at 2 s (``workers=1`` / ``workers=2``,
   ``time_limit``).
 
 It prints default / baseline (target <= 1.02, wall time <= 5 s median) and
-2-workers-2-s / 1-worker-5-s (target <= 1, median over surfaces). ``--simulate`` replays the
+2-workers-2-s / 1-worker-5-s (target <= 1, median over surfaces), and the default's SSE over
+the old default's 20-s figures quoted in issue 12 (:data:`ISSUE12`, constants) where the
+surface and n are the issue's. ``--simulate`` replays the
 baseline's and the default's histories under other stall rules. The machine may be shared:
 the load average is printed; quote ratios.
 """
@@ -35,6 +38,9 @@ from surfopt.grid import GridSurface
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 from data_gen.synthetic_terrain import fbm  # noqa: E402
 
+#: The old default's SSE at 20 s, quoted from issue 12 (constants, not measured here).
+ISSUE12 = {("jacksboro", 1386): 4.55e7, ("motorcycle", 3705): 5.39e4, ("moon", 2621): 1.92e6}
+
 
 def surfaces():
     import skimage
@@ -42,6 +48,8 @@ def surfaces():
     from inputs import real_surfaces
 
     out = real_surfaces()
+    moto = [s for name, s, _ in out if name == "motorcycle"][0]
+    out.append(("motorcycle", moto, 3705))  # issue 12's n: 1 % of all 500 x 741 points
     s = GridSurface.from_array(skimage.data.moon().astype(np.float64))
     out.append(("moon", s, s.n_valid // 100))
     s = GridSurface.from_array(fbm())
@@ -78,7 +86,10 @@ def main():
             continue
         secs, ratios, stops, par, runs = [], [], [], [], []
         for seed in range(args.repeats):
-            base = surfopt.optimize(s, n, seed=seed, time_limit=args.long, population=2, workers=1)
+            base = surfopt.optimize(
+                s, n, seed=seed, time_limit=args.long, population=2, workers=1, radius=2,
+                exchange_kicks=False,
+            )  # fmt: skip
             t0 = time.perf_counter()
             d = surfopt.optimize(s, n, seed=seed)
             secs.append(time.perf_counter() - t0)
@@ -95,6 +106,10 @@ def main():
                 f"{one.sse:.5g}, 2 workers 2 s {two.sse:.5g} ({par[-1]:.4f})",
                 flush=True,
             )
+        q12 = ISSUE12.get((name, n))
+        if q12 is not None:
+            print(f"  {name} n {n}: default / issue 12's old 20-s figure {q12:.3g}: "
+                  f"{np.median([d.sse for d, _ in runs]) / q12:.4f}")  # fmt: skip
         rows.append(
             (name, n, np.median(secs), np.median(ratios), max(ratios), np.median(par), stops)
         )

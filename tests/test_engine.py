@@ -698,3 +698,56 @@ def test_the_evaluator_on_the_full_grid_hull_and_bad_input():
     holes = GridSurface.from_array(np.where(np.eye(6, dtype=bool), np.nan, 1.0))
     with pytest.raises(ParameterError, match="no-data"):
         engine_evaluation(holes, [[0, 0], [0, 4], [4, 1]])
+
+
+def test_ils_mixed_exchange_kicks_never_worsen_undo_exactly_and_count_per_kind():
+    from surfopt.engine.search import ils_mixed, removal_cost
+
+    x = np.linspace(-2.5, 2.5, 30)
+    X, Y = np.meshgrid(x, x)
+    s = GridSurface.from_array(-0.5 * X * np.exp(-(X**2 + Y**2)))
+    rng = np.random.default_rng(41)
+    tin = Tin(s, hull_points(s.valid), capacity=60, canonical=True)
+    for _ in range(56):
+        tin.insert(*random_free_cell(rng, tin))
+    st = tin.state
+    cap = len(st.vr)
+    queue, inq, qh = np.zeros(cap, np.int64), np.zeros(cap, np.uint8), np.zeros(2, np.int64)
+    nb, kv, logn = np.zeros(cap, np.int64), np.zeros(8, np.int64), np.zeros(1, np.int64)
+    log = np.zeros((512, 3), np.int64)
+    dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
+    dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
+    movable = np.flatnonzero(~tin.is_fixed())
+    kinds = set()
+    for step in range(12):
+        before, tris, rc = tin.sse(), tri_set(tin), tin.vertices_rc()
+        exchange = step % 3 != 2
+        xv = rng.choice(movable, size=(1, 4)) if exchange else np.full((1, 4), -1)
+        xu = rng.random((1, 2))
+        # The kick's vertex must be the cheapest removal among the candidates (checked on a
+        # copy: removal_cost puts the vertex back, the mesh stays the same).
+        probe = tin.copy()
+        costs = [removal_cost(probe.state, v) for v in xv[0]] if exchange else []
+        assert tri_set(probe) == tris
+        kstat = np.zeros((2, 3))
+        it, imp, tr, d = ils_mixed(
+            st, rng.choice(movable, size=1), rng.integers(-3, 4, size=(1, 3)),
+            rng.integers(-3, 4, size=(1, 3)), xv, xu, dr, dc, 1e-12, 1 << 40, queue, inq, qh,
+            nb, kv, log, logn, kstat,
+        )  # fmt: skip
+        assert it == 1 and qh[1] == 0 and not inq.any()
+        row = 1 if exchange else 0
+        assert kstat[row, 0] == 1 and kstat[1 - row].sum() == 0 and kstat[row, 1] == tr
+        if exchange:
+            assert tr >= len(costs)  # every candidate's removal was measured
+            kinds.add("exchange")
+        if imp:
+            assert tin.sse() < before and tin.sse() == pytest.approx(before + d, rel=1e-9)
+            assert kstat[row, 2] == pytest.approx(-d)
+        else:  # undone exactly: the same triangles, points and total
+            assert tri_set(tin) == tris and tin.sse() == pytest.approx(before, rel=1e-12)
+            assert (tin.vertices_rc() == rc).all() and kstat[row, 2] == 0
+    assert "exchange" in kinds
+    check_invariants(tin)
+    assert_regular(tin.vertices_rc(), tin.triangles())
+    assert tin.sse() == pytest.approx(evaluate(s, tin.vertices_rc()).sse, rel=1e-9)

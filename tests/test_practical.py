@@ -9,6 +9,7 @@ import pytest
 import surfopt
 from conftest import random_surface
 from naive import assert_delaunay, assert_regular
+from surfopt import engine as _tin
 from surfopt.engine import Tin
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
@@ -232,3 +233,44 @@ def test_same_seed_same_workers_same_mesh():
     for r in runs:
         assert r.info["ils_iterations"] > 0 and r.sse < r.info["greedy_sse"]
     assert c.vertices_rc.tolist() != a.vertices_rc.tolist()  # a different split, another mesh
+
+
+def test_region_slice_merges_the_moves_of_every_stripe():
+    """Regression: worker 0's copy still had the other stripes' vertices fixed when their
+    moves were merged into it, so none landed and K workers did one stripe's work."""
+    s = smooth_surface(11, 60, 64)
+    p = Problem(s, 300)
+    opt = Practical(p, np.random.default_rng(5), Termination(max_evaluations=10**8), workers=2)
+    ind = opt.seeds()[0]
+    opt.local_search(ind, max_rounds=1)  # stripes relocated in threads, then the border
+    start = ind.tin.vertices_rc().copy()
+    before = ind.sse
+    mov = ind.movable
+    opt.regions.slice(ind, 4000)
+    _, part = opt.regions._last_split
+    now = ind.tin.state
+    moved = (now.vr[mov] != start[mov, 0]) | (now.vc[mov] != start[mov, 1])
+    assert ind.sse < before
+    assert len(set(part[moved].tolist())) == 2  # moves of both stripes are in the mesh
+    assert ind.sse == pytest.approx(surfopt.sse(s, ind.tin.vertices_rc()), rel=1e-9)
+
+
+def test_parallel_relocation_is_deterministic_and_a_local_optimum():
+    s = smooth_surface(12, 60, 64)
+    runs = []
+    for _ in range(2):
+        p = Problem(s, 300)
+        opt = Practical(p, np.random.default_rng(8), Termination(max_evaluations=10**8), workers=2)
+        ind = opt.seeds()[0]
+        greedy = ind.sse
+        opt._relocate(ind, opt.near)
+        runs.append((ind.tin.vertices_rc().tolist(), ind.sse))
+        assert ind.sse < greedy
+        # The serial border pass ends the phase near a local optimum of the 8-neighbour moves
+        # (the queue re-tries only a moved vertex's neighbours, so serial relocation too
+        # leaves one or two; without the border pass 60 of the 300 vertices could still move).
+        tr, acc, _ = _tin.relocate_pass(
+            ind.tin.state, ind.movable, opt.near[0], opt.near[1], 1e-12, 1, 1 << 40
+        )
+        assert tr > 0 and acc <= len(ind.movable) // 50
+    assert runs[0] == runs[1]

@@ -135,9 +135,10 @@ class RegionSearch:
             raise errors[0]
         return out
 
-    def _merge(self, ind: Individual, jobs) -> None:
+    def _merge(self, ind: Individual, jobs, merged_only: bool = False) -> None:
         """Merge every stripe's moves into worker 0's copy; ``ind`` becomes the best of the
-        merged mesh and the workers' own meshes if that is better than ``ind``."""
+        merged mesh and the workers' own meshes (only the merged one with ``merged_only``) if
+        that is better than ``ind``."""
         st = ind.tin.state
         base = jobs[0][0]
         bs = base.tin.state
@@ -150,8 +151,9 @@ class RegionSearch:
         cands = []
         for k, (w, _) in enumerate(jobs):
             w.tin.state.vfix[:] = st.vfix
-            w.refresh()
-            cands.append((w.sse, k, w))
+            if k == 0 or not merged_only:
+                w.refresh()
+                cands.append((w.sse, k, w))
         best = min(cands, key=lambda c: (c[0], c[1]))[2]
         if best.sse < ind.sse:
             _adopt(ind, best)
@@ -202,7 +204,8 @@ class RegionSearch:
             S.budget.spend(tr)
             trials += tr
             kept += sum(int(o[1]) for o in out)
-        self._merge(ind, jobs)
+        # Only the merged mesh has every stripe relocated (a worker's own copy has just one).
+        self._merge(ind, jobs, merged_only=True)
         return kept, trials
 
     def border(self, ind: Individual) -> np.ndarray:

@@ -94,6 +94,7 @@ def solve(
     stall_rtol=STALL_RTOL,
     stall_window=STALL_PER_VERTEX,
     workers=None,
+    exchange_kicks=True,
 ):
     """The default ``ega`` (``preset="practical"``); see :mod:`surfopt.optimize.ega.practical`.
 
@@ -102,7 +103,9 @@ def solve(
     ``block`` (2); when ``termination`` has no budget, the run stops when stalled
     (``stall_rtol``, 1e-3; ``stall_window``, 2000 evaluations per vertex) or after
     ``default_time_limit`` seconds (5); ``workers`` (default: the cores this process may
-    use): threads of the region-parallel iterated local search.
+    use): threads of the region-parallel iterated local search; ``exchange_kicks`` (True):
+    the ILS also kicks by exchanges (:func:`surfopt.engine.search.ils_mixed`; False: local
+    kicks only, as before issue 14's search work).
     """
     population = _whole("population", population, 1)
     radius = _whole("radius", radius, 1)
@@ -118,6 +121,8 @@ def solve(
     )
     opt = Practical(problem, rng, budget, population=population, radius=radius,
                     crossover=bool(crossover), block=block, workers=workers)  # fmt: skip
+    if not exchange_kicks:
+        opt.exchange_share, opt.adaptive = 0.0, False
     best, generations = opt.run(progress)
     v, t, e, origin = best.tin.vertices_rc(), best.tin.triangles(), best.sse, best.origin
     gv, gt, gsse = opt.greedy_best
