@@ -10,12 +10,16 @@ incremental engine (:class:`surfopt.engine.Tin`) instead of from random starts:
    canonical TIN (remove + Delaunay re-insert, only the triangles that change re-rasterised),
    kept only if the total SSE drops; a rejected move is undone exactly. Three moves, each
    run until it stops paying: *relocation* of a vertex to the first improving cell among its
-   8 neighbours, then within radius ``radius`` (a work queue re-tries a vertex only after a
-   kept move changed its neighbourhood: "don't look" bits); *exchange*: the vertex whose
-   removal costs least jumps to the worst point of the triangle with the largest SSE.
-   A converged individual then gets iterated local search: a vertex and two of its
-   neighbours are kicked up to 3 cells, the queue relocation repairs the region, and the
-   result is kept only if better, otherwise undone exactly (:func:`surfopt.engine.search.ils_batch`).
+   8 neighbours (then within radius ``radius`` if it is > 1; a work queue re-tries a vertex
+   only after a kept move changed its neighbourhood: "don't look" bits); *exchange*: the
+   vertex whose removal costs least jumps to the worst point of the triangle with the
+   largest SSE. A converged individual then gets iterated local search
+   (:func:`surfopt.engine.search.ils_mixed`), each iteration one of two kicks: a *local
+   kick* (a vertex and two of its neighbours moved up to 3 cells) or an *exchange kick* (of
+   32 random vertices the one cheapest to remove jumps to the worst point of a triangle drawn
+   by SSE); the queue relocation repairs the region, and the result is kept only if better,
+   otherwise undone exactly. The share of exchange kicks adapts to the SSE each kind gained
+   per trial (:meth:`~surfopt.optimize.ega.search.LocalSearch._adapt`).
 3. **Crossover = OAX** (:mod:`surfopt.optimize.oax`) of the best individual with another:
    the parents are cut into segments with equal point counts, each OA experiment is built
    from parent 1's TIN by moving only the points of the segments it takes from parent 2
@@ -37,6 +41,16 @@ population 1 + ILS                                 0.380   0.415
 
 With several individuals most of the budget goes into polishing the extra seeds, and OAX
 children of two polished parents rarely beat a longer iterated local search of the best one.
+
+Since issue 14's search work the ILS also kicks by **exchanges**, which move vertex density
+across the surface (local kicks only diffuse it), and the radius-2 relocation pass is off by
+default (``radius=1``). At a fixed 600,000 trial moves, one worker, two seeds (median):
+exchange kicks alone gave 0.90x the SSE of local kicks alone on Jacksboro, 0.77x on the
+motorcycle map, 0.96x on moon, 0.98x on fbm, but 1.06x on the paper's function (where local
+kicks still pay: hence the adaptive mix, 0.87-0.90x there); the larger-SSE of two drawn
+triangles as the target 0.96-0.99x a single draw; no radius-2 pass 0.93x on the motorcycle map
+(where it took 1.5 s), 0.99-1.01x elsewhere. Kick sizes (1-4 vertices, 2-3 cells) were level
+within 1 %.
 Since issue 12 the default is **population 1** (pure iterated local search, on every core:
 :mod:`~surfopt.optimize.ega.regions`): in the first seconds it is far ahead, e.g. on
 Jacksboro (n = 1386) 4.55e7 at 3 s against population 2's 4.75e7 (which reaches 4.53e7 only at

@@ -7,7 +7,7 @@ One *round* with ``K`` workers:
    random phase each round (the stripe that wraps around is two strips, top and bottom), so
    no boundary stays where it was.
 2. Worker ``k`` gets a copy of the TIN in which every vertex outside stripe ``k`` is fixed
-   and runs one ILS slice on it (:func:`surfopt.engine.search.ils_batch` through a GIL-free wrapper,
+   and runs one ILS slice on it (:func:`surfopt.engine.search.ils_mixed` through a GIL-free wrapper,
    :mod:`surfopt.optimize.ega._kernels_ext`), with kicks drawn in advance from the run's
    generator: the threads share no writable memory and their results do not depend on how the
    operating system schedules them.
@@ -15,6 +15,10 @@ One *round* with ``K`` workers:
    a move onto a cell another stripe's vertex took meanwhile is skipped), and the run keeps the
    best of the merged mesh and the workers' own meshes. Gains far from the stripe boundaries
    add up, so a round does about ``K`` slices' work in the wall time of one.
+
+The first relocation of an individual is split the same way (:meth:`RegionSearch.relocate`:
+each stripe relocated to convergence in its thread, merged, then the vertices along the
+borders start a serial pass).
 
 Same seed and same ``K`` give the same mesh (a run bounded by evaluations is a function of
 both); every worker's trials are charged to the one budget.

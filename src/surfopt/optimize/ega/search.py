@@ -187,9 +187,12 @@ class LocalSearch:
             self.exchange_share = float(np.clip(w[1] / w.sum(), SHARE_MIN, 1 - SHARE_MIN))
 
     def ils(self, ind: Individual) -> Individual:
-        """A slice of iterated local search on a converged individual: kick a vertex and two
-        of its neighbours up to 3 cells, repair by queue relocation, keep only if better
-        (exact undo otherwise, see :func:`surfopt.engine.search.ils_batch`); never makes it worse.
+        """A slice of iterated local search on a converged individual: kick (a vertex and two
+        of its neighbours up to 3 cells, or an exchange: the cheapest of
+        ``exchange_candidates`` removals jumps to the worst point of a triangle drawn by SSE,
+        a share ``exchange_share`` of the iterations), repair by queue relocation, keep only
+        if better (exact undo otherwise, see :func:`surfopt.engine.search.ils_mixed`); never
+        makes it worse.
 
         The slice holds ``self.ils_batch`` kicks, re-sized after each slice so that the next
         one takes about :data:`SLICE_TRIALS` trial moves (a count, not a time). With several

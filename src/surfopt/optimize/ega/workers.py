@@ -17,13 +17,14 @@ on the plateaus of the first seconds (the paper's function at 0.1-0.7 s, 1.1-1.4
 a 20-s run). With population 1 and one polish round the 5-s default ends at 0.985-1.030x the
 SSE the old default (population 2, one core) reached in 20 s (median 1.005x over Jacksboro, the
 motorcycle map, the paper's function, moon and an fbm terrain). Small problems still stop
-earlier by the stall rule.
+earlier by the stall rule. With the exchange kicks of the ILS (issue 14's search work) the
+large inputs still gain at 5 s, now from a far lower SSE (README, "Time to quality").
 
 Workers
 -------
-``workers`` (default: every core this process may use) threads share the iterated local
-search: each round cuts the surface into ``workers`` stripes and polishes each in its own
-thread (:mod:`surfopt.optimize.ega.regions`). Same seed and same worker count give the same
+``workers`` (default: every core this process may use) threads share the first relocation
+and the iterated local search: each round cuts the surface into ``workers`` stripes and
+polishes each in its own thread (:mod:`surfopt.optimize.ega.regions`). Same seed and same worker count give the same
 mesh when the run is bounded by evaluations or stalls.
 
 The stall rule counts evaluations, not seconds, so a stalled run is, like an evaluation-bounded
