@@ -146,6 +146,9 @@ def _relocate_q(s, dr, dc, tol_rel, max_trials, queue, inq, qh, nb, log, logn):
             if logn[0] >= log.shape[0] and log.shape[0] > 0:
                 qh[1] = 0  # the log is full: stop, so that everything stays undoable
                 return trials, acc, total
+            if trials >= max_trials:  # out of trials: v waits in the queue for the next call
+                _enqueue(queue, inq, qh, v)
+                return trials, acc, total
             if m < 0:
                 m = _neighbours(s, v, nb)
             trials += 1
@@ -311,11 +314,13 @@ def _ils(
     for b in range(kick_v.shape[0]):
         if trials >= max_trials:
             break
+        ex = xv.shape[1] > 0 and xv[b, 0] >= 0
+        if trials + (xv.shape[1] + 1 if ex else kk) > max_trials:
+            break  # the kick alone could overrun the trial budget
         it += 1
         e0 = s.tot[0]
         t_start = trials
         logn[0] = 0
-        ex = xv.shape[1] > 0 and xv[b, 0] >= 0
         if ex:
             trials += _exchange_kick(s, xv, xu, b, queue, inq, qh, nb, log, logn)
         else:

@@ -188,17 +188,17 @@ class RegionSearch:
             q.qh[:] = (0, len(order))
         kept = trials = 0
         while not S.budget.done() and any(w.queue.qh[1] > 0 for w, _ in jobs):
-            left = min(S._slice_target(S.chunk * K), S.budget.left_evaluations()) // K
-            left = max(left, 1)
+            total = min(S._slice_target(S.chunk * K), S.budget.left_evaluations())
+            lefts = [total // K + (k < total % K) for k in range(K)]  # never over the budget
 
-            def work(k, left=left):
+            def work(k, lefts=lefts):
                 w, _ = jobs[k]
                 q = w.queue
-                if q.qh[1] == 0:
+                if q.qh[1] == 0 or lefts[k] == 0:
                     return 0, 0, 0.0
                 return ext.relocate_queue(
-                    w.tin.state, offs[0], offs[1], TOL_REL, left, q.queue, q.inq, q.qh, q.nb,
-                    NO_LOG, q.logn,
+                    w.tin.state, offs[0], offs[1], TOL_REL, lefts[k], q.queue, q.inq, q.qh,
+                    q.nb, NO_LOG, q.logn,
                 )  # fmt: skip
 
             t0 = time.perf_counter()

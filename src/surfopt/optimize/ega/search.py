@@ -205,8 +205,13 @@ class LocalSearch:
             The individual after the slice: ``ind`` itself, or with several workers the best
             of their merged and separate meshes, copied into ``ind``).
         """
+        need = max(self.exchange_candidates, self.kick_size) + 1  # trials of the largest kick
+        left_ev = self.budget.left_evaluations()
+        if left_ev < need:  # too few trials left for a kick (the kernels never overrun)
+            self.budget.spend(left_ev)
+            return ind
         K = 0 if self.regions is None else self.regions.workers
-        if K and len(ind.movable) >= 4 * K and self.budget.left_evaluations() >= 4 * K:
+        if K and len(ind.movable) >= 4 * K and left_ev >= need * K:
             t0 = time.perf_counter()
             target = self._slice_target()
             if target < SLICE_TRIALS:  # the last slice: as if the threads shared one core
