@@ -52,7 +52,16 @@ def main():
         curves, points = {}, {}
         ega = surfopt.optimize(s, n, seed=0, time_limit=args.seconds)
         curves["ega (default, every core)"] = curve(ega)
-        old = surfopt.optimize(s, n, seed=0, time_limit=args.seconds, population=2, workers=1)
+        old = surfopt.optimize(
+            s,
+            n,
+            seed=0,
+            time_limit=args.seconds,
+            population=2,
+            workers=1,
+            radius=2,
+            exchange_kicks=False,
+        )  # the pre-issue-12 default, with its search
         curves["ega before issue 12 (population 2, 1 core)"] = curve(old)
         for m in ("greedy", "pydelatin"):
             t0 = time.perf_counter()
