@@ -42,6 +42,14 @@ def _warm_up():
             termination=Termination(max_evaluations=3000),
             workers=min(workers, 2),
         )
+    if default_workers() > 1:  # enough vertices for the threaded first relocation too
+        big = np.add.outer(np.sin(np.arange(40.0) / 3), np.cos(np.arange(44.0) / 4))
+        solve(
+            Problem(GridSurface.from_array(big), 200),
+            rng=np.random.default_rng(0),
+            termination=Termination(max_evaluations=3000),
+            workers=2,
+        )
 
 
 def _known_options(options: dict) -> list[str]:

@@ -53,7 +53,6 @@ class LocalSearch:
         self.adaptive = True
         self.parallel_relocation = True
         self.kstat = np.zeros((2, 3))  # decayed [iterations, trials, gain] of local / exchange
-        self.ils_tol = TOL_REL
         self.stats = {"relocated": 0, "exchanged": 0, "oax": 0, "oax_children_kept": 0,
                       "ils_iterations": 0, "ils_improved": 0}  # fmt: skip
         self.regions = RegionSearch(self, workers) if workers > 1 else None
@@ -234,7 +233,7 @@ class LocalSearch:
         left = min(4 * target if target >= SLICE_TRIALS else target, self.budget.left_evaluations())
         t0 = time.perf_counter()
         it, imp, tr, _ = _search.ils_mixed(
-            st, kick_v, kick_dr, kick_dc, xv, xu, self.near[0], self.near[1], self.ils_tol, left,
+            st, kick_v, kick_dr, kick_dc, xv, xu, self.near[0], self.near[1], TOL_REL, left,
             q.queue, q.inq, q.qh, q.nb, q.kv, q.log, q.logn, kstat,
         )  # fmt: skip
         self._rate(tr, time.perf_counter() - t0)
