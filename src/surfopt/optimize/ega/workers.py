@@ -17,13 +17,14 @@ on the plateaus of the first seconds (the paper's function at 0.1-0.7 s, 1.1-1.4
 a 20-s run). With population 1 and one polish round the 5-s default ends at 0.985-1.030x the
 SSE the old default (population 2, one core) reached in 20 s (median 1.005x over Jacksboro, the
 motorcycle map, the paper's function, moon and an fbm terrain). Small problems still stop
-earlier by the stall rule.
+earlier by the stall rule. With the exchange kicks of the ILS (issue 14's search work) the
+large inputs still gain at 5 s, now from a far lower SSE (README, "Time to quality").
 
 Workers
 -------
-``workers`` (default: every core this process may use) threads share the iterated local
-search: each round cuts the surface into ``workers`` stripes and polishes each in its own
-thread (:mod:`surfopt.optimize.ega.regions`). Same seed and same worker count give the same
+``workers`` (default: every core this process may use) threads share the first relocation
+and the iterated local search: each round cuts the surface into ``workers`` stripes and
+polishes each in its own thread (:mod:`surfopt.optimize.ega.regions`). Same seed and same worker count give the same
 mesh when the run is bounded by evaluations or stalls.
 
 The stall rule counts evaluations, not seconds, so a stalled run is, like an evaluation-bounded
@@ -87,22 +88,25 @@ def solve(
     termination,
     progress=None,
     population=1,
-    radius=2,
+    radius=1,
     crossover=True,
     block=2,
     default_time_limit=DEFAULT_TIME_CAP,
     stall_rtol=STALL_RTOL,
     stall_window=STALL_PER_VERTEX,
     workers=None,
+    exchange_kicks=True,
 ):
     """The default ``ega`` (``preset="practical"``); see :mod:`surfopt.optimize.ega.practical`.
 
     Options: ``population`` (1, per worker; >= 2 turns the OAX generations on: measured
-    slower to quality, see the module docstring), ``radius`` (2), ``crossover`` (True),
+    slower to quality, see the module docstring), ``radius`` (1), ``crossover`` (True),
     ``block`` (2); when ``termination`` has no budget, the run stops when stalled
     (``stall_rtol``, 1e-3; ``stall_window``, 2000 evaluations per vertex) or after
     ``default_time_limit`` seconds (5); ``workers`` (default: the cores this process may
-    use): threads of the region-parallel iterated local search.
+    use): threads of the region-parallel iterated local search; ``exchange_kicks`` (True):
+    the ILS also kicks by exchanges (:func:`surfopt.engine.search.ils_mixed`; False: local
+    kicks only, as before issue 14's search work).
     """
     population = _whole("population", population, 1)
     radius = _whole("radius", radius, 1)
@@ -118,6 +122,8 @@ def solve(
     )
     opt = Practical(problem, rng, budget, population=population, radius=radius,
                     crossover=bool(crossover), block=block, workers=workers)  # fmt: skip
+    if not exchange_kicks:
+        opt.exchange_share, opt.adaptive = 0.0, False
     best, generations = opt.run(progress)
     v, t, e, origin = best.tin.vertices_rc(), best.tin.triangles(), best.sse, best.origin
     gv, gt, gsse = opt.greedy_best
