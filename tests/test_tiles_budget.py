@@ -12,8 +12,9 @@ import numpy as np
 import pytest
 
 from conftest import load_data_gen, run_cli
+from surfopt.optimize.budget import default_time_cap
 from surfopt.tiles import array_source, mesh_tiled, pipeline
-from surfopt.tiles.pipeline import MIN_TILE_SECONDS, TimeShares, default_total_cap
+from surfopt.tiles.pipeline import MIN_TILE_SECONDS, TimeShares
 
 terrain = load_data_gen("synthetic_terrain")
 
@@ -91,17 +92,19 @@ def test_time_shares_hand_ega_its_stall_keyed_default():
     assert 4.0 < out.run["default_time_limit"] <= 5.0
 
 
-def test_default_total_cap_scales_with_the_raster():
-    assert default_total_cap(8192 * 8192) == 60.0
-    assert default_total_cap(1000 * 1000) == 5.0  # the untiled default's cap
-    assert default_total_cap(16384 * 16384) == 60.0
-    assert 16.0 < default_total_cap(4097 * 4097) < 17.0
+def test_default_time_cap_scales_with_the_raster():
+    assert default_time_cap(8192 * 8192) == 60.0
+    assert default_time_cap(1000 * 1000) == 5.0  # the untiled default's cap
+    assert default_time_cap(16384 * 16384) == 60.0
+    assert 16.0 < default_time_cap(4097 * 4097) < 17.0
 
 
 def test_default_budget_bounds_the_whole_tiled_run(monkeypatch):
     # a 2-s default: before, each of the 16 tiles ran ega to its own stall or 5-s cap
-    monkeypatch.setattr(pipeline, "DEFAULT_CAP_MIN", 2.0)
-    monkeypatch.setattr(pipeline, "DEFAULT_CAP_PER_MPOINT", 0.0)
+    from surfopt.optimize import budget
+
+    monkeypatch.setattr(budget, "DEFAULT_CAP_MIN", 2.0)
+    monkeypatch.setattr(budget, "DEFAULT_CAP_PER_MPOINT", 0.0)
     z = terrain.fbm(129, 129, seed=3)
     t0 = time.perf_counter()
     tm = mesh_tiled(array_source(z), 700, tile_size=32, method="ega", seed=1)

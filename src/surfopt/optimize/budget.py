@@ -33,7 +33,27 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
-__all__ = ["STOP_REASONS", "Stall", "Termination"]
+__all__ = ["STOP_REASONS", "Stall", "Termination", "default_time_cap"]
+
+#: Seconds a searching method's run without a budget takes at most, untiled or tiled:
+#: ``DEFAULT_CAP_PER_MPOINT`` per million grid points, within [``DEFAULT_CAP_MIN``,
+#: ``DEFAULT_CAP_MAX``] (5 s up to 5 M points, 60 s from 60 M points, e.g. 8192²).
+DEFAULT_CAP_MIN = 5.0
+DEFAULT_CAP_MAX = 60.0
+DEFAULT_CAP_PER_MPOINT = 1.0
+
+
+def default_time_cap(n_points: int) -> float:
+    """Seconds a run without a budget takes at most (see :data:`DEFAULT_CAP_MIN`).
+
+    Examples
+    --------
+    >>> default_time_cap(8192 * 8192), default_time_cap(4097 * 4097), default_time_cap(10**6)
+    (60.0, 16.785409, 5.0)
+    """
+    cap = DEFAULT_CAP_PER_MPOINT * int(n_points) / 1e6
+    return float(np.clip(cap, DEFAULT_CAP_MIN, DEFAULT_CAP_MAX))
+
 
 STOP_REASONS = (
     "completed",

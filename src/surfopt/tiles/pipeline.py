@@ -19,6 +19,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..exceptions import ParameterError
+from ..optimize.budget import default_time_cap
 from . import borders
 from .executor import TileExecutor
 from .plan import TilePlan, allocate, auto_tile_size
@@ -36,14 +37,10 @@ N_BYTES_PER_VERTEX = 400
 LINE_BYTES_PER_POINT = 24
 #: Bytes of the parent's record of one tile (survey curve, hull, fixed points, task).
 TILE_RECORD_BYTES = 4096
-#: Seconds a whole tiled conversion by a searching method (not greedy) takes at most when no
-#: budget is given (the survey, the borders, every tile's greedy seed and search, stitching):
-#: ``DEFAULT_CAP_PER_MPOINT`` per million grid points, within [``DEFAULT_CAP_MIN``,
-#: ``DEFAULT_TOTAL_CAP``] (60 s from 60 M points, e.g. 8192²; 5 s, the untiled default cap,
-#: below 5 M).
-DEFAULT_TOTAL_CAP = 60.0
-DEFAULT_CAP_MIN = 5.0
-DEFAULT_CAP_PER_MPOINT = 1.0
+#: A whole tiled conversion by a searching method (not greedy) without a budget (the survey,
+#: the borders, every tile's greedy seed and search, stitching) takes at most
+#: :func:`surfopt.optimize.budget.default_time_cap` seconds, as an untiled run does.
+
 #: Seconds kept from the cap for stitching, writing and the last tiles' evaluation:
 #: ``RESERVE_SECONDS + RESERVE_FRACTION * cap + RESERVE_PER_VERTEX * n``, at most a quarter of
 #: the cap (8192², n = 67 109, a 60-s cap: 6.7 s; measured ~1.2 s for the writing, the rest is
@@ -100,18 +97,6 @@ class TimeShares:
         run = {kk: v for kk, v in task.run.items() if kk != "time_limit"}
         run[self.key] = limit
         return replace(task, run=run)
-
-
-def default_total_cap(n_points: int) -> float:
-    """Seconds a tiled run without a budget takes at most (see :data:`DEFAULT_TOTAL_CAP`).
-
-    Examples
-    --------
-    >>> default_total_cap(8192 * 8192), default_total_cap(4097 * 4097), default_total_cap(10**6)
-    (60.0, 16.785409, 5.0)
-    """
-    cap = DEFAULT_CAP_PER_MPOINT * int(n_points) / 1e6
-    return float(np.clip(cap, DEFAULT_CAP_MIN, DEFAULT_TOTAL_CAP))
 
 
 def heap_bound(shape, tile_size: int, n: int) -> int:
@@ -230,8 +215,8 @@ def mesh_tiled(
         ``seed`` and its index). A ``time_limit`` bounds the whole run, counted from ``start``:
         each tile gets a share of what is left when it starts (:class:`TimeShares`). A method
         other than greedy given neither ``time_limit`` nor ``max_evaluations`` gets
-        :func:`default_total_cap` seconds in all (ega keeps its stall rule in each tile). With
-        only ``max_evaluations`` every tile runs to it: the mesh is a function of the seed.
+        :func:`~surfopt.optimize.budget.default_time_cap` seconds in all (ega keeps its stall
+        rule in each tile). With only ``max_evaluations`` every tile runs to it: the mesh is a function of the seed.
     executor : TileExecutor, optional
         Default: this process only.
     progress : callable, optional
@@ -330,7 +315,7 @@ def mesh_tiled(
     given = run.get("time_limit")
     if method != "greedy" and (given is not None or run.get("max_evaluations") is None):
         # one clock for the whole conversion: what the survey and borders took is spent
-        total = float(given) if given is not None else default_total_cap(source.n_points)
+        total = float(given) if given is not None else default_time_cap(source.n_points)
         begin = t0 if start is None else float(start)
         reserve = RESERVE_SECONDS + RESERVE_FRACTION * total + RESERVE_PER_VERTEX * n
         reserve = min(0.25 * total, reserve)

@@ -6,8 +6,11 @@ With ``time_limit`` or ``max_evaluations`` (or ``generations``) given, the run s
 first one reached (a time limit counts from the call, numba's warm-up included). With none,
 it stops when it has **stalled**: the best SSE improved by less than ``STALL_RTOL`` (0.1 %)
 relative over the last ``STALL_PER_VERTEX * n`` evaluations (2000 trial moves per vertex;
-:class:`surfopt.optimize.budget.Stall`), or after ``DEFAULT_TIME_CAP`` seconds (5 s),
-whichever comes first. ``Result.info["stopped_by"]`` says which rule ended it.
+:class:`surfopt.optimize.budget.Stall`), or at the default time cap, whichever comes first:
+:func:`surfopt.optimize.budget.default_time_cap` seconds (5 s up to 5 M grid points, then 1 s
+per million points, at most 60 s; the tiled path has the same cap), less
+``EVALUATION_RESERVE_PER_POINT`` per grid point for the final evaluation that follows the
+search (1.3 s at 8192²). ``Result.info["stopped_by"]`` says which rule ended it.
 
 Why a 5-s cap (issue 12, ``benchmarks/bench_time_to_quality.py``, shared 2-core machine at
 load 4-6): the iterated local search keeps finding gains of about 1 % a second at 5 s on every
@@ -39,12 +42,13 @@ import os
 import numpy as np
 
 from ...exceptions import ParameterError
-from ..budget import Stall
+from ..budget import Stall, default_time_cap
 from ..problem import Problem, Result
 from .practical import Practical
 
-#: Seconds after which a run without a budget stops even if it has not stalled.
-DEFAULT_TIME_CAP = 5.0
+#: Seconds per grid point a run without a budget keeps from its cap for the final evaluation
+#: (:func:`surfopt.optimize.finalize`; 8192², 67 M points: 0.8 s measured, 1.3 s kept).
+EVALUATION_RESERVE_PER_POINT = 2e-8
 #: Relative gain of the best SSE that counts as progress for the stall rule.
 STALL_RTOL = 1e-3
 #: Stall window, in evaluations per vertex of the budget n.
@@ -91,7 +95,7 @@ def solve(
     radius=1,
     crossover=True,
     block=2,
-    default_time_limit=DEFAULT_TIME_CAP,
+    default_time_limit=None,
     stall_rtol=STALL_RTOL,
     stall_window=STALL_PER_VERTEX,
     workers=None,
@@ -103,7 +107,8 @@ def solve(
     slower to quality, see the module docstring), ``radius`` (1), ``crossover`` (True),
     ``block`` (2); when ``termination`` has no budget, the run stops when stalled
     (``stall_rtol``, 1e-3; ``stall_window``, 2000 evaluations per vertex) or after
-    ``default_time_limit`` seconds (5); ``workers`` (default: the cores this process may
+    ``default_time_limit`` seconds (default: the size-scaled cap of the module docstring);
+    ``workers`` (default: the cores this process may
     use): threads of the region-parallel iterated local search; ``exchange_kicks`` (True):
     the ILS also kicks by exchanges (:func:`surfopt.engine.search.ils_mixed`; False: local
     kicks only, as before issue 14's search work).
@@ -113,12 +118,17 @@ def solve(
     block = _whole("block", block, 1)
     workers = default_workers() if workers is None else _whole("workers", workers, 1)
     stall_window = _whole("stall_window", stall_window, 1)
-    default_time_limit = _positive("default_time_limit", default_time_limit)
+    if default_time_limit is None:
+        N = problem.surface.z.size
+        cap = default_time_cap(N)
+        search_limit = cap - EVALUATION_RESERVE_PER_POINT * N
+    else:
+        cap = search_limit = _positive("default_time_limit", default_time_limit)
     stall_rtol = float(stall_rtol)
     if not (0 <= stall_rtol < 1):
         raise ParameterError(f"stall_rtol: must lie in [0, 1), got {stall_rtol!r}")
     budget = termination.with_defaults(
-        time_limit=default_time_limit, stall=Stall(stall_window * problem.n, stall_rtol)
+        time_limit=search_limit, stall=Stall(stall_window * problem.n, stall_rtol)
     )
     opt = Practical(problem, rng, budget, population=population, radius=radius,
                     crossover=bool(crossover), block=block, workers=workers)  # fmt: skip
@@ -136,7 +146,7 @@ def solve(
     }
     if budget is not termination:
         info["default_budget"] = {
-            "time_cap": default_time_limit,
+            "time_cap": cap,
             "stall_rtol": stall_rtol,
             "stall_window": stall_window * problem.n,
         }
