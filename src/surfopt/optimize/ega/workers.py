@@ -8,9 +8,9 @@ it stops when it has **stalled**: the best SSE improved by less than ``STALL_RTO
 relative over the last ``STALL_PER_VERTEX * n`` evaluations (2000 trial moves per vertex;
 :class:`surfopt.optimize.budget.Stall`), or at the default time cap, whichever comes first:
 :func:`surfopt.optimize.budget.default_time_cap` seconds (5 s up to 5 M grid points, then 1 s
-per million points, at most 60 s; the tiled path has the same cap), less
-``EVALUATION_RESERVE_PER_POINT`` per grid point for the final evaluation that follows the
-search (1.3 s at 8192²). ``Result.info["stopped_by"]`` says which rule ended it.
+per million points, at most 60 s; the tiled path has the same cap), less what is
+kept for the final evaluation that follows the search (``EVALUATION_RESERVE_PER_POINT``,
+``RESERVE_FRACTION_ABOVE_FLOOR``: 4.1 s at 8192²). ``Result.info["stopped_by"]`` says which rule ended it.
 
 Why a 5-s cap (issue 12, ``benchmarks/bench_time_to_quality.py``, shared 2-core machine at
 load 4-6): the iterated local search keeps finding gains of about 1 % a second at 5 s on every
@@ -42,13 +42,15 @@ import os
 import numpy as np
 
 from ...exceptions import ParameterError
-from ..budget import Stall, default_time_cap
+from ..budget import DEFAULT_CAP_MIN, Stall, default_time_cap
 from ..problem import Problem, Result
 from .practical import Practical
 
-#: Seconds per grid point a run without a budget keeps from its cap for the final evaluation
-#: (:func:`surfopt.optimize.finalize`; 8192², 67 M points: 0.8 s measured, 1.3 s kept).
+#: What a run without a budget keeps from its cap for the final evaluation
+#: (:func:`surfopt.optimize.finalize`) and the last kernel call: 20 ns per grid point and 5 %
+#: of the cap above its 5-s floor (measured: 4096², a 16.8-s cap, 0.4 s over with 20 ns alone).
 EVALUATION_RESERVE_PER_POINT = 2e-8
+RESERVE_FRACTION_ABOVE_FLOOR = 0.05
 #: Relative gain of the best SSE that counts as progress for the stall rule.
 STALL_RTOL = 1e-3
 #: Stall window, in evaluations per vertex of the budget n.
@@ -122,6 +124,7 @@ def solve(
         N = problem.surface.z.size
         cap = default_time_cap(N)
         search_limit = cap - EVALUATION_RESERVE_PER_POINT * N
+        search_limit -= RESERVE_FRACTION_ABOVE_FLOOR * (cap - DEFAULT_CAP_MIN)
     else:
         cap = search_limit = _positive("default_time_limit", default_time_limit)
     stall_rtol = float(stall_rtol)
