@@ -512,22 +512,30 @@ def test_removal_down_to_the_hull_and_back():
     check_invariants(tin)
 
 
-def test_ils_batch_never_worsens_and_undoes_exactly():
+def _ils_setup(seed):
+    """A canonical TIN of 60 vertices on a smooth bump, the ILS kernels' scratch arrays, the 8
+    neighbour offsets and the movable vertices."""
     x = np.linspace(-2.5, 2.5, 30)
     X, Y = np.meshgrid(x, x)
     s = GridSurface.from_array(-0.5 * X * np.exp(-(X**2 + Y**2)))
-    rng = np.random.default_rng(38)
+    rng = np.random.default_rng(seed)
     tin = Tin(s, hull_points(s.valid), capacity=60, canonical=True)
     for _ in range(56):
         tin.insert(*random_free_cell(rng, tin))
     st = tin.state
     cap = len(st.vr)
-    queue, inq, qh = np.zeros(cap, np.int64), np.zeros(cap, np.uint8), np.zeros(2, np.int64)
-    nb, kv, logn = np.zeros(cap, np.int64), np.zeros(8, np.int64), np.zeros(1, np.int64)
-    log = np.zeros((512, 3), np.int64)
+    scratch = (
+        np.zeros(cap, np.int64), np.zeros(cap, np.uint8), np.zeros(2, np.int64),
+        np.zeros(cap, np.int64), np.zeros(8, np.int64), np.zeros((512, 3), np.int64),
+        np.zeros(1, np.int64),
+    )  # fmt: skip
     dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
     dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
-    movable = np.flatnonzero(~tin.is_fixed())
+    return rng, tin, st, scratch, dr, dc, np.flatnonzero(~tin.is_fixed())
+
+
+def test_ils_batch_never_worsens_and_undoes_exactly():
+    rng, tin, st, (queue, inq, qh, nb, kv, log, logn), dr, dc, movable = _ils_setup(38)
     improved_any = False
     for _ in range(6):
         before, tris = tin.sse(), tri_set(tin)
@@ -703,21 +711,7 @@ def test_the_evaluator_on_the_full_grid_hull_and_bad_input():
 def test_ils_mixed_exchange_kicks_never_worsen_undo_exactly_and_count_per_kind():
     from surfopt.engine.search import ils_mixed, removal_cost
 
-    x = np.linspace(-2.5, 2.5, 30)
-    X, Y = np.meshgrid(x, x)
-    s = GridSurface.from_array(-0.5 * X * np.exp(-(X**2 + Y**2)))
-    rng = np.random.default_rng(41)
-    tin = Tin(s, hull_points(s.valid), capacity=60, canonical=True)
-    for _ in range(56):
-        tin.insert(*random_free_cell(rng, tin))
-    st = tin.state
-    cap = len(st.vr)
-    queue, inq, qh = np.zeros(cap, np.int64), np.zeros(cap, np.uint8), np.zeros(2, np.int64)
-    nb, kv, logn = np.zeros(cap, np.int64), np.zeros(8, np.int64), np.zeros(1, np.int64)
-    log = np.zeros((512, 3), np.int64)
-    dr = np.array([-1, -1, -1, 0, 0, 1, 1, 1])
-    dc = np.array([-1, 0, 1, -1, 1, -1, 0, 1])
-    movable = np.flatnonzero(~tin.is_fixed())
+    rng, tin, st, (queue, inq, qh, nb, kv, log, logn), dr, dc, movable = _ils_setup(41)
     kinds = set()
     for step in range(12):
         before, tris, rc = tin.sse(), tri_set(tin), tin.vertices_rc()
@@ -750,4 +744,4 @@ def test_ils_mixed_exchange_kicks_never_worsen_undo_exactly_and_count_per_kind()
     assert "exchange" in kinds
     check_invariants(tin)
     assert_regular(tin.vertices_rc(), tin.triangles())
-    assert tin.sse() == pytest.approx(evaluate(s, tin.vertices_rc()).sse, rel=1e-9)
+    assert tin.sse() == pytest.approx(evaluate(tin.surface, tin.vertices_rc()).sse, rel=1e-9)

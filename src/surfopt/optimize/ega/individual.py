@@ -17,6 +17,15 @@ NO_LOG = np.zeros((0, 3), np.int64)
 _Queue = namedtuple("_Queue", "queue inq qh nb kv log logn")
 
 
+def load_queue(q, order) -> None:
+    """Make the work queue of :func:`surfopt.engine.relocate_queue` hold exactly ``order``
+    (vertex ids, in that order), every vertex marked as queued."""
+    q.inq[:] = 0
+    q.queue[: len(order)] = order
+    q.inq[order] = 1
+    q.qh[:] = (0, len(order))
+
+
 def offsets(radius: int) -> tuple[np.ndarray, np.ndarray]:
     """Grid offsets within a square of side 2 radius + 1, nearest first (ties: row-major).
 

@@ -33,7 +33,7 @@ import numpy as np
 
 from ... import engine as _tin
 from . import _kernels_ext as ext
-from .individual import NO_LOG, TOL_REL, Individual
+from .individual import NO_LOG, TOL_REL, Individual, load_queue
 
 #: A slice target below this is the last one before a time limit: no 4x slack then.
 SLICE_CAP = 12_000  # search.SLICE_TRIALS (not imported: search imports this module)
@@ -180,12 +180,7 @@ class RegionSearch:
         K = self.workers
         jobs = self._split(ind)
         for w, mine in jobs:
-            q = w.queue
-            q.inq[:] = 0
-            order = S.rng.permutation(mine)
-            q.queue[: len(order)] = order
-            q.inq[order] = 1
-            q.qh[:] = (0, len(order))
+            load_queue(w.queue, S.rng.permutation(mine))
         kept = trials = 0
         while not S.budget.done() and any(w.queue.qh[1] > 0 for w, _ in jobs):
             total = min(S._slice_target(S.chunk * K), S.budget.left_evaluations())

@@ -14,7 +14,7 @@ import numpy as np
 
 from ... import engine as _tin
 from ...engine import search as _search
-from .individual import NO_LOG, TOL_REL, Individual, offsets
+from .individual import NO_LOG, TOL_REL, Individual, load_queue, offsets
 from .regions import RegionSearch
 
 #: Trial moves an ILS slice aims at: about 0.3 s on one core of the loaded development machine
@@ -77,11 +77,7 @@ class LocalSearch:
             order = self.regions.border(ind)
         st = ind.tin.state
         q = ind.queue
-        q.inq[:] = 0
-        order = self.rng.permutation(order)
-        q.queue[: len(order)] = order
-        q.inq[order] = 1
-        q.qh[:] = (0, len(order))
+        load_queue(q, self.rng.permutation(order))
         while q.qh[1] > 0 and not self.budget.done():
             left = min(self.chunk, self._slice_target(self.chunk), self.budget.left_evaluations())
             t0 = time.perf_counter()
