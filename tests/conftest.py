@@ -153,3 +153,12 @@ def assert_exact_world_ply(mesh_path, report, transform):
     x, y = pixel_centre(transform, vrc[:, 0], vrc[:, 1])
     np.testing.assert_array_equal(mesh.vertices[:, 0], x)
     np.testing.assert_array_equal(mesh.vertices[:, 1], y)
+
+
+@pytest.fixture(scope="session")
+def head(tmp_path_factory):
+    """A closed head (``data_gen/head_mesh.py``, seed 0, 48 x 96) and its PLY file (read only)."""
+    mesh = load_data_gen("head_mesh").head_mesh(np.random.default_rng(0), n_lat=48, n_lon=96)
+    path = tmp_path_factory.mktemp("head") / "head.ply"
+    mesh.export(path)
+    return mesh, path

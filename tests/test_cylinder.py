@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from conftest import assert_fails_cleanly, load_data_gen
+from conftest import assert_fails_cleanly
 from conftest import run_cli as run
 from surfopt.exceptions import InputError, ParameterError
 from surfopt.io import guess_kind, read_surface
@@ -31,14 +31,6 @@ def distances(mesh: trimesh.Trimesh, points) -> np.ndarray:
     )
     q = o3d.core.Tensor(np.asarray(points, np.float32))
     return scene.compute_distance(q, nthreads=2).numpy().astype(float)
-
-
-@pytest.fixture(scope="module")
-def head(tmp_path_factory):
-    mesh = load_data_gen("head_mesh").head_mesh(np.random.default_rng(0), n_lat=48, n_lon=96)
-    path = tmp_path_factory.mktemp("head") / "head.ply"
-    mesh.export(path)
-    return mesh, path
 
 
 @pytest.fixture(scope="session")

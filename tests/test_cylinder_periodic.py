@@ -51,14 +51,6 @@ def min_angles(points, tris):
     return np.minimum(np.minimum(ang(b - a, c - a), ang(a - b, c - b)), ang(a - c, b - c))
 
 
-@pytest.fixture(scope="module")
-def head(tmp_path_factory):
-    mesh = load_data_gen("head_mesh").head_mesh(np.random.default_rng(0), n_lat=48, n_lon=96)
-    path = tmp_path_factory.mktemp("phead") / "head.ply"
-    mesh.export(path)
-    return mesh, path
-
-
 # ----------------------------------------------------------------------------------------------
 # The periodic triangulation and its Eq. (1) against brute force
 
