@@ -62,8 +62,8 @@ def optimize(
         Budgets (:class:`~surfopt.optimize.budget.Termination`); the method stops at the first
         reached and returns its best so far. With none, each method's default applies (the
         default ``ega`` stops when it has stalled, at most 5 s up to 5 M grid points and 1 s per
-        million points above, 60 s at most: :func:`surfopt.optimize.budget.default_time_cap`). ``Result.info["stopped_by"]``
-        says why the run stopped.
+        million points above, 60 s at most: :func:`surfopt.optimize.budget.default_time_cap`).
+        ``Result.info["stopped_by"]`` says why the run stopped.
     progress : callable, optional
         ``progress(fraction, message)``, called now and then.
     fixed : array_like of shape (k, 2), optional

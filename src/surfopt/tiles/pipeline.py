@@ -216,7 +216,8 @@ def mesh_tiled(
         each tile gets a share of what is left when it starts (:class:`TimeShares`). A method
         other than greedy given neither ``time_limit`` nor ``max_evaluations`` gets
         :func:`~surfopt.optimize.budget.default_time_cap` seconds in all (ega keeps its stall
-        rule in each tile). With only ``max_evaluations`` every tile runs to it: the mesh is a function of the seed.
+        rule in each tile). With only ``max_evaluations`` every tile runs to it: the mesh is a
+        function of the seed.
     executor : TileExecutor, optional
         Default: this process only.
     progress : callable, optional

@@ -8,9 +8,10 @@ it stops when it has **stalled**: the best SSE improved by less than ``STALL_RTO
 relative over the last ``STALL_PER_VERTEX * n`` evaluations (2000 trial moves per vertex;
 :class:`surfopt.optimize.budget.Stall`), or at the default time cap, whichever comes first:
 :func:`surfopt.optimize.budget.default_time_cap` seconds (5 s up to 5 M grid points, then 1 s
-per million points, at most 60 s; the tiled path has the same cap), less what is
-kept for the final evaluation that follows the search (``EVALUATION_RESERVE_PER_POINT``,
-``RESERVE_FRACTION_ABOVE_FLOOR``: 4.1 s at 8192²). ``Result.info["stopped_by"]`` says which rule ended it.
+per million points, at most 60 s; the tiled path has the same cap), less what is kept for
+the final evaluation that follows the search (``EVALUATION_RESERVE_PER_POINT``,
+``RESERVE_FRACTION_ABOVE_FLOOR``: 4.1 s at 8192²). ``Result.info["stopped_by"]`` says which
+rule ended it.
 
 Why a 5-s cap (issue 12, ``benchmarks/bench_time_to_quality.py``, shared 2-core machine at
 load 4-6): the iterated local search keeps finding gains of about 1 % a second at 5 s on every
@@ -27,8 +28,8 @@ Workers
 -------
 ``workers`` (default: every core this process may use) threads share the first relocation
 and the iterated local search: each round cuts the surface into ``workers`` stripes and
-polishes each in its own thread (:mod:`surfopt.optimize.ega.regions`). Same seed and same worker count give the same
-mesh when the run is bounded by evaluations or stalls.
+polishes each in its own thread (:mod:`surfopt.optimize.ega.regions`). Same seed and same
+worker count give the same mesh when the run is bounded by evaluations or stalls.
 
 The stall rule counts evaluations, not seconds, so a stalled run is, like an evaluation-bounded
 one, a function of the seed: the same mesh on a fast or a slow machine (only the time cap
