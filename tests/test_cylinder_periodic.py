@@ -264,20 +264,26 @@ def test_closed_head_with_lsq_heights_and_flips_stays_closed(head, tmp_path):
 # Greedy on the cylinder vs the cut-open grid
 
 
-@pytest.mark.parametrize("seed", range(4))
-def test_greedy_on_the_cylinder_is_never_worse_than_cut_open(seed, tmp_path):
+@pytest.mark.parametrize(
+    "seed, lat, grid, ns",
+    [(seed, 32, "32x64", (20, 41, 60, 102, 150, 205)) for seed in range(8)]
+    + [(0, 48, "64x128", (82,))],
+)
+def test_greedy_on_the_cylinder_is_never_worse_than_cut_open(seed, lat, grid, ns, tmp_path):
     from surfopt.evaluation.periodic import evaluate_periodic
 
-    mesh = load_data_gen("head_mesh").head_mesh(np.random.default_rng(seed), n_lat=32, n_lon=64)
+    mesh = load_data_gen("head_mesh").head_mesh(
+        np.random.default_rng(seed), n_lat=lat, n_lon=2 * lat
+    )
     path = tmp_path / "h.ply"
     mesh.export(path)
-    s = read_surface(path, grid="32x64")
+    s = read_surface(path, grid=grid)
     assert s.periodic
     flat = flat_problem(Problem(s, 10)).surface
-    # 2 % to 10 % of the grid. At 1 % (n = 20 here) the cylinder's 6 fixed boundary points (a
-    # vertex every third of a turn on both ends) against the cut-open grid's 4 corners weigh,
-    # and seeds 3 and 4 lose (README, cylinder section).
-    for n in (41, 60, 102, 150, 205):
+    # 1 % to 10 % of the grid, and the cases where the best greedy run alone lost (seeds 3 and
+    # 4 at n = 20, seed 7 at n = 150, the 64 x 128 grid at n = 82: 1.04-1.17x) before the seam
+    # search polished it.
+    for n in ns:
         periodic = optimize(s, n, method="greedy")
         assert len(periodic.vertices_rc) == n
         assert periodic.sse == pytest.approx(sse(s, periodic.vertices_rc), rel=1e-12)
@@ -285,11 +291,11 @@ def test_greedy_on_the_cylinder_is_never_worse_than_cut_open(seed, tmp_path):
         cut = optimize(flat, n, method="greedy")
         assert periodic.sse <= sse(flat, cut.vertices_rc) * (1 + 1e-12), (seed, n)
         # By construction never worse than the cut-open greedy run on the same fixed points
-        # and re-triangulated on the cylinder, nor than greedy on the cylinder alone.
+        # and re-triangulated on the cylinder, nor than any greedy run on the cylinder.
         same = optimize(flat, n, method="greedy", fixed=flat_problem(Problem(s, n)).fixed)
         assert periodic.sse <= evaluate_periodic(s, same.vertices_rc).sse
         runs = periodic.info["greedy_runs"]
-        assert len(runs) >= 3 and periodic.sse == pytest.approx(min(runs.values()), rel=1e-12)
+        assert len(runs) >= 3 and periodic.sse <= min(runs.values()) * (1 + 1e-12)
 
 
 def test_greedy_on_the_cylinder_keeps_its_budget():

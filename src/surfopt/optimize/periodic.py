@@ -333,6 +333,13 @@ def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, pr
     if method == "greedy":
         v, info = _greedy_on_the_cylinder(problem, termination, **options)
         evaluations = len(v) - len(problem.fixed)
+        # The seam polish other methods get: on the 60 head cases of the README it took the
+        # 4 where greedy on the cylinder lost to the cut-open grid (1.04-1.17x) to 0.68-0.94x.
+        # Not under an error threshold, whose stop must stay greedy's own (targets bracket n).
+        seam = _seam_budget(termination)
+        if options.get("max_error") is None and seam is not False:
+            v, moves = seam_search(problem, v, seam)
+            info["seam_moves"] = int(moves)
     else:
         flat = flat_problem(problem)
         res = solve(flat, rng=rng, termination=termination, progress=progress, **options)
