@@ -17,6 +17,10 @@ triangle's SSE under the order-free ownership rule of :mod:`surfopt.engine.raste
 re-rasterising the two triangles of a quad gives the exact change a flip makes: the points of
 the quad's outer edges keep their owner and their interpolated value, the points inside (the
 diagonal included) are each counted once before and once after.
+
+On a full-turn cylinder (:class:`surfopt.engine.periodic.ddt.PeriodicDdt`) the same loop
+(:func:`lop` with the period ``W``) judges each flip by :func:`pflip_gain`: the triangles in
+their minimal unwrap on the grid tiled three times (:func:`ptri_sse`).
 """
 
 from __future__ import annotations
@@ -26,6 +30,7 @@ from numba import njit
 
 from ..exceptions import ParameterError
 from .fixed import all_tri_sse, tri_sse
+from .raster import owns_edge, tri_sum
 
 
 def adjacency(tris: np.ndarray) -> np.ndarray:
@@ -183,6 +188,73 @@ def pop_edge(stack, top, in_stack):
     return top, code // 3, code % 3
 
 
+# ---------------------------------------------------------------- the same on a cylinder
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def _near(x, c, W):
+    """The unwrapped column of real column c nearest x (within W/2)."""
+    half = W // 2
+    return x + (c - x % W + half) % W - half
+
+
+@njit(cache=True)
+def ptri_sse(z3, valid3, vr, vc, vz, a, b, c, h0, h1, h2, W):
+    """SSE of the cylinder's grid points triangle (a, b, c) owns (corners excluded).
+
+    ``z3, valid3``: the grid tiled three times (H, 3W); ``h0, h1, h2``: whether the edge
+    opposite corner a, b, c is on the hull (the convention of :mod:`surfopt.engine.fixed`).
+    The triangle is walked in its minimal unwrap from a, shifted by +W; one that is not
+    counter-clockwise there owns nothing.
+    """
+    x0 = vc[a] + W
+    x1 = _near(x0, vc[b], W)
+    x2 = _near(x0, vc[c], W)
+    y0, y1, y2 = vr[a], vr[b], vr[c]
+    if (x1 - x0) * (y2 - y0) - (x2 - x0) * (y1 - y0) <= 0:
+        return 0.0
+    i0 = owns_edge(h2, x1 - x0, y1 - y0)
+    i1 = owns_edge(h0, x2 - x1, y2 - y1)
+    i2 = owns_edge(h1, x0 - x2, y0 - y2)
+    s, _, _, _, _ = tri_sum(
+        z3, valid3, x0, y0, vz[a], x1, y1, vz[b], x2, y2, vz[c], i0, i1, i2,
+        np.empty((0, 0)), False,
+    )  # fmt: skip
+    return s
+
+
+@njit(cache=True)
+def pflip_gain(z3, valid3, vr, vc, vz, tv, tn, t_sse, t, e, W):
+    """:func:`flip_gain` on a full-turn cylinder (W columns, θ periodic).
+
+    The quad a, b, d, c is placed in t's unwrap; d (a corner of the neighbour u) is placed
+    next to b, across the shared edge b-c (an edge spans less than half the turn, so that is
+    its place in u). Returns ``(gain, s1, s2)``; gain -inf when the edge is on the hull, the
+    quad is not strictly convex, or a new triangle would span half the turn.
+    """
+    if tn[t, e] < 0:
+        return -np.inf, 0.0, 0.0
+    u, a, b, c, d, n_ab, n_ca, n_bd, n_dc = quad(tv, tn, t, e)
+    xa = vc[a] + W
+    xb = _near(xa, vc[b], W)
+    xc = _near(xa, vc[c], W)
+    xd = _near(xb, vc[d], W)
+    ya, yb, yc, yd = vr[a], vr[b], vr[c], vr[d]
+    if (xb - xa) * (yd - ya) - (xd - xa) * (yb - ya) <= 0:
+        return -np.inf, 0.0, 0.0
+    if (xd - xa) * (yc - ya) - (xc - xa) * (yd - ya) <= 0:
+        return -np.inf, 0.0, 0.0
+    for p, q, r in ((xa, xb, xd), (xa, xd, xc)):
+        if 2 * (max(p, max(q, r)) - min(p, min(q, r))) >= W:
+            return -np.inf, 0.0, 0.0
+    s1 = ptri_sse(z3, valid3, vr, vc, vz, a, b, d, n_bd < 0, False, n_ab < 0, W)
+    s2 = ptri_sse(z3, valid3, vr, vc, vz, a, d, c, n_dc < 0, n_ca < 0, False, W)
+    return t_sse[t] + t_sse[u] - (s1 + s2), s1, s2
+
+
+# ----------------------------------------------------------------
+
+
 @njit(cache=True)
 def do_flip(tv, tn, t_sse, t, e, s1, s2):
     """:func:`flip_edge` with the two new triangles' SSE stored. Returns u."""
@@ -193,7 +265,7 @@ def do_flip(tv, tn, t_sse, t, e, s1, s2):
 
 
 @njit(cache=True)
-def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_stack):
+def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_stack, W):
     """Dyn-Levin-Rippa local optimisation: flip edges while a flip lowers the SSE.
 
     A flip is taken when it lowers the SSE of its quad by more than ``rtol`` times the quad's
@@ -204,7 +276,8 @@ def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_st
     Parameters
     ----------
     z, valid, vmap, vr, vc, vz
-        As :func:`surfopt.engine.fixed.tri_sse`.
+        As :func:`surfopt.engine.fixed.tri_sse`; on a cylinder (``W > 0``) ``z, valid`` are
+        the grid tiled three times and ``vmap`` is unused.
     tv, tn : ndarray of shape (m, 3), int64
         In/out: the triangulation.
     t_sse : ndarray of shape (m,), float64
@@ -214,6 +287,9 @@ def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_st
     stack : ndarray of shape (3 m,), int64
         Work space; its first entries (``stack[:k]``, k passed as ``in_stack.sum()``) hold
         ``3 t + e`` codes of the edges to examine, and ``in_stack`` (3 m,) uint8 marks them.
+    W : int
+        0 on a plane; on a full-turn cylinder its W columns (flips judged by
+        :func:`pflip_gain`).
 
     Returns
     -------
@@ -235,7 +311,10 @@ def lop(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, rtol, max_flips, stack, in_st
         u = tn[t, e]
         if u < 0:
             continue
-        gain, s1, s2 = flip_gain(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, t, e)
+        if W > 0:
+            gain, s1, s2 = pflip_gain(z, valid, vr, vc, vz, tv, tn, t_sse, t, e, W)
+        else:
+            gain, s1, s2 = flip_gain(z, valid, vmap, vr, vc, vz, tv, tn, t_sse, t, e)
         if gain <= rtol * (t_sse[t] + t_sse[u]) + floor:
             continue
         do_flip(tv, tn, t_sse, t, e, s1, s2)
@@ -326,9 +405,12 @@ class Ddt:
             if vz.shape != self.vr.shape or not np.isfinite(vz).all():
                 raise ParameterError(f"vertices_z: must hold {len(self.vr)} finite heights")
         self.vz = vz
-        self.t_sse, _ = all_tri_sse(
-            s.z, s.valid, self.vmap, self.vr, self.vc, vz, self.tv, self.tn < 0
-        )
+        self.t_sse = self._measure(vz)
+
+    def _measure(self, vz) -> np.ndarray:
+        """(m,) each triangle's SSE under heights ``vz``."""
+        s = self.surface
+        return all_tri_sse(s.z, s.valid, self.vmap, self.vr, self.vc, vz, self.tv, self.tn < 0)[0]
 
     def vertex_sse(self) -> float:
         """The vertex points' share of Eq. (1): 0 with grid heights."""
@@ -369,12 +451,12 @@ class Ddt:
         else:
             in_stack[np.asarray(edges, dtype=np.int64)] = 1
         stack = np.empty(3 * m, dtype=np.int64)
-        s = self.surface
+        z, valid, W = self._grid()
         cap = 50 * m if max_flips is None else int(max_flips)
         return int(
             lop(
-                s.z,
-                s.valid,
+                z,
+                valid,
                 self.vmap,
                 self.vr,
                 self.vc,
@@ -386,8 +468,13 @@ class Ddt:
                 cap,
                 stack,
                 in_stack,
+                W,
             )
         )
+
+    def _grid(self):
+        """The grid the flips are measured on, and its period (0: a plane)."""
+        return self.surface.z, self.surface.valid, 0
 
 
 def ddt(surface, vertices_rc, triangles, vertices_z=None, *, rtol: float = 1e-9):
