@@ -19,7 +19,8 @@ $(STAMP): pyproject.toml src/surfopt/warmup.py
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q -e ".[test]"
-	@# Compile every numba kernel into the cache now, so the first conversion starts fast.
+	@# Compile every numba kernel into the package (surfopt/engine/jit_cache.py) now, so the
+	@# first conversion starts fast whatever NUMBA_CACHE_DIR says.
 	$(PY) -m surfopt.warmup
 	@touch $@
 

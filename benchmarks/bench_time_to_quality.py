@@ -5,7 +5,9 @@ Run: ``.venv/bin/python benchmarks/bench_time_to_quality.py [--long 20] [--repea
 
 Surfaces: Jacksboro DEM, the motorcycle disparity map and skimage's moon (512^2), each at n =
 1 % of the valid points; the paper's 30x30 function (n = 160); a seeded fbm terrain
-(``data_gen/synthetic_terrain.py``, 384^2, n = 1 %). For each, with the same seeds:
+(``data_gen/synthetic_terrain.py``, 384^2, n = 1 %); a face scan: the closed head of
+``data_gen/head_mesh.py`` (seed 0) unwrapped onto a 128 x 256 full-turn cylinder grid, n = 328
+(1 %, issue 12's face-scan row). For each, with the same seeds:
 
 * **baseline**: the old default, ``population=2, workers=1`` with ``time_limit = --long``
   (20 s, what main's default ran before issue 12), with that default's search: ``radius=2``
@@ -36,6 +38,7 @@ import surfopt
 from surfopt.grid import GridSurface
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
+from data_gen.head_mesh import head_mesh  # noqa: E402
 from data_gen.synthetic_terrain import fbm  # noqa: E402
 
 #: The old default's SSE at 20 s, quoted from issue 12 (constants, not measured here).
@@ -54,7 +57,20 @@ def surfaces():
     out.append(("moon", s, s.n_valid // 100))
     s = GridSurface.from_array(fbm())
     out.append(("fbm", s, s.n_valid // 100))
+    out.append(("face scan", face_scan(), 328))
     return out
+
+
+def face_scan() -> GridSurface:
+    """The seed-0 head of ``data_gen/head_mesh.py``, unwrapped onto a 128 x 256 cylinder grid."""
+    import tempfile
+
+    from surfopt.io import read_surface
+
+    with tempfile.TemporaryDirectory() as d:
+        path = os.path.join(d, "head.ply")
+        head_mesh(np.random.default_rng(0)).export(path)
+        return read_surface(path, grid="128x256")
 
 
 def stall_stop(history, window, rtol):

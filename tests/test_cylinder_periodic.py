@@ -428,6 +428,33 @@ def test_seam_search_only_lowers_the_cylinders_error(head):
     assert r.info["periodic"].endswith("kept 0 moves") or r.evaluations <= 5
 
 
+def test_the_seam_search_gets_its_time_inside_the_limit(head):
+    """The cut-open method is given the limit less the seam search's estimated time (at most
+    SEAM_TIME_SHARE of it), and the seam search stops at the limit."""
+    from surfopt.optimize import periodic
+    from surfopt.optimize.budget import Termination
+    from surfopt.optimize.ega.workers import default_search_limit
+
+    _, path = head
+    s = read_surface(path, grid="24x48")
+    r = optimize(s, 60, seed=0)  # ega's default: stall or the size-scaled cap
+    cap = r.info["default_budget"]["time_cap"]
+    limit = default_search_limit(s.z.size)
+    assert limit * (1 - periodic.SEAM_TIME_SHARE) - 1e-9 <= cap < limit
+    # Under a time limit the seam search's budget ends with it; none without one.
+    t = Termination(time_limit=3.0)
+    seam = periodic._seam_budget(t, 2.5)
+    assert seam.time_limit == 2.5 and seam.start == t.start and seam.max_evaluations is None
+    assert periodic._seam_budget(Termination(), None) is None
+    t = Termination(time_limit=1.0)
+    t.start -= 2.0  # its time is up
+    assert periodic._seam_budget(t, 1.0) is False
+    # A seam search whose time is up keeps no move (without one it would, see above).
+    v = np.asarray(r.vertices_rc)
+    out, moves = periodic.seam_search(Problem(s, 60), v, t)
+    assert moves == 0 and (out == v).all()
+
+
 def test_the_engines_planar_delaunay_is_the_evaluators():
     from surfopt.engine.periodic.triangulate import planar_delaunay
     from surfopt.evaluation.eq1 import same_triangles

@@ -1,4 +1,4 @@
-"""Compile every numba kernel a conversion uses into numba's on-disk cache.
+"""Compile every numba kernel a conversion uses into the package's on-disk kernel cache.
 
 Run once at install time (``make`` does it after ``pip install -e``)::
 
@@ -8,7 +8,9 @@ so that the first ``surfopt convert`` of a fresh install loads compiled kernels 
 spending tens of seconds compiling them. It converts a tiny synthetic height map with the
 default method, with ``greedy``, and with the ``ddt`` + ``lsq`` refinements, through the same
 code a conversion runs (optimizer, evaluation, export), in a temporary folder it removes.
-Set ``NUMBA_CACHE_DIR`` to put the cache elsewhere.
+The compiled kernels go to the package's own ``__pycache__`` folders, whatever
+``NUMBA_CACHE_DIR`` says (:mod:`surfopt.engine.jit_cache`), so a user's numba cache setting,
+or a new empty one, does not send the first conversion back to compiling.
 """
 
 from __future__ import annotations

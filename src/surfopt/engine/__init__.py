@@ -86,6 +86,8 @@ cylinder: its Delaunay triangulation and Eq. (1) with columns wrapping round).
 
 from __future__ import annotations
 
+# First, so that every kernel below caches in the package (importing it installs the locator).
+from . import jit_cache  # noqa: F401
 from .hull import convex_hull
 from .ops import (
     add_vertex_raw,

@@ -15,7 +15,7 @@ from ..evaluation.eq1 import evaluate, same_triangles
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 from . import registry
-from .budget import Stall, Termination
+from .budget import Stall, Termination, final_reserve
 from .problem import Problem, Result
 
 DEFAULT_METHOD = "ega"
@@ -125,6 +125,12 @@ def optimize(
     t0 = termination.start  # seconds include the warm-up, like the time limit
     # With a search under the model after it, the method gets its share of the time limit.
     method_term = termination
+    if share >= 1.0 and time_limit is not None:
+        # The search ends early enough for the final evaluation to fit in the limit as well.
+        method_term = Termination(
+            time_limit - final_reserve(surface.z.size, time_limit), max_evaluations, generations
+        )
+        method_term.start = termination.start
     if share < 1.0 and time_limit is not None:
         method_term = Termination(
             max(time_limit * share - warm, 1e-3), max_evaluations, generations

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
-__all__ = ["STOP_REASONS", "Stall", "Termination", "default_time_cap"]
+__all__ = ["STOP_REASONS", "Stall", "Termination", "default_time_cap", "final_reserve"]
 
 #: Seconds a searching method's run without a budget takes at most, untiled or tiled:
 #: ``DEFAULT_CAP_PER_MPOINT`` per million grid points, within [``DEFAULT_CAP_MIN``,
@@ -53,6 +53,34 @@ def default_time_cap(n_points: int) -> float:
     """
     cap = DEFAULT_CAP_PER_MPOINT * int(n_points) / 1e6
     return float(np.clip(cap, DEFAULT_CAP_MIN, DEFAULT_CAP_MAX))
+
+
+#: What a run keeps from its time limit for the steps after the search (the final evaluation,
+#: :func:`surfopt.optimize.finalize`, and the last kernel call): ``RESERVE_SECONDS``,
+#: ``RESERVE_PER_POINT`` per grid point and ``RESERVE_FRACTION_ABOVE_FLOOR`` of the limit above
+#: 5 s, at most ``RESERVE_MAX_SHARE`` of the limit. Measured: 4096², a 16.8-s cap, 0.4 s over
+#: with the 20 ns alone; the inputs of ``bench_time_to_quality.py`` 5.01-5.06 s at a 5-s limit
+#: without the 0.1 s.
+RESERVE_SECONDS = 0.1
+RESERVE_PER_POINT = 2e-8
+RESERVE_FRACTION_ABOVE_FLOOR = 0.05
+RESERVE_MAX_SHARE = 0.2
+
+
+def final_reserve(n_points: int, limit: float) -> float:
+    """Seconds of a ``limit``-second run kept for what follows the search (see
+    :data:`RESERVE_SECONDS`).
+
+    Examples
+    --------
+    >>> round(final_reserve(10**6, 5.0), 3), round(final_reserve(8192 * 8192, 60.0), 2)
+    (0.12, 4.19)
+    >>> round(final_reserve(10**6, 0.2), 3)
+    0.04
+    """
+    r = RESERVE_SECONDS + RESERVE_PER_POINT * int(n_points)
+    r += RESERVE_FRACTION_ABOVE_FLOOR * max(limit - DEFAULT_CAP_MIN, 0.0)
+    return min(r, RESERVE_MAX_SHARE * limit)
 
 
 STOP_REASONS = (

@@ -17,6 +17,7 @@ SSE are the cylinder's (:func:`surfopt.evaluation.periodic.evaluate_periodic`).
 from __future__ import annotations
 
 import dataclasses
+import time
 
 import numpy as np
 
@@ -24,6 +25,7 @@ from ..engine import NT, Tin
 from ..evaluation.periodic import evaluate_periodic, periodic_triangles
 from ..exceptions import ParameterError
 from ..grid import GridSurface
+from .ega.workers import default_search_limit
 from .problem import Problem, Result, hull_points
 
 #: Seam search: vertices within this share of the turn from the seam (at least 2 columns).
@@ -32,6 +34,9 @@ SEAM_SHARE = 1 / 12
 SEAM_PASSES = 3
 #: Seam search trials are capped at this / n (each re-triangulates and measures the cylinder).
 SEAM_WORK = 100_000
+#: Under a time limit, the method leaves the seam search its estimated time, at most this share
+#: of the limit (the face scan of ``benchmarks/bench_time_to_quality.py``: about 0.9 s of 5).
+SEAM_TIME_SHARE = 0.2
 _STEPS = ((-1, 0), (1, 0), (0, -1), (0, 1), (-1, -1), (-1, 1), (1, -1), (1, 1))
 
 
@@ -336,19 +341,39 @@ def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, pr
         # The seam polish other methods get: on the 60 head cases of the README it took the
         # 4 where greedy on the cylinder lost to the cut-open grid (1.04-1.17x) to 0.68-0.94x.
         # Not under an error threshold, whose stop must stay greedy's own (targets bracket n).
-        seam = _seam_budget(termination)
+        seam = _seam_budget(termination, termination.time_limit)
         if options.get("max_error") is None and seam is not False:
             v, moves = seam_search(problem, v, seam)
             info["seam_moves"] = int(moves)
     else:
         flat = flat_problem(problem)
-        res = solve(flat, rng=rng, termination=termination, progress=progress, **options)
+        # The seam search comes after the method, inside the same time limit (explicit, or
+        # ega's default cap): the method gets the limit less the seam search's estimate.
+        limit = termination.time_limit
+        if limit is None and method == "ega" and not termination.bounded:
+            limit = options.get("default_time_limit") or default_search_limit(
+                problem.surface.z.size
+            )
+        if limit is not None:
+            t_eval = _periodic_evaluation_seconds(problem)
+            trials = max(len(_STEPS), SEAM_WORK // max(problem.n, 1))
+            short = max(limit - min(t_eval * (trials + 1), SEAM_TIME_SHARE * limit), 1e-3)
+            if termination.time_limit is not None:
+                termination.time_limit = short
+            else:
+                options = {**options, "default_time_limit": short}
+        try:
+            res = solve(flat, rng=rng, termination=termination, progress=progress, **options)
+        finally:
+            if termination.time_limit is not None:
+                termination.time_limit = limit
         v = np.asarray(res.vertices_rc, dtype=np.int64).reshape(-1, 2)
         info = dict(res.info)
         if len(v) < problem.n and not info.get("stopped_early"):
             v, _ = _fill(problem, v)
         moves = 0
-        seam = _seam_budget(termination)
+        # The search stops one evaluation before the limit: the final one below must fit too.
+        seam = _seam_budget(termination, None if limit is None else max(limit - t_eval, 1e-3))
         if seam is not False:
             v, moves = seam_search(problem, v, seam)
         info["periodic"] = (
@@ -373,14 +398,42 @@ def periodic_model(surface: GridSurface):
     return (lambda v: periodic_triangles(surface, v)), PeriodicDdt
 
 
-def _seam_budget(termination):
-    """The seam search's budget: the run's evaluations left (None: unbounded; False: none left).
+def _seam_budget(termination, time_limit=None):
+    """The seam search's budget: the run's evaluations left and, with ``time_limit`` (seconds
+    on the run's clock), the time left (None: unbounded; False: none left).
 
-    Its own bound (passes x seam vertices x 8 steps) always applies; the clock is not read,
-    so the search is deterministic."""
+    Its own bound (passes x seam vertices x 8 steps) always applies; the clock is read only
+    under a time limit, so without one the search is deterministic."""
     from .budget import Termination
 
-    if termination is None or termination.max_evaluations is None:
+    if termination is None or (termination.max_evaluations is None and time_limit is None):
         return None
-    left = termination.left_evaluations()
-    return False if left <= 0 else Termination(max_evaluations=int(left))
+    left = None
+    if termination.max_evaluations is not None:
+        left = termination.left_evaluations()
+        if left <= 0:
+            return False
+    if time_limit is not None and termination.elapsed() >= time_limit:
+        return False
+    seam = Termination(time_limit=time_limit, max_evaluations=left)
+    seam.start = termination.start
+    return seam
+
+
+def _periodic_evaluation_seconds(problem: Problem) -> float:
+    """Seconds one periodic evaluation of ``n`` points takes (a seam search trial), timed on
+    ``n`` evenly spaced valid points: the faster of two calls (0 if they have no mesh)."""
+    s = problem.surface
+    W = s.shape[1]
+    cells = np.flatnonzero(s.valid)
+    pick = cells[np.linspace(0, len(cells) - 1, problem.n).astype(np.int64)]
+    v = np.unique(np.concatenate([problem.fixed, np.c_[pick // W, pick % W]]), axis=0)
+    best = np.inf
+    for _ in range(2):
+        t0 = time.perf_counter()
+        try:
+            evaluate_periodic(s, v)
+        except ParameterError:
+            return 0.0
+        best = min(best, time.perf_counter() - t0)
+    return best

@@ -230,11 +230,9 @@ class RegionSearch:
         S = self.search
         B = S.ils_batch
         jobs = self._split(ind)
-        kicks = [S.kicks(mine, B) if len(mine) else None for _, mine in jobs]
+        kicks = [S.kicks(mine, 2 * B) if len(mine) else None for _, mine in jobs]
         kstats = np.zeros((self.workers, 2, 3))
-        limit = max(min(4 * target, S.budget.left_evaluations() // self.workers), 1)
-        if target < SLICE_CAP:
-            limit = min(limit, target)
+        limit = max(min(target, S.budget.left_evaluations() // self.workers), 1)
 
         def work(k):
             w, _ = jobs[k]
@@ -254,6 +252,6 @@ class RegionSearch:
         it = sum(int(o[0]) for o in out)
         imp = sum(int(o[1]) for o in out)
         tr = sum(int(o[2]) for o in out)
-        if it >= B * self.workers and tr > 0:
-            S.ils_batch = int(np.clip(B * target * self.workers / tr, 16, 1 << 16))
+        if tr > 0 and it > 0:  # kicks a worker needs for ``target`` trials, as measured
+            S.ils_batch = int(np.clip(it * target / tr, 16, 1 << 16))
         return it, imp, tr

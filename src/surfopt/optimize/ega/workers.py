@@ -9,8 +9,8 @@ relative over the last ``STALL_PER_VERTEX * n`` evaluations (2000 trial moves pe
 :class:`surfopt.optimize.budget.Stall`), or at the default time cap, whichever comes first:
 :func:`surfopt.optimize.budget.default_time_cap` seconds (5 s up to 5 M grid points, then 1 s
 per million points, at most 60 s; the tiled path has the same cap), less what is kept for
-the final evaluation that follows the search (``EVALUATION_RESERVE_PER_POINT``,
-``RESERVE_FRACTION_ABOVE_FLOOR``: 4.1 s at 8192²). ``Result.info["stopped_by"]`` says which
+the final evaluation that follows the search (:func:`surfopt.optimize.budget.final_reserve`:
+0.12 s at 1 M points, 4.2 s at 8192²; an explicit time limit keeps the same). ``Result.info["stopped_by"]`` says which
 rule ended it.
 
 Why a 5-s cap (issue 12, ``benchmarks/bench_time_to_quality.py``, shared 2-core machine at
@@ -43,19 +43,27 @@ import os
 import numpy as np
 
 from ...exceptions import ParameterError
-from ..budget import DEFAULT_CAP_MIN, Stall, default_time_cap
+from ..budget import Stall, default_time_cap, final_reserve
 from ..problem import Problem, Result
 from .practical import Practical
 
-#: What a run without a budget keeps from its cap for the final evaluation
-#: (:func:`surfopt.optimize.finalize`) and the last kernel call: 20 ns per grid point and 5 %
-#: of the cap above its 5-s floor (measured: 4096², a 16.8-s cap, 0.4 s over with 20 ns alone).
-EVALUATION_RESERVE_PER_POINT = 2e-8
-RESERVE_FRACTION_ABOVE_FLOOR = 0.05
 #: Relative gain of the best SSE that counts as progress for the stall rule.
 STALL_RTOL = 1e-3
 #: Stall window, in evaluations per vertex of the budget n.
 STALL_PER_VERTEX = 2000
+
+
+def default_search_limit(n_points: int) -> float:
+    """Seconds the search of a run without a budget gets: the size-scaled cap less what is
+    kept for the final evaluation (see the module docstring).
+
+    Examples
+    --------
+    >>> round(default_search_limit(10**6), 3), round(default_search_limit(8192 * 8192), 2)
+    (4.88, 55.81)
+    """
+    cap = default_time_cap(n_points)
+    return cap - final_reserve(n_points, cap)
 
 
 def default_workers() -> int:
@@ -122,10 +130,8 @@ def solve(
     workers = default_workers() if workers is None else _whole("workers", workers, 1)
     stall_window = _whole("stall_window", stall_window, 1)
     if default_time_limit is None:
-        N = problem.surface.z.size
-        cap = default_time_cap(N)
-        search_limit = cap - EVALUATION_RESERVE_PER_POINT * N
-        search_limit -= RESERVE_FRACTION_ABOVE_FLOOR * (cap - DEFAULT_CAP_MIN)
+        cap = default_time_cap(problem.surface.z.size)
+        search_limit = default_search_limit(problem.surface.z.size)
     else:
         cap = search_limit = _positive("default_time_limit", default_time_limit)
     stall_rtol = float(stall_rtol)
