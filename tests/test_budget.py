@@ -238,3 +238,30 @@ def test_ega_cut_short_while_seeding_still_returns_n_valid_points():
     assert r.n_vertices == 120 and len(np.unique(r.vertices_rc, axis=0)) == 120
     assert s.valid[r.vertices_rc[:, 0], r.vertices_rc[:, 1]].all()
     assert r.sse == pytest.approx(surfopt.evaluate(s, r.vertices_rc, r.triangles).sse, rel=1e-9)
+
+
+def test_a_conversions_time_limit_covers_its_reading_and_writing():
+    """The optimizer gets the conversion's limit (or ega's default cap) less the time the
+    conversion has spent and the encoding's reserve; other budgets are left alone."""
+    from surfopt.optimize.ega.workers import default_search_limit
+    from surfopt.workflows.convert import _conversion_budget, encode_reserve
+
+    s = GridSurface.from_array(np.zeros((30, 40)))
+    keep = encode_reserve(s.z.size, 50)
+    assert keep == pytest.approx(0.05 + 4e-8 * 1200 + 2e-6 * 50)
+    t0 = time.perf_counter() - 1.0  # a second spent reading
+    base = {"method": "ega", "time_limit": None, "max_evaluations": None}
+    run = dict(base, time_limit=3.0)
+    _conversion_budget(run, s, 50, t0)
+    assert 3.0 - 1.5 - keep < run["time_limit"] <= 3.0 - 1.0 - keep
+    run = dict(base)
+    _conversion_budget(run, s, 50, t0)
+    limit = default_search_limit(s.z.size)
+    assert limit - 1.5 - keep < run["default_time_limit"] <= limit - 1.0 - keep
+    for other in (dict(base, max_evaluations=100), dict(base, method="greedy")):
+        before = dict(other)
+        _conversion_budget(other, s, 50, t0)
+        assert other == before
+    run = dict(base, time_limit=0.5)  # nothing left: the smallest positive limit, not < 0
+    _conversion_budget(run, s, 50, t0)
+    assert run["time_limit"] == 1e-3

@@ -266,7 +266,7 @@ def convert_files(
     # companion_paths lists the meshes (and the error map) again, with their sidecars
     check_not_inputs(list(dict.fromkeys([*_all_outputs(paths), *companions])), inputs)
     n = checked_budget(input_path, surface, options)
-    result = run_method(surface, n, options, progress=progress)
+    result = run_method(surface, n, options, progress=progress, t0=t0)
     report, files = encode_outputs(surface, result, options, paths, input_path=input_path, t0=t0)
     return report, files, inputs
 
@@ -285,8 +285,13 @@ def _all_outputs(paths: dict) -> list[Path]:
     return [*paths["mesh"], *(p for p in extra if p is not None)]
 
 
-def run_method(surface, n: int, options: ConvertOptions, *, progress=None):
-    """The optimizer (or the smallest-n search of a target) on ``surface``: a ``Result``."""
+def run_method(surface, n: int, options: ConvertOptions, *, progress=None, t0=None):
+    """The optimizer (or the smallest-n search of a target) on ``surface``: a ``Result``.
+
+    With ``t0`` (the conversion's start, ``time.perf_counter``), the time limit, or ``ega``'s
+    default cap, is the whole conversion's: the optimizer gets what the reading left of it,
+    less :func:`encode_reserve` for the outputs (``--picture`` and ``--baselines`` take their
+    own time on top)."""
     from ..optimize import DEFAULT_METHOD, optimize
 
     run = dict(
@@ -298,6 +303,8 @@ def run_method(surface, n: int, options: ConvertOptions, *, progress=None):
         **options.model_options(),
         **options.method_options,
     )
+    if t0 is not None and not options.has_target:
+        _conversion_budget(run, surface, n, t0)
     if options.has_target:
         from ..optimize.target import smallest_n
 
@@ -309,6 +316,34 @@ def run_method(surface, n: int, options: ConvertOptions, *, progress=None):
             **run,
         )
     return optimize(surface, n, **run)
+
+
+#: What a conversion keeps from its time limit for encoding the mesh and the report: 50 ms,
+#: 40 ns per grid point (the evaluation with its error map) and 2 us per vertex.
+ENCODE_RESERVE = (0.05, 4e-8, 2e-6)
+
+
+def encode_reserve(n_points: int, n: int) -> float:
+    """Seconds kept for :func:`encode_outputs` (see :data:`ENCODE_RESERVE`)."""
+    base, per_point, per_vertex = ENCODE_RESERVE
+    return base + per_point * n_points + per_vertex * n
+
+
+def _conversion_budget(run: dict, surface, n: int, t0: float) -> None:
+    """Shorten ``run``'s time limit (or ega's default cap) by the conversion's time so far and
+    :func:`encode_reserve` (see :func:`run_method`)."""
+    from ..optimize.ega.workers import default_search_limit
+
+    def left(limit):
+        spent = time.perf_counter() - t0
+        return max(limit - spent - encode_reserve(surface.z.size, n), 1e-3)
+
+    if run["time_limit"] is not None:
+        run["time_limit"] = left(run["time_limit"])
+    elif run["max_evaluations"] is None and run["method"] == "ega":
+        run["default_time_limit"] = left(
+            run.get("default_time_limit") or default_search_limit(surface.z.size)
+        )
 
 
 def encode_outputs(surface, result, options, paths: dict, *, input_path, t0=None):
