@@ -7,7 +7,8 @@ One *round* with ``K`` workers:
    random phase each round (the stripe that wraps around is two strips, top and bottom), so
    no boundary stays where it was.
 2. Worker ``k`` gets a copy of the TIN in which every vertex outside stripe ``k`` is fixed
-   and runs one ILS slice on it (:func:`surfopt.engine.search.ils_mixed` through a GIL-free wrapper,
+   and runs one ILS slice of the same number of trial moves on it
+   (:func:`surfopt.engine.search.ils_mixed` through a GIL-free wrapper,
    :mod:`surfopt.optimize.ega._kernels_ext`), with kicks drawn in advance from the run's
    generator: the threads share no writable memory and their results do not depend on how the
    operating system schedules them.
@@ -226,7 +227,12 @@ class RegionSearch:
 
     def slice(self, ind: Individual, target: int) -> tuple[int, int, int]:
         """One round of ILS, ``target`` trial moves per worker, on ``ind`` (in place; never
-        worse). Returns (iterations, improved, trials), summed over the workers."""
+        worse). Returns (iterations, improved, trials), summed over the workers.
+
+        Each worker gets twice the kicks it is expected to need and stops at its ``target``
+        trials, so the threads end together (with equal kick counts they ended up to 2x
+        apart, and the first waited: 18 % of the ILS's wall time on Jacksboro); the expected
+        count (``ils_batch``) follows the trials a kick took."""
         S = self.search
         B = S.ils_batch
         jobs = self._split(ind)

@@ -191,8 +191,8 @@ class LocalSearch:
 
         The slice holds ``self.ils_batch`` kicks, re-sized after each slice so that the next
         one takes about :data:`SLICE_TRIALS` trial moves (a count, not a time). With several
-        workers, each runs such a slice on its own stripe of the surface in its own thread
-        (:mod:`surfopt.optimize.ega.regions`).
+        workers, each runs a slice of exactly that many trial moves on its own stripe of the
+        surface in its own thread (:mod:`surfopt.optimize.ega.regions`).
 
         Returns
         -------
