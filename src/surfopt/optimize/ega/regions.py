@@ -36,9 +36,6 @@ from ... import engine as _tin
 from . import _kernels_ext as ext
 from .individual import NO_LOG, TOL_REL, Individual, load_queue
 
-#: A slice target below this is the last one before a time limit: no 4x slack then.
-SLICE_CAP = 12_000  # search.SLICE_TRIALS (not imported: search imports this module)
-
 
 def stripes(rc: np.ndarray, k: int, axis: int, phase: float) -> np.ndarray:
     """Stripe index in ``0 .. k-1`` of each point: ``k`` bands of equal counts along ``axis``.

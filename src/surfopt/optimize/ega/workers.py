@@ -10,8 +10,8 @@ relative over the last ``STALL_PER_VERTEX * n`` evaluations (2000 trial moves pe
 :func:`surfopt.optimize.budget.default_time_cap` seconds (5 s up to 5 M grid points, then 1 s
 per million points, at most 60 s; the tiled path has the same cap), less what is kept for
 the final evaluation that follows the search (:func:`surfopt.optimize.budget.final_reserve`:
-0.12 s at 1 M points, 4.2 s at 8192²; an explicit time limit keeps the same). ``Result.info["stopped_by"]`` says which
-rule ended it.
+0.12 s at 1 M points, 4.2 s at 8192²; an explicit time limit keeps the same).
+``Result.info["stopped_by"]`` says which rule ended it.
 
 Why a 5-s cap (issue 12, ``benchmarks/bench_time_to_quality.py``, shared 2-core machine at
 load 4-6): the iterated local search keeps finding gains of about 1 % a second at 5 s on every
