@@ -217,6 +217,9 @@ def test_compilation_is_charged_to_the_time_limit(monkeypatch):
     assert r.info["stopped_by"] == "time_limit" and r.seconds >= 0.6
     assert r.info["relocated"] == 0 and r.info["ils_iterations"] == 0
     assert "before any search" in r.info["note"]
+    # The time was up before the seeding began, so the seed is a complete greedy run, not a
+    # few greedy points topped up by the largest errors.
+    assert r.info["origin"] == "greedy sse 1" and r.sse == pytest.approx(r.info["greedy_sse"])
     r2 = surfopt.optimize(s, 60, seed=0, time_limit=0.5)
     assert calls == [1]  # once per process
     assert r2.info["relocated"] > 0 and r2.sse < r2.info["greedy_sse"] and "note" not in r2.info

@@ -60,7 +60,8 @@ Jacksboro (n = 1386) 4.55e7 at 3 s against population 2's 4.75e7 (which reaches 
 The run is anytime: it stops at the budget (:class:`~surfopt.optimize.budget.Termination`)
 and returns the best individual so far, never worse than the best greedy seed (the seeds are
 full greedy runs; should the time limit end during the first one, its points are completed by
-:func:`surfopt.optimize.fill.top_up`). Without a time limit or evaluation budget it stops when
+:func:`surfopt.optimize.fill.top_up`, unless the time was up before the seeding began, as
+after a warm-up that had to compile: then that first seed runs to the end). Without a time limit or evaluation budget it stops when
 it has stalled (see :mod:`surfopt.optimize.ega.workers`). One trial move or one OA experiment
 counts as one evaluation. All random choices go through ``rng``, and nothing but a time limit
 reads the clock: with an evaluation budget the result is a function of the seed.
@@ -120,6 +121,7 @@ class Practical(LocalSearch):
         self.oax = OAX(problem.shape, block)
         self.history: list = []
         self.best_sse = np.inf
+        self._seed_grace = False  # see seeds()
 
     # ---------------------------------------------------------------- bookkeeping
     def _note(self, sse: float):
@@ -136,10 +138,11 @@ class Practical(LocalSearch):
     def _greedy(self, g: Tin, n: int) -> bool:
         """Greedy insertion to ``n`` vertices in chunks; False if the time limit ended first.
 
-        Seeding spends no evaluations (a seed counts as one), so only the clock can end it.
+        Seeding spends no evaluations (a seed counts as one), so only the clock can end it,
+        except when the time was up before the seeding began (see :meth:`seeds`).
         """
         while g.n_vertices < n:
-            if self.budget.left_seconds() == 0.0:
+            if self.budget.left_seconds() == 0.0 and not self._seed_grace:
                 self.budget.done()
                 return False
             before = g.n_vertices
@@ -153,6 +156,11 @@ class Practical(LocalSearch):
         mixes = [("sse", 1.0), ("max_error", 1.0), ("sse", 0.5), ("max_error", 0.5),
                  ("sse", 0.75), ("max_error", 0.25), ("sse", 0.25), ("max_error", 0.75)]  # fmt: skip
         out = []
+        # A time limit already spent before the seeding (a warm-up that had to compile the
+        # kernels: 72 s on a cold install) still gets one complete greedy seed, the run being
+        # over its limit anyway: topping up a few greedy points instead ended at 48x greedy's
+        # SSE on Jacksboro (n = 1000), for the 0.02 s greedy takes there.
+        self._seed_grace = self.budget.left_seconds() == 0.0
         # One individual: the pure ``sse`` seed only; it had the lower SSE on all five
         # surfaces of bench_time_to_quality.py, and the second greedy run cost up to 5 % of
         # a 5-s budget (motorcycle: 0.24 s).
@@ -180,6 +188,7 @@ class Practical(LocalSearch):
             ind = Individual(self._tin(g.vertices_rc()), f"greedy {first} {frac:g}")
             ind.greedy = (g.vertices_rc(), g.triangles(), g.sse())
             out.append(ind)
+            self._seed_grace = False
             self.budget.spend(1)
         return out
 
