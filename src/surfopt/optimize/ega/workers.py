@@ -169,7 +169,8 @@ def solve(
         # Say so instead of silently handing back the seed (issue 12).
         info["note"] = (
             "the time limit ended during set-up (numba's warm-up) or seeding, before any "
-            "search: the mesh is the greedy seed; give a larger --time-limit for an optimized one"
+            "search: the mesh is the greedy seed; give a larger --time-limit for an optimized "
+            "one (if numba was compiling, `python -m surfopt.warmup` does that once for all)"
         )
     if termination is not budget:
         termination.spend(budget.evaluations - termination.evaluations)
