@@ -213,19 +213,80 @@ def ils_mixed(
     the candidates ``xv[b]`` (vertex ids; negative entries skipped) the one whose removal costs
     least (:func:`removal_cost`, one trial each) jumps to the worst point of the largest-SSE
     triangle of j drawn with probability proportional to their SSE (``xu[b]`` in [0, 1) picks
-    them), then the queue
-    relocation repairs both neighbourhoods; kept only if the total dropped, otherwise undone
-    exactly, as a local kick. This moves vertex density across the surface, which kicks of a
+    them), then the queue relocation repairs both neighbourhoods; kept only if the total
+    dropped, otherwise undone exactly, as a local kick. This moves vertex density across the surface, which kicks of a
     few cells cannot. Other iterations are :func:`ils_batch`'s local kicks. ``kstat`` (2, 3)
     f8 accumulates, for local kicks (row 0) and exchanges (row 1): iterations, trials and the
     SSE gained (kept drops, positive).
 
     Returns (iterations, improved, trials, delta).
     """
-    return _ils(
-        s, kick_v, kick_dr, kick_dc, xv, xu, dr, dc, tol_rel, max_trials,
-        queue, inq, qh, nb, kv, log, logn, kstat,
-    )  # fmt: skip
+    trials = 0
+    improved = 0
+    total = 0.0
+    it = 0
+    kk = kick_dr.shape[1]
+    for b in range(kick_v.shape[0]):
+        if trials >= max_trials:
+            break
+        ex = xv.shape[1] > 0 and xv[b, 0] >= 0
+        if trials + (xv.shape[1] + 1 if ex else kk) > max_trials:
+            break  # the kick alone could overrun the trial budget
+        it += 1
+        e0 = s.tot[0]
+        t_start = trials
+        logn[0] = 0
+        if ex:
+            trials += _exchange_kick(s, xv, xu, b, queue, inq, qh, nb, log, logn)
+        else:
+            v0 = kick_v[b]
+            if v0 >= s.cnt[NV] or s.vfix[v0]:
+                continue
+            m = _neighbours(s, v0, nb)
+            # The kicked vertices: v0 then its neighbours (copied out of nb before it is reused).
+            nk = min(kk, m + 1)
+            for j in range(nk):
+                kv[j] = v0 if j == 0 else nb[j - 1]
+            for j in range(nk):
+                v = kv[j]
+                if s.vfix[v]:
+                    continue
+                r0 = s.vr[v]
+                c0 = s.vc[v]
+                r = r0 + kick_dr[b, j]
+                c = c0 + kick_dc[b, j]
+                if not _free_cell(s, r, c):
+                    continue
+                mm = _neighbours(s, v, nb)
+                if _move_geom(s, v, r, c) < 0:
+                    continue
+                _flush(s)
+                trials += 1
+                _kept(s, v, r0, c0, mm, nb, queue, inq, qh, log, logn)
+        tr, _, _ = _relocate_q(
+            s, dr, dc, tol_rel, max_trials - trials, queue, inq, qh, nb, log, logn
+        )
+        trials += tr
+        while qh[1] > 0:  # drain what is left (trial budget or log full)
+            inq[queue[qh[0]]] = 0
+            qh[0] = (qh[0] + 1) % queue.shape[0]
+            qh[1] -= 1
+        d = s.tot[0] - e0
+        kept = d < -tol_rel * abs(e0)
+        if kept:
+            improved += 1
+            total += d
+        else:
+            for i in range(logn[0] - 1, -1, -1):
+                _move_geom(s, log[i, 0], log[i, 1], log[i, 2])
+            _flush(s)
+        if kstat.shape[0] > 0:
+            row = 1 if ex else 0
+            kstat[row, 0] += 1
+            kstat[row, 1] += trials - t_start
+            if kept:
+                kstat[row, 2] -= d
+    return it, improved, trials, total
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -299,79 +360,6 @@ def _exchange_kick(s, xv, xu, b, queue, inq, qh, nb, log, logn):
     trials += 1
     _kept(s, bv, r0, c0, m, nb, queue, inq, qh, log, logn)
     return trials
-
-
-@njit(cache=True, _nrt=False)
-def _ils(
-    s, kick_v, kick_dr, kick_dc, xv, xu, dr, dc, tol_rel, max_trials,
-    queue, inq, qh, nb, kv, log, logn, kstat,
-):  # fmt: skip
-    trials = 0
-    improved = 0
-    total = 0.0
-    it = 0
-    kk = kick_dr.shape[1]
-    for b in range(kick_v.shape[0]):
-        if trials >= max_trials:
-            break
-        ex = xv.shape[1] > 0 and xv[b, 0] >= 0
-        if trials + (xv.shape[1] + 1 if ex else kk) > max_trials:
-            break  # the kick alone could overrun the trial budget
-        it += 1
-        e0 = s.tot[0]
-        t_start = trials
-        logn[0] = 0
-        if ex:
-            trials += _exchange_kick(s, xv, xu, b, queue, inq, qh, nb, log, logn)
-        else:
-            v0 = kick_v[b]
-            if v0 >= s.cnt[NV] or s.vfix[v0]:
-                continue
-            m = _neighbours(s, v0, nb)
-            # The kicked vertices: v0 then its neighbours (copied out of nb before it is reused).
-            nk = min(kk, m + 1)
-            for j in range(nk):
-                kv[j] = v0 if j == 0 else nb[j - 1]
-            for j in range(nk):
-                v = kv[j]
-                if s.vfix[v]:
-                    continue
-                r0 = s.vr[v]
-                c0 = s.vc[v]
-                r = r0 + kick_dr[b, j]
-                c = c0 + kick_dc[b, j]
-                if not _free_cell(s, r, c):
-                    continue
-                mm = _neighbours(s, v, nb)
-                if _move_geom(s, v, r, c) < 0:
-                    continue
-                _flush(s)
-                trials += 1
-                _kept(s, v, r0, c0, mm, nb, queue, inq, qh, log, logn)
-        tr, _, _ = _relocate_q(
-            s, dr, dc, tol_rel, max_trials - trials, queue, inq, qh, nb, log, logn
-        )
-        trials += tr
-        while qh[1] > 0:  # drain what is left (trial budget or log full)
-            inq[queue[qh[0]]] = 0
-            qh[0] = (qh[0] + 1) % queue.shape[0]
-            qh[1] -= 1
-        d = s.tot[0] - e0
-        kept = d < -tol_rel * abs(e0)
-        if kept:
-            improved += 1
-            total += d
-        else:
-            for i in range(logn[0] - 1, -1, -1):
-                _move_geom(s, log[i, 0], log[i, 1], log[i, 2])
-            _flush(s)
-        if kstat.shape[0] > 0:
-            row = 1 if ex else 0
-            kstat[row, 0] += 1
-            kstat[row, 1] += trials - t_start
-            if kept:
-                kstat[row, 2] -= d
-    return it, improved, trials, total
 
 
 @njit(cache=True, _nrt=False)

@@ -37,9 +37,9 @@ N_BYTES_PER_VERTEX = 400
 LINE_BYTES_PER_POINT = 24
 #: Bytes of the parent's record of one tile (survey curve, hull, fixed points, task).
 TILE_RECORD_BYTES = 4096
-#: A whole tiled conversion by a searching method (not greedy) without a budget (the survey,
-#: the borders, every tile's greedy seed and search, stitching) takes at most
-#: :func:`surfopt.optimize.budget.default_time_cap` seconds, as an untiled run does.
+# A whole tiled conversion by a searching method (not greedy) without a budget (the survey,
+# the borders, every tile's greedy seed and search, stitching) takes at most
+# surfopt.optimize.budget.default_time_cap seconds, as an untiled run does.
 
 #: Seconds kept from the cap for stitching, writing and the last tiles' evaluation:
 #: ``RESERVE_SECONDS + RESERVE_FRACTION * cap + RESERVE_PER_VERTEX * n``, at most a quarter of

@@ -61,8 +61,9 @@ The run is anytime: it stops at the budget (:class:`~surfopt.optimize.budget.Ter
 and returns the best individual so far, never worse than the best greedy seed (the seeds are
 full greedy runs; should the time limit end during the first one, its points are completed by
 :func:`surfopt.optimize.fill.top_up`, unless the time was up before the seeding began, as
-after a warm-up that had to compile: then that first seed runs to the end). Without a time limit or evaluation budget it stops when
-it has stalled (see :mod:`surfopt.optimize.ega.workers`). One trial move or one OA experiment
+after a warm-up that had to compile: then that first seed runs to the end). Without a time
+limit or evaluation budget it stops when it has stalled (see
+:mod:`surfopt.optimize.ega.workers`). One trial move or one OA experiment
 counts as one evaluation. All random choices go through ``rng``, and nothing but a time limit
 reads the clock: with an evaluation budget the result is a function of the seed.
 
