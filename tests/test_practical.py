@@ -277,3 +277,32 @@ def test_parallel_relocation_is_deterministic_and_a_local_optimum():
         )
         assert tr > 0 and acc <= len(ind.movable) // 50
     assert runs[0] == runs[1]
+
+
+def test_parallel_relocation_recuts_unbalanced_stripes(monkeypatch):
+    """When one stripe's queue outlasts the other's the stripes are cut anew (balanced by the
+    vertices still to do); the result is still deterministic, exact and near a local optimum.
+    (``RESPLIT_MIN`` lowered: on a test-sized surface the queues part only at the end.)"""
+    from surfopt.optimize.ega import regions
+
+    monkeypatch.setattr(regions, "RESPLIT_MIN", 1)
+    rng = np.random.default_rng(4)
+    z = random_surface(rng, 60, 64)
+    z[:, 32:] = 0.01 * z[:, 32:]
+    s = GridSurface.from_array(z)
+    runs = []
+    for _ in range(2):
+        opt = Practical(Problem(s, 300), np.random.default_rng(2),
+                        Termination(max_evaluations=10**8), workers=2)  # fmt: skip
+        ind = opt.seeds()[0]
+        greedy = ind.sse
+        opt._relocate(ind, opt.near)
+        assert opt.regions.round > 1  # cut again after the first split
+        assert ind.sse < greedy
+        assert ind.sse == pytest.approx(surfopt.sse(s, ind.tin.vertices_rc()), rel=1e-9)
+        tr, acc, _ = _tin.relocate_pass(
+            ind.tin.state, ind.movable, opt.near[0], opt.near[1], 1e-12, 1, 1 << 40
+        )
+        assert tr > 0 and acc <= len(ind.movable) // 50
+        runs.append(ind.tin.vertices_rc().tolist())
+    assert runs[0] == runs[1]

@@ -28,6 +28,18 @@ def test_stripes_are_equal_bands_along_the_axis(k, axis, phase):
     assert all((seq[i + 1] - seq[i]) % k == 1 for i in steps)
 
 
+def test_weighted_stripes_hold_equal_weight():
+    rng = np.random.default_rng(7)
+    rc = rng.integers(0, 300, size=(2000, 2))
+    weight = (rc[:, 0] < 100).astype(float)  # all the weight in the first third of the rows
+    part = stripes(rc, 2, 0, 0.0, weight)
+    sums = np.bincount(part, weights=weight, minlength=2)
+    assert abs(sums[0] - sums[1]) <= 1
+    # The cut falls inside the weighted rows, so one stripe holds nearly all the others.
+    assert min(np.bincount(part, minlength=2)) < 0.25 * len(rc)
+    np.testing.assert_array_equal(stripes(rc, 3, 1, 0.3), stripes(rc, 3, 1, 0.3, np.ones(len(rc))))
+
+
 def test_convert_takes_workers_and_quality_best(tmp_path):
     z = random_surface(np.random.default_rng(3), 24, 26)
     np.save(tmp_path / "z.npy", z)

@@ -18,8 +18,9 @@ One *round* with ``K`` workers:
    add up, so a round does about ``K`` slices' work in the wall time of one.
 
 The first relocation of an individual is split the same way (:meth:`RegionSearch.relocate`:
-each stripe relocated to convergence in its thread, merged, then the vertices along the
-borders start a serial pass).
+each stripe relocated to convergence in its thread, the stripes cut anew by the work left
+when one queue falls behind another, merged, then the vertices along the borders start a
+serial pass).
 
 Same seed and same ``K`` give the same mesh (a run bounded by evaluations is a function of
 both); every worker's trials are charged to the one budget.
@@ -36,9 +37,16 @@ from ... import engine as _tin
 from . import _kernels_ext as ext
 from .individual import NO_LOG, TOL_REL, Individual, load_queue
 
+#: Queued vertices a worker, summed over the stripes, for which the first relocation re-cuts
+#: unbalanced stripes (:meth:`RegionSearch.relocate`).
+RESPLIT_MIN = 8
+#: Fewest trial moves a worker gets in one call of the first relocation.
+RESPLIT_CALL = 1000
 
-def stripes(rc: np.ndarray, k: int, axis: int, phase: float) -> np.ndarray:
-    """Stripe index in ``0 .. k-1`` of each point: ``k`` bands of equal counts along ``axis``.
+
+def stripes(rc: np.ndarray, k: int, axis: int, phase: float, weight=None) -> np.ndarray:
+    """Stripe index in ``0 .. k-1`` of each point: ``k`` bands of equal counts (or equal
+    ``weight`` sums) along ``axis``.
 
     Parameters
     ----------
@@ -49,6 +57,8 @@ def stripes(rc: np.ndarray, k: int, axis: int, phase: float) -> np.ndarray:
         0: bands of rows, 1: bands of columns.
     phase : float in [0, 1)
         Shift of the cuts, as a fraction of one band.
+    weight : ndarray of shape (m,), optional
+        Non-negative weights, not all 0 (default: 1 each).
 
     Returns
     -------
@@ -56,9 +66,12 @@ def stripes(rc: np.ndarray, k: int, axis: int, phase: float) -> np.ndarray:
     """
     m = len(rc)
     order = np.lexsort((rc[:, 1 - axis], rc[:, axis]))
-    rank = np.empty(m, np.int64)
-    rank[order] = np.arange(m)
-    return (np.floor((rank + 0.5) / max(m, 1) * k + phase).astype(np.int64)) % k
+    w = np.ones(m) if weight is None else np.asarray(weight, np.float64)[order]
+    total = w.sum()
+    # A point's place along the bands: the weight before it plus half its own.
+    at = np.empty(m)
+    at[order] = (np.cumsum(w) - 0.5 * w) / (total if total > 0 else 1.0)
+    return (np.floor(at * k + phase).astype(np.int64)) % k
 
 
 def _apply(state, ids, rows, cols, passes=4) -> None:
@@ -98,15 +111,17 @@ class RegionSearch:
         self.workers = int(workers)
         self.round = 0
 
-    def _split(self, ind: Individual):
-        """Worker copies of ``ind``, each with the vertices outside its stripe fixed."""
+    def _split(self, ind: Individual, weight=None):
+        """Worker copies of ``ind``, each with the vertices outside its stripe fixed (stripes
+        of equal movable-vertex counts, or of equal ``weight`` sums over them)."""
         st = ind.tin.state
         mov = ind.movable
         axis = self.round % 2
         self.round += 1
         part = stripes(
-            np.c_[st.vr[mov], st.vc[mov]], self.workers, axis, float(self.search.rng.random())
-        )
+            np.c_[st.vr[mov], st.vc[mov]], self.workers, axis, float(self.search.rng.random()),
+            weight,
+        )  # fmt: skip
         self._last_split = (mov, part)
         jobs = []
         for k in range(self.workers):
@@ -170,21 +185,39 @@ class RegionSearch:
         """Queue relocation (offsets ``offs``) of every stripe in its own thread until each
         queue is empty or the budget ends, then the merge (in place; never worse).
 
+        When one stripe's queue holds less than half of another's, and the queues at least
+        :data:`RESPLIT_MIN` vertices a worker in all, the stripes are merged and cut anew into
+        stripes of equal counts of the vertices still to do (those queued, and those along
+        the old stripes' borders), so no thread waits for another's long queue: on the
+        motorcycle map one stripe needed 1.5x the other's trials, and the first relocation
+        ran one thread alone for 60 % of its time. The decision counts queued vertices, not
+        seconds, so the result is still a function of the seed.
+
         Returns (kept, trials), summed over the workers. The vertices near the stripes'
         borders were relocated against a fixed other side: :meth:`border` lists them for a
         serial pass.
         """
         S = self.search
         K = self.workers
-        jobs = self._split(ind)
-        for w, mine in jobs:
-            load_queue(w.queue, S.rng.permutation(mine))
+        jobs = self._load(self._split(ind), ind.movable)
         kept = trials = 0
         while not S.budget.done() and any(w.queue.qh[1] > 0 for w, _ in jobs):
-            total = min(S._slice_target(S.chunk * K), S.budget.left_evaluations())
+            sizes = [int(w.queue.qh[1]) for w, _ in jobs]
+            if 2 * min(sizes) < max(sizes) and sum(sizes) >= RESPLIT_MIN * K:
+                todo = np.concatenate([self._queued(w) for w, _ in jobs])
+                self._merge(ind, jobs, merged_only=True)
+                todo = np.union1d(todo, self.border(ind))
+                weight = np.zeros(len(ind.tin.state.vr))
+                weight[todo] = 1.0
+                jobs = self._load(self._split(ind, weight[ind.movable]), todo)
+                sizes = [int(w.queue.qh[1]) for w, _ in jobs]
+            # A call about as long as the shortest queue needs (8 trials a vertex, at least
+            # RESPLIT_CALL), so that an imbalance shows before the threads drift apart.
+            total = min(S._slice_target(S.chunk * K), S.budget.left_evaluations(),
+                        K * max(8 * min(sizes), RESPLIT_CALL))  # fmt: skip
             lefts = [total // K + (k < total % K) for k in range(K)]  # never over the budget
 
-            def work(k, lefts=lefts):
+            def work(k, lefts=lefts, jobs=jobs):
                 w, _ = jobs[k]
                 q = w.queue
                 if q.qh[1] == 0 or lefts[k] == 0:
@@ -204,6 +237,20 @@ class RegionSearch:
         # Only the merged mesh has every stripe relocated (a worker's own copy has just one).
         self._merge(ind, jobs, merged_only=True)
         return kept, trials
+
+    def _load(self, jobs, ids):
+        """Queue the vertices ``ids`` of each worker's stripe on it, in a random order."""
+        order = self.search.rng.permutation(ids)
+        for w, mine in jobs:
+            load_queue(w.queue, order[np.isin(order, mine)])
+        return jobs
+
+    @staticmethod
+    def _queued(w: Individual) -> np.ndarray:
+        """The vertex ids in ``w``'s work queue."""
+        q = w.queue
+        n = len(q.queue)
+        return q.queue[(q.qh[0] + np.arange(q.qh[1])) % n]
 
     def border(self, ind: Individual) -> np.ndarray:
         """Movable vertices of ``ind`` joined by an edge to a vertex of another stripe of the
