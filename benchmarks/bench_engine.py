@@ -16,6 +16,9 @@ Run: ``.venv/bin/python benchmarks/bench_engine.py [--repeat 7] [--skip-memory]`
    (including numba's argument dispatch, ~7 us), and the mean per move inside the kernel in
    batches of 100 (median over batches), for short moves (within 2 cells, as local search
    makes) and long ones (anywhere, as an exchange makes).
+   Then the optimizers' trial moves with and without MODE_SSE's second heap (by max error,
+   ``Tin(..., error_heap=False)``, what the practical optimizer builds): the same queue
+   relocation from the same mesh on both, run alternately, median time ratio.
 3. Peak memory (``ru_maxrss`` of a fresh subprocess) of greedy + the practical optimizer for a
    few seconds on a 2048x2048 surface at n = 1 %.
 
@@ -130,6 +133,32 @@ def bench_moves(s, tin, n_single=3000, n_batches=200, batch=100):
     print(f"   after the moves: TIN total {tin.sse():.9g}, evaluator {ev:.9g}")
 
 
+def bench_error_heap(s, points, repeat):
+    from surfopt.optimize.ega.individual import NO_LOG, TOL_REL, Individual, load_queue, offsets
+
+    dr, dc = offsets(1)
+    ratios, same = [], True
+    for _ in range(repeat):
+        got = {}
+        for flag in (True, False):
+            ind = Individual(Tin(s, points, variant="sse", canonical=True, error_heap=flag), "x")
+            q = ind.queue
+            load_queue(q, ind.movable)
+            t0 = time.perf_counter()
+            tr, acc, _ = _tin.relocate_queue(
+                ind.tin.state, dr, dc, TOL_REL, 40_000, q.queue, q.inq, q.qh, q.nb, NO_LOG, q.logn
+            )
+            got[flag] = (time.perf_counter() - t0, tr, acc, ind.tin.sse())
+        ratios.append(got[False][0] / got[True][0])
+        same &= got[False][1:] == got[True][1:]
+    tr = got[True][1]
+    print(
+        f"   relocation trials without / with the max-error heap ({tr} trials): time ratio "
+        f"median {np.median(ratios):.3f} (runs {min(ratios):.3f}-{max(ratios):.3f}); "
+        f"same moves and SSE: {same}"
+    )
+
+
 MEMORY_CHILD = r"""
 import resource, time, numpy as np, surfopt
 from surfopt.grid import GridSurface
@@ -167,7 +196,9 @@ def main():
     args = ap.parse_args()
     print(f"load average (1 min) {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
     s, tin = bench_full(args.repeat)
+    points = tin.vertices_rc()
     bench_moves(s, tin)
+    bench_error_heap(s, points, args.repeat)
     if not args.skip_memory:
         bench_memory(args.memory_seconds)
     print(f"load average (1 min) {os.getloadavg()[0]:.1f}")

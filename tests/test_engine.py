@@ -386,6 +386,31 @@ def test_move_and_move_back_restores_the_canonical_mesh_exactly():
         assert tin.sse() == pytest.approx(e0, rel=1e-12)
 
 
+def test_a_tin_without_the_error_heap_makes_the_same_moves():
+    """``error_heap=False`` (the optimizers' TINs) drops only MODE_SSE's second heap: the same
+    moves give the same meshes, SSEs, candidates and SSE heap; a max-error stop is refused."""
+    rng = np.random.default_rng(35)
+    s = GridSurface.from_array(random_surface(rng, 24, 28))
+    pts = np.unique(np.c_[rng.integers(0, 24, 60), rng.integers(0, 28, 60)], axis=0)
+    pts = np.unique(np.r_[hull_points(s.valid), pts], axis=0)
+    a = Tin(s, pts, variant="sse", canonical=True)
+    b = Tin(s, pts, variant="sse", canonical=True, error_heap=False)
+    assert len(a.state.epos) > 0 and len(b.state.epos) == 0
+    for _ in range(200):
+        v = int(rng.choice(np.flatnonzero(~a.is_fixed())))
+        r, c = int(rng.integers(0, 24)), int(rng.integers(0, 28))
+        if a.vertex_at(r, c) >= 0:
+            continue
+        assert a.move(v, r, c) == b.move(v, r, c)
+    assert tri_set(a) == tri_set(b) and a.sse() == b.sse()
+    for name in ("t_sse", "cand_r", "cand_c", "t_err", "heap", "hpos"):
+        np.testing.assert_array_equal(getattr(a.state, name), getattr(b.state, name))
+    assert b.sse() == pytest.approx(evaluate(s, b.vertices_rc()).sse, rel=1e-9)
+    with pytest.raises(ParameterError, match="error_heap"):
+        b.run(b.n_vertices + 5, max_error=0.1)
+    check_invariants(b)
+
+
 def test_removal_cost_and_try_move_against_rebuilt_meshes():
     rng = np.random.default_rng(34)
     s = plane_free_surface(rng, 16, 16)

@@ -48,15 +48,21 @@ TinState = namedtuple(
 )
 
 
-def allocate(z, valid, vcap: int, mode: int = MODE_MAX_ERROR, canonical: bool = False) -> TinState:
+def allocate(
+    z, valid, vcap: int, mode: int = MODE_MAX_ERROR, canonical: bool = False, error_heap=True
+) -> TinState:
     """Empty state with room for ``vcap`` vertices (and the ``2 vcap`` triangles they allow).
 
     ``canonical`` breaks cocircular ties by a fixed per-cell perturbation (see
     :func:`_incircle_v`), so the triangulation depends only on the vertex set.
+    ``error_heap=False`` leaves out MODE_SSE's second heap (by max error), which only a
+    greedy run with a max-error stop reads: the optimizers' trial moves then skip its upkeep
+    (0.94x the time of a relocation trial, ``benchmarks/bench_engine.py``; 0.90-0.95x for the
+    ILS on four surfaces).
     """
     vcap = int(vcap)
     tcap = 2 * vcap + 8
-    ecap = tcap if mode == MODE_SSE else 0
+    ecap = tcap if mode == MODE_SSE and error_heap else 0
     # An evaluation-only build (MODE_GEOM) never touches the accounting, heap or queue arrays.
     acap = 0 if mode == MODE_GEOM else tcap
     cnt = np.zeros(9, dtype=np.int64)

@@ -134,6 +134,9 @@ class Tin:
     canonical : bool
         Break cocircular ties by a fixed perturbation, so the mesh depends only on the vertex
         set (optimizers); the default keeps the current diagonal, as greedy insertion does.
+    error_heap : bool
+        With ``variant="sse"``, keep the second heap (by max error) that :meth:`run`'s
+        ``max_error`` stop needs; False (the optimizers' TINs) saves its upkeep on every move.
 
     Examples
     --------
@@ -146,7 +149,14 @@ class Tin:
     """
 
     def __init__(
-        self, surface, points_rc, capacity=None, variant="max_error", fixed=None, canonical=False
+        self,
+        surface,
+        points_rc,
+        capacity=None,
+        variant="max_error",
+        fixed=None,
+        canonical=False,
+        error_heap=True,
     ):
         if variant not in ("max_error", "sse"):
             raise ParameterError(f"variant: must be 'max_error' or 'sse', got {variant!r}")
@@ -155,7 +165,7 @@ class Tin:
         self.surface = surface
         self.variant = variant
         mode = MODE_SSE if variant == "sse" else MODE_MAX_ERROR
-        self.state = s = allocate(surface.z, surface.valid, capacity, mode, canonical)
+        self.state = s = allocate(surface.z, surface.valid, capacity, mode, canonical, error_heap)
         _, h = build_into(s, pts)
         s.vfix[:h] = 1
         if fixed is not None:
@@ -293,5 +303,7 @@ class Tin:
 
     def run(self, n: int, max_error: float | None = None) -> int:
         """Greedy insertion until ``n`` vertices (or ``max_error`` reached); returns the count."""
+        if max_error is not None and self.variant == "sse" and len(self.state.epos) == 0:
+            raise ParameterError("max_error: this TIN was built with error_heap=False")
         stop = -1.0 if max_error is None else float(max_error)
         return int(ops.greedy_run(self.state, int(min(n, len(self.state.vr))), stop))
