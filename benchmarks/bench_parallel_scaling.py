@@ -12,8 +12,8 @@ memory), in one process; the speed-up is ``2 * t(1 thread) / t(2 threads)`` (2.0
   Jacksboro mesh (n = 1386), a fixed number of trial moves each: the region search's ceiling.
 
 And the first relocation with 2 workers on the motorcycle map (n = 3432), with the stripes cut
-anew when one's queue runs dry (``RESPLIT_MIN`` of :mod:`surfopt.optimize.ega.regions`, the
-default) and without (the stripes of the first cut kept to the end, as before): wall time of
+anew when one's queue falls below half of another's (``RESPLIT_MIN`` of
+:mod:`surfopt.optimize.ega.regions`, the default) and without (the stripes of the first cut kept to the end, as before): wall time of
 the phase (the serial border pass included), median ratio over ``--repeats`` seeds, run
 alternately.
 
@@ -75,12 +75,11 @@ def ils_jobs(k: int, trials: int, seed: int):
     from surfopt.optimize.ega.individual import TOL_REL, Individual
     from surfopt.optimize.ega.search import LocalSearch
 
-    s = jacksboro()
-    n = s.n_valid // 100
-    if "mesh" not in ils_jobs.__dict__:
-        r = surfopt.optimize(s, n, seed=0, max_evaluations=200_000, workers=1)
-        ils_jobs.mesh = r.vertices_rc
-    base = Tin(s, ils_jobs.mesh, variant="sse", canonical=True)
+    if "mesh" not in ils_jobs.__dict__:  # read and polish once, not for every repeat
+        s = jacksboro()
+        r = surfopt.optimize(s, s.n_valid // 100, seed=0, max_evaluations=200_000, workers=1)
+        ils_jobs.surface, ils_jobs.mesh = s, r.vertices_rc
+    base = Tin(ils_jobs.surface, ils_jobs.mesh, variant="sse", canonical=True)
     ls = LocalSearch(np.random.default_rng(seed), Termination(), 1, 20000, 1)
     jobs = []
     for _ in range(k):

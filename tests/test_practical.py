@@ -258,17 +258,40 @@ def test_region_slice_merges_the_moves_of_every_stripe():
     assert ind.sse == pytest.approx(surfopt.sse(s, ind.tin.vertices_rc()), rel=1e-9)
 
 
-def test_parallel_relocation_is_deterministic_and_a_local_optimum():
-    s = smooth_surface(12, 60, 64)
+def half_flat_surface(seed, H=60, W=64):
+    z = random_surface(np.random.default_rng(seed), H, W)
+    z[:, W // 2 :] *= 0.01
+    return GridSurface.from_array(z)
+
+
+@pytest.mark.parametrize(
+    "surface, seed, recut",
+    [(lambda: smooth_surface(12, 60, 64), 8, False), (lambda: half_flat_surface(4), 2, True)],
+)
+def test_parallel_relocation_is_deterministic_and_a_local_optimum(
+    surface, seed, recut, monkeypatch
+):
+    """Also when unbalanced stripes are cut anew (``recut``: ``RESPLIT_MIN`` lowered, since on a
+    test-sized surface the queues part only at the end): deterministic, exact, and near a
+    local optimum."""
+    from surfopt.optimize.ega import regions
+
+    if recut:
+        monkeypatch.setattr(regions, "RESPLIT_MIN", 1)
+    s = surface()
     runs = []
     for _ in range(2):
         p = Problem(s, 300)
-        opt = Practical(p, np.random.default_rng(8), Termination(max_evaluations=10**8), workers=2)
+        opt = Practical(p, np.random.default_rng(seed), Termination(max_evaluations=10**8),
+                        workers=2)  # fmt: skip
         ind = opt.seeds()[0]
         greedy = ind.sse
         opt._relocate(ind, opt.near)
         runs.append((ind.tin.vertices_rc().tolist(), ind.sse))
+        if recut:
+            assert opt.regions.round > 1  # cut again after the first split
         assert ind.sse < greedy
+        assert ind.sse == pytest.approx(surfopt.sse(s, ind.tin.vertices_rc()), rel=1e-9)
         # The serial border pass ends the phase near a local optimum of the 8-neighbour moves
         # (the queue re-tries only a moved vertex's neighbours, so serial relocation too
         # leaves one or two; without the border pass 60 of the 300 vertices could still move).
@@ -276,33 +299,4 @@ def test_parallel_relocation_is_deterministic_and_a_local_optimum():
             ind.tin.state, ind.movable, opt.near[0], opt.near[1], 1e-12, 1, 1 << 40
         )
         assert tr > 0 and acc <= len(ind.movable) // 50
-    assert runs[0] == runs[1]
-
-
-def test_parallel_relocation_recuts_unbalanced_stripes(monkeypatch):
-    """When one stripe's queue outlasts the other's the stripes are cut anew (balanced by the
-    vertices still to do); the result is still deterministic, exact and near a local optimum.
-    (``RESPLIT_MIN`` lowered: on a test-sized surface the queues part only at the end.)"""
-    from surfopt.optimize.ega import regions
-
-    monkeypatch.setattr(regions, "RESPLIT_MIN", 1)
-    rng = np.random.default_rng(4)
-    z = random_surface(rng, 60, 64)
-    z[:, 32:] = 0.01 * z[:, 32:]
-    s = GridSurface.from_array(z)
-    runs = []
-    for _ in range(2):
-        opt = Practical(Problem(s, 300), np.random.default_rng(2),
-                        Termination(max_evaluations=10**8), workers=2)  # fmt: skip
-        ind = opt.seeds()[0]
-        greedy = ind.sse
-        opt._relocate(ind, opt.near)
-        assert opt.regions.round > 1  # cut again after the first split
-        assert ind.sse < greedy
-        assert ind.sse == pytest.approx(surfopt.sse(s, ind.tin.vertices_rc()), rel=1e-9)
-        tr, acc, _ = _tin.relocate_pass(
-            ind.tin.state, ind.movable, opt.near[0], opt.near[1], 1e-12, 1, 1 << 40
-        )
-        assert tr > 0 and acc <= len(ind.movable) // 50
-        runs.append(ind.tin.vertices_rc().tolist())
     assert runs[0] == runs[1]
