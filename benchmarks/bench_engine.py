@@ -159,6 +159,55 @@ def bench_error_heap(s, points, repeat):
     )
 
 
+def bench_trial_paths(name, s, points, repeat, trials):
+    """ILS trials (the optimizers' kernel) from one relocated mesh under each way of making a
+    trial: the long way (removal + re-insertion, heaps kept, every undone triangle measured
+    anew), then with in-place moves, without heaps, and with the trial journal (all three:
+    the optimizers' TIN). Same kicks for all; alternated; microseconds a trial."""
+    from surfopt.engine.search import ils_mixed
+    from surfopt.optimize.budget import Termination
+    from surfopt.optimize.ega.individual import NO_LOG, TOL_REL, Individual, load_queue, offsets
+    from surfopt.optimize.ega.search import LocalSearch
+    from surfopt.optimize.problem import Problem
+
+    dr, dc = offsets(1)
+    fixed = Problem(s, len(points)).fixed
+    base = Individual(Tin(s, points, variant="sse", fixed=fixed, canonical=True), "x")
+    q = base.queue
+    load_queue(q, base.movable)
+    st = base.tin.state
+    while q.qh[1] > 0:
+        _tin.relocate_queue(st, dr, dc, TOL_REL, 10**7, q.queue, q.inq, q.qh, q.nb, NO_LOG, q.logn)
+    start = base.tin.vertices_rc()
+    ls = LocalSearch(np.random.default_rng(7), Termination())
+    kicks = ls.kicks(base.movable, 1 << 16)
+    ways = ("long way", "in place", "+ no heaps", "+ journal")
+    per = {w: [] for w in ways}
+    for _ in range(repeat):
+        for k, way in enumerate(ways):
+            tin = Tin(s, start, variant="sse", fixed=fixed, canonical=True, error_heap=False,
+                      heaps=k < 2)  # fmt: skip
+            st = tin.state
+            st.cnt[_tin.IN_PLACE] = int(k >= 1)
+            if k < 3:  # a journal without rows notes nothing
+                st = tin.state = st._replace(jint=st.jint[:0], jflt=st.jflt[:0])
+            ind = Individual(tin, "x")
+            q = ind.queue
+            t0 = time.perf_counter()
+            _, _, tr, _ = ils_mixed(
+                st, *kicks, dr, dc, TOL_REL, trials, q.queue, q.inq, q.qh, q.nb, q.kv, q.log,
+                q.logn, np.zeros((2, 3)),
+            )  # fmt: skip
+            per[way].append((time.perf_counter() - t0) / tr * 1e6)
+    med = {w: float(np.median(v)) for w, v in per.items()}
+    all_ = np.median(np.array(per["+ journal"]) / np.array(per["long way"]))
+    print(
+        f"   {name}: "
+        + ", ".join(f"{w} {m:.2f} us" for w, m in med.items())
+        + f"; all three / long way {all_:.3f} (median of {repeat} paired runs)"
+    )
+
+
 MEMORY_CHILD = r"""
 import resource, time, numpy as np, surfopt
 from surfopt.grid import GridSurface
@@ -199,6 +248,13 @@ def main():
     points = tin.vertices_rc()
     bench_moves(s, tin)
     bench_error_heap(s, points, args.repeat)
+    print("   ILS trials by way of making a trial (in place, no heaps, journal: issue 12):")
+    bench_trial_paths("512x512 hills, n = 1 %", s, points, args.repeat, 60_000)
+    x = np.linspace(-2.5, 2.5, 30)
+    X, Y = np.meshgrid(x, x)
+    pf = GridSurface.from_array(-0.5 * X * np.exp(-(X**2 + Y**2)))
+    pf_points, _, _ = greedy_insert(pf, 160)
+    bench_trial_paths("the paper's 30x30 function, n = 160", pf, pf_points, args.repeat, 200_000)
     if not args.skip_memory:
         bench_memory(args.memory_seconds)
     print(f"load average (1 min) {os.getloadavg()[0]:.1f}")

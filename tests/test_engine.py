@@ -20,6 +20,7 @@ from naive import (
 from surfopt import engine as _tin
 from surfopt import evaluate
 from surfopt.engine import NT, Tin, _cell_weight, _incircle, _orient
+from surfopt.engine.state import JOURNAL_ON
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize.problem import hull_points
@@ -54,8 +55,12 @@ def check_invariants(tin, *, naive=True):
         assert st.t_npts[t] == len(pts)
         assert st.t_sse[t] == pytest.approx(float((res**2).sum()), rel=1e-9, abs=1e-12)
         if pts:
-            worst = pts[int(np.argmax(np.abs(res)))]
-            assert (st.cand_r[t], st.cand_c[t]) == worst
+            # The candidate is a point of largest abs residual (an exact tie may go either
+            # way by the rounding of the plane's evaluation).
+            cand = (int(st.cand_r[t]), int(st.cand_c[t]))
+            assert cand in pts
+            err = np.abs(res[pts.index(cand)])
+            assert err == pytest.approx(np.abs(res).max(), rel=1e-9, abs=1e-15)
             assert st.t_err[t] == pytest.approx(np.abs(res).max(), rel=1e-9)
         else:
             assert st.hpos[t] == -1
@@ -408,6 +413,130 @@ def test_a_tin_without_the_error_heap_makes_the_same_moves():
     assert b.sse() == pytest.approx(evaluate(s, b.vertices_rc()).sse, rel=1e-9)
     with pytest.raises(ParameterError, match="error_heap"):
         b.run(b.n_vertices + 5, max_error=0.1)
+    check_invariants(b)
+
+
+def _measurements(tin):
+    """{corner cells: (npts, cand_r, cand_c, t_sse, t_err, t_key)} of every live triangle."""
+    st, v = tin.state, tin.vertices_rc()
+    out = {}
+    for t in np.flatnonzero(st.tv[: 3 * st.cnt[NT] : 3] >= 0):
+        key = frozenset(map(tuple, v[st.tv[3 * t : 3 * t + 3]]))
+        out[key] = (st.t_npts[t], st.cand_r[t], st.cand_c[t], st.t_sse[t], st.t_err[t], st.t_key[t])
+    return out
+
+
+def test_in_place_moves_give_the_mesh_of_removal_and_reinsertion():
+    """A move inside the vertex's star (moved, then flipped to Delaunay, ``cnt[IN_PLACE]``)
+    gives the same canonical mesh and measurements as removal plus re-insertion, and most
+    one-cell moves take it."""
+    from surfopt.engine.topology import _move_in_place
+
+    rng = np.random.default_rng(41)
+    s = plane_free_surface(rng, 26, 24)
+    pts = np.unique(np.c_[rng.integers(0, 26, 90), rng.integers(0, 24, 90)], axis=0)
+    pts = np.unique(np.r_[hull_points(s.valid), pts], axis=0)
+    a = Tin(s, pts, variant="sse", canonical=True)
+    b = Tin(s, pts, variant="sse", canonical=True)
+    b.state.cnt[_tin.IN_PLACE] = 0  # always the long way
+    in_place = tried = 0
+    for it in range(400):
+        v = int(rng.choice(np.flatnonzero(~a.is_fixed())))
+        r0, c0 = (int(q) for q in a.vertices_rc()[v])
+        r, c = r0 + int(rng.integers(-1, 2)), c0 + int(rng.integers(-1, 2))
+        if not (0 <= r < 26 and 0 <= c < 24) or a.vertex_at(r, c) >= 0:
+            continue
+        probe = a.copy()
+        tried += 1
+        in_place += bool(_move_in_place(probe.state, v, r, c))
+        assert a.move(v, r, c) == pytest.approx(b.move(v, r, c), rel=1e-9, abs=1e-12)
+        assert tri_set(a) == tri_set(b)
+        if it % 50 == 0:
+            check_invariants(a)
+            assert_regular(a.vertices_rc(), a.triangles())
+    assert a.sse() == pytest.approx(b.sse(), rel=1e-9)
+    ma, mb = _measurements(a), _measurements(b)
+    assert ma.keys() == mb.keys()
+    for k in ma:
+        assert ma[k][:3] == mb[k][:3] and ma[k][3:] == pytest.approx(mb[k][3:], rel=1e-9, abs=1e-12)
+    assert 0.3 * tried < in_place < tried  # both ways are exercised
+
+
+def test_a_rejected_trial_gets_its_measurements_back_from_the_journal():
+    """An undone ``try_move`` or a ``removal_cost`` leaves every triangle's measurements as
+    they were, bit for bit (the journal restores them), and the same as measuring anew."""
+    rng = np.random.default_rng(42)
+    s = plane_free_surface(rng, 22, 22)
+    tin = Tin(s, hull_points(s.valid), capacity=60, variant="sse", canonical=True)
+    for _ in range(50):
+        tin.insert(*random_free_cell(rng, tin))
+    st = tin.state
+    # A twin without a journal (no rows to note in) measures every undone triangle anew.
+    twin = tin.copy()
+    twin.state = twin.state._replace(jint=np.zeros((0, 6), np.int64), jflt=np.zeros((0, 3)))
+    undone = restored = 0
+    for it in range(300):
+        before, tris = _measurements(tin), tri_set(tin)
+        st.jint[:] = 0  # a restored entry is marked -1
+        v = int(rng.choice(np.flatnonzero(~tin.is_fixed())))
+        if it % 3 == 0:
+            d = _tin.removal_cost(st, v)
+            assert d == pytest.approx(_tin.removal_cost(twin.state, v), rel=1e-9, abs=1e-12)
+            status = 0
+        else:
+            r0, c0 = (int(q) for q in tin.vertices_rc()[v])
+            r, c = r0 + int(rng.integers(-2, 3)), c0 + int(rng.integers(-2, 3))
+            if not (0 <= r < 22 and 0 <= c < 22) or tin.vertex_at(r, c) >= 0:
+                continue
+            status, d = _tin.try_move(st, v, r, c, 0.0)
+            assert (status, d) == pytest.approx(_tin.try_move(twin.state, v, r, c, 0.0), rel=1e-9)
+        if status == 0:
+            undone += 1
+            assert tri_set(tin) == tris and _measurements(tin) == before
+            restored += (st.jint[:, 0] == -1).sum()
+        assert tri_set(twin) == tri_set(tin)
+    assert undone > 100 and restored > 3 * undone
+    mt, mi = _measurements(twin), _measurements(tin)
+    for k in mi:
+        assert mi[k][:3] == mt[k][:3] and mi[k][3:] == pytest.approx(mt[k][3:], rel=1e-9, abs=1e-12)
+    assert st.cnt[JOURNAL_ON] == 0
+    check_invariants(tin)
+
+
+def test_a_tin_without_heaps_keeps_none_until_one_is_needed():
+    """``heaps=False``: moves keep no heap; an exchange pass builds it for itself and leaves it
+    off; ``heaps_on`` rebuilds a valid heap and a greedy run continues as from a heaped TIN."""
+    rng = np.random.default_rng(43)
+    s = plane_free_surface(rng, 24, 24)
+    a = Tin(s, hull_points(s.valid), capacity=60, variant="sse", canonical=True)
+    for _ in range(40):
+        a.insert(*random_free_cell(rng, a))
+    b = Tin(s, a.vertices_rc(), capacity=60, variant="sse", canonical=True, heaps=False)
+    a = Tin(s, a.vertices_rc(), capacity=60, variant="sse", canonical=True)
+    sb = b.state
+    assert sb.cnt[_tin.HEAPED] == 0 and sb.cnt[_tin.HEAP_N] == 0
+    for _ in range(60):
+        v = int(rng.choice(np.flatnonzero(~a.is_fixed())))
+        r, c = random_free_cell(rng, a)
+        a.move(v, r, c)
+        b.move(v, r, c)
+    assert sb.cnt[_tin.HEAP_N] == 0 and (sb.hpos == -1).all()
+    ids = np.flatnonzero(~a.is_fixed())
+    ra = _tin.exchange_pass(a.state, ids, 4, 1e-12)
+    rb = _tin.exchange_pass(sb, ids, 4, 1e-12)
+    assert ra == pytest.approx(rb) and tri_set(a) == tri_set(b)
+    assert sb.cnt[_tin.HEAPED] == 0 and sb.cnt[_tin.HEAP_N] == 0
+    assert not _tin.heaps_on(sb) and _tin.heaps_on(sb)
+    live = np.flatnonzero((sb.tv[: 3 * sb.cnt[NT] : 3] >= 0) & (sb.t_npts[: sb.cnt[NT]] > 0))
+    n = int(sb.cnt[_tin.HEAP_N])
+    heap = sb.heap[:n]
+    assert sorted(heap) == sorted(live) and (sb.hpos[heap] == np.arange(n)).all()
+    kids = np.arange(1, n)
+    assert (sb.t_key[heap[(kids - 1) // 2]] >= sb.t_key[heap[kids]]).all()  # a max-heap
+    _tin.heaps_off(sb)
+    a.run(55)
+    b.run(55)  # turns the heaps on
+    assert tri_set(a) == tri_set(b) and a.sse() == pytest.approx(b.sse(), rel=1e-9)
     check_invariants(b)
 
 

@@ -61,3 +61,29 @@ def test_locator_ignores_files_outside_the_package(tmp_path):
     assert inside is not None
     assert inside.get_cache_path() == os.path.join(os.path.dirname(raster.__file__), "__pycache__")
     assert jit_cache.PACKAGE_ROOT == os.path.dirname(os.path.abspath(surfopt.__file__))
+
+
+def test_every_kernel_is_stamped_with_all_kernel_sources(tmp_path):
+    """A kernel compiles in the kernels it calls from other files, so its cache entry must
+    go stale when any of them changes: the stamp covers every file that uses numba."""
+    (tmp_path / "a.py").write_text("from numba import njit\n")
+    (tmp_path / "sub").mkdir()
+    (tmp_path / "sub" / "b.py").write_text("import numba\n")
+    (tmp_path / "plain.py").write_text("x = 1\n")
+    found = jit_cache.kernel_sources(str(tmp_path))
+    assert found == sorted([str(tmp_path / "a.py"), str(tmp_path / "sub" / "b.py")])
+    s0 = jit_cache.sources_stamp(found)
+    (tmp_path / "sub" / "b.py").write_text("import numba  # edited\n")
+    assert jit_cache.sources_stamp(found) != s0
+    s1 = jit_cache.sources_stamp(found)
+    os.utime(found[0], (1e9, 2e9))  # a newer time alone also counts
+    assert jit_cache.sources_stamp(found) != s1
+    assert jit_cache.sources_stamp(found[:1]) != jit_cache.sources_stamp(found)
+    # The package's kernels: their stamp is the package's, whichever file they live in.
+    ours = jit_cache.kernel_sources()
+    assert raster.__file__ in ours and os.path.abspath(jit_cache.__file__) in ours
+    want = jit_cache.sources_stamp(ours)
+    for mod in (raster, jit_cache):
+        f = raster.rasterize.py_func
+        loc = jit_cache.PackageCacheLocator.from_function(f, mod.__file__)
+        assert loc.get_source_stamp() == want

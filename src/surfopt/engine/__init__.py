@@ -38,8 +38,9 @@ pending       (tcap,) i8          triangles changed by the current operation, to
 dirty         (tcap,) u1          1 while a triangle is in ``pending``
 stack         (3 tcap + 16,) i8   half-edges waiting for the Delaunay test
 free          (tcap,) i8          recycled triangle slots (vertex removal frees them)
-cnt           (9,) i8             counters, indexed by NV, NT, HEAP_N, EHEAP_N, PEND_N,
-                                  FREE_N, MODE, STACK_N, TIE
+cnt           (10,) i8            counters and flags, indexed by NV, NT, HEAP_N, EHEAP_N,
+                                  PEND_N, FREE_N, MODE, STACK_N, TIE, IN_PLACE,
+                                  HEAPED
 tot           (2,) f8             ``tot[0]``: running total of ``t_sse`` (refresh with
                                   :func:`resum`); ``tot[1]``: the change since it was last
                                   zeroed, summed from the touched triangles only, so the delta
@@ -65,7 +66,9 @@ inside its circumcircle; Lawson flips on the new diagonals then repair anything 
 tie left), so only the hole's triangles are re-rasterised. Strict corners of the hull cannot
 be removed (the domain would shrink); vertices lying on a straight stretch of the hull can, and
 their two hull edges merge. A move (:func:`move_vertex`) is a removal plus an insertion that
-keeps the vertex id; vertex ids are otherwise stable except that a permanent removal moves the
+keeps the vertex id (or, when every edge of the vertex's star stays locally Delaunay with it at
+its new cell, only the new position and the star's re-rasterisation: the same mesh; clear
+``cnt[IN_PLACE]`` to always take the long way); vertex ids are otherwise stable except that a permanent removal moves the
 last vertex into the freed id (so 0 .. NV-1 stay live). ``tot[1]`` carries each operation's
 exact delta.
 
@@ -92,6 +95,8 @@ from .hull import convex_hull
 from .ops import (
     add_vertex_raw,
     greedy_run,
+    heaps_off,
+    heaps_on,
     hilbert_keys,
     init_fan,
     insert_at,
@@ -119,6 +124,8 @@ from .state import (
     EHEAP_N,
     FREE_N,
     HEAP_N,
+    HEAPED,
+    IN_PLACE,
     MODE,
     MODE_GEOM,
     MODE_MAX_ERROR,
@@ -134,11 +141,12 @@ from .state import (
 from .tin import Tin, build, build_into, check_points, state_hull, state_triangles
 
 __all__ = [
-    "EHEAP_N", "FREE_N", "HEAP_N", "MODE", "MODE_GEOM", "MODE_MAX_ERROR", "MODE_SSE", "NT",
-    "NV", "PEND_N", "STACK_N", "TIE", "Tin", "TinState", "_cell_weight", "_incircle",
-    "_orient", "add_vertex_raw", "allocate", "apply_moves", "build", "build_into",
-    "check_points", "convex_hull", "exchange_pass", "greedy_run", "hilbert_keys", "ils_batch",
-    "init_fan", "insert_at", "insert_points", "legalize_all", "mark_owned", "move_vertex",
-    "relocate_pass", "relocate_queue", "removal_cost", "removal_costs", "remove_vertex",
-    "resum", "set_mode", "sse_all", "state_hull", "state_triangles", "try_move",
+    "EHEAP_N", "FREE_N", "HEAP_N", "HEAPED", "IN_PLACE", "MODE", "MODE_GEOM", "MODE_MAX_ERROR",
+    "MODE_SSE", "NT", "NV", "PEND_N", "STACK_N", "TIE", "Tin", "TinState", "_cell_weight",
+    "_incircle", "_orient", "add_vertex_raw", "allocate", "apply_moves", "build", "build_into",
+    "check_points", "convex_hull", "exchange_pass", "greedy_run", "heaps_off", "heaps_on",
+    "hilbert_keys", "ils_batch", "init_fan", "insert_at", "insert_points", "legalize_all",
+    "mark_owned", "move_vertex", "relocate_pass", "relocate_queue", "removal_cost",
+    "removal_costs", "remove_vertex", "resum", "set_mode", "sse_all", "state_hull",
+    "state_triangles", "try_move",
 ]  # fmt: skip

@@ -12,8 +12,12 @@ applies, when that folder is not writable (a read-only site-packages) or when
 ``NUMBA_CACHE_LOCATOR_CLASSES`` chooses the locators. Other packages' functions are not
 affected.
 
-A cached kernel is reused only for the same source (numba hashes the file), the same numba and
-Python, and the same CPU, so a stale or foreign entry is recompiled, never run.
+A cached kernel is reused only for the same sources, the same numba and Python, and the same
+CPU, so a stale or foreign entry is recompiled, never run. Numba stamps a kernel with its own
+file only, while a kernel compiles in the kernels it calls from other files (``ops`` calls
+``topology``'s), so an edited ``topology.py`` left ``ops.py``'s cached kernels running the
+old code; here every surfopt kernel is stamped with all of surfopt's kernel sources
+(:func:`sources_stamp`), so an edit anywhere among them recompiles them all.
 """
 
 from __future__ import annotations
@@ -26,8 +30,33 @@ from numba.core import caching
 PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
+def kernel_sources(root: str = PACKAGE_ROOT) -> list[str]:
+    """The ``.py`` files below ``root`` that use numba, sorted."""
+    out = []
+    for folder, _, files in os.walk(root):
+        for name in files:
+            if name.endswith(".py"):
+                path = os.path.join(folder, name)
+                with open(path, encoding="utf-8", errors="replace") as f:
+                    if "numba" in f.read():
+                        out.append(path)
+    return sorted(out)
+
+
+def sources_stamp(paths) -> tuple:
+    """(newest modification time, total size, count) of ``paths``: it changes when any of
+    them is edited, added or removed."""
+    stats = [os.stat(p) for p in paths]
+    return (max((s.st_mtime for s in stats), default=0.0), sum(s.st_size for s in stats),
+            len(stats))  # fmt: skip
+
+
+_STAMP = None
+
+
 class PackageCacheLocator(caching.InTreeCacheLocator):
-    """numba's in-tree locator, for source files inside :data:`PACKAGE_ROOT` only."""
+    """numba's in-tree locator, for source files inside :data:`PACKAGE_ROOT` only, stamped
+    with all of the package's kernel sources (see the module docstring)."""
 
     @classmethod
     def from_function(cls, py_func, py_file):
@@ -35,6 +64,12 @@ class PackageCacheLocator(caching.InTreeCacheLocator):
         if os.path.commonpath([path, PACKAGE_ROOT]) != PACKAGE_ROOT:
             return None
         return super().from_function(py_func, py_file)
+
+    def get_source_stamp(self):
+        global _STAMP
+        if _STAMP is None:  # once a process: the sources do not change under a running one
+            _STAMP = sources_stamp(kernel_sources())
+        return _STAMP
 
 
 def install() -> None:

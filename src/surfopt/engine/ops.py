@@ -7,7 +7,7 @@ from numba import njit
 
 from .heap import _h_push, _h_remove
 from .raster import owns_edge, plane, span_next, span_start, tri_sum
-from .state import EHEAP_N, HEAP_N, MODE, MODE_SSE, NT, NV, PEND_N
+from .state import EHEAP_N, HEAP_N, HEAPED, JOURNAL, JOURNAL_ON, MODE, MODE_SSE, NT, NV, PEND_N
 from .topology import (
     _insert_geom,
     _legalize_all,
@@ -17,6 +17,7 @@ from .topology import (
     _relabel,
     _remove_geom,
     _set_tri,
+    _sorted3,
 )
 
 
@@ -78,7 +79,7 @@ def _raster(s, t):
     s.cand_c[t] = bc
     s.t_err[t] = best
     s.t_key[t] = key
-    if npts > 0:
+    if npts > 0 and s.cnt[HEAPED]:
         _h_push(s.heap, s.hpos, s.t_key, s.cnt, HEAP_N, t)
         if s.epos.shape[0] > 0:
             _h_push(s.eheap, s.epos, s.t_err, s.cnt, EHEAP_N, t)
@@ -145,6 +146,62 @@ def _flush(s):
         if s.tv[3 * t] >= 0:
             _raster(s, t)
     s.cnt[PEND_N] = 0
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def journal_on(s):
+    """Start a trial's journal: the triangles the next operation changes are noted with their
+    measurements, so that :func:`flush_journal` after the undo need not measure them again."""
+    s.cnt[JOURNAL] = 0
+    s.cnt[JOURNAL_ON] = 1
+
+
+@njit(cache=True, _nrt=False, inline="always")
+def journal_off(s):
+    s.cnt[JOURNAL_ON] = 0
+
+
+@njit(cache=True, _nrt=False)
+def _restore(s, t):
+    """Give triangle t the measurements the journal noted for its corners, if it holds
+    them (each entry once); whether it did."""
+    e = 3 * t
+    a, b, c = _sorted3(s.tv[e], s.tv[e + 1], s.tv[e + 2])
+    ji, jf = s.jint, s.jflt
+    for k in range(s.cnt[JOURNAL]):
+        if ji[k, 0] != a or ji[k, 1] != b or ji[k, 2] != c:
+            continue
+        ji[k, 0] = -1
+        ssum = jf[k, 0]
+        npts = ji[k, 3]
+        s.t_sse[t] = ssum
+        s.t_npts[t] = npts
+        s.tot[0] += ssum
+        s.tot[1] += ssum
+        s.cand_r[t] = ji[k, 4]
+        s.cand_c[t] = ji[k, 5]
+        s.t_err[t] = jf[k, 1]
+        s.t_key[t] = jf[k, 2]
+        if npts > 0 and s.cnt[HEAPED]:
+            _h_push(s.heap, s.hpos, s.t_key, s.cnt, HEAP_N, t)
+            if s.epos.shape[0] > 0:
+                _h_push(s.eheap, s.epos, s.t_err, s.cnt, EHEAP_N, t)
+        return True
+    return False
+
+
+@njit(cache=True, _nrt=False)
+def flush_journal(s):
+    """:func:`_flush` after undoing a trial: a triangle with the corners of one the trial's
+    journal noted (the mesh is the one from before the trial, a function of its vertices) gets
+    the noted measurements instead of a new rasterisation. Empties the journal."""
+    for i in range(s.cnt[PEND_N]):
+        t = s.pending[i]
+        s.dirty[t] = 0
+        if s.tv[3 * t] >= 0 and not _restore(s, t):
+            _raster(s, t)
+    s.cnt[PEND_N] = 0
+    s.cnt[JOURNAL] = 0
 
 
 @njit(cache=True, _nrt=False)
@@ -225,9 +282,38 @@ def insert_at(s, r, c):
 
 
 @njit(cache=True, _nrt=False)
+def heaps_on(s):
+    """Keep the heaps from now on (rebuilt from the per-triangle keys) if they were off;
+    returns whether they were on already."""
+    if s.cnt[HEAPED]:
+        return True
+    s.cnt[HEAPED] = 1
+    for t in range(s.cnt[NT]):
+        if s.tv[3 * t] >= 0 and s.t_npts[t] > 0:
+            _h_push(s.heap, s.hpos, s.t_key, s.cnt, HEAP_N, t)
+            if s.epos.shape[0] > 0:
+                _h_push(s.eheap, s.epos, s.t_err, s.cnt, EHEAP_N, t)
+    return False
+
+
+@njit(cache=True, _nrt=False)
+def heaps_off(s):
+    """Stop keeping the heaps (emptied): trial moves then skip their upkeep."""
+    s.cnt[HEAPED] = 0
+    for i in range(s.cnt[HEAP_N]):
+        s.hpos[s.heap[i]] = -1
+    for i in range(s.cnt[EHEAP_N]):
+        s.epos[s.eheap[i]] = -1
+    s.cnt[HEAP_N] = 0
+    s.cnt[EHEAP_N] = 0
+
+
+@njit(cache=True, _nrt=False)
 def greedy_run(s, n_target, stop_err):
     """Insert the best candidate until ``n_target`` vertices, no candidate is left, or the
-    largest abs error is <= ``stop_err`` (pass a negative value for no threshold)."""
+    largest abs error is <= ``stop_err`` (pass a negative value for no threshold); turns the
+    heaps on (:func:`heaps_on`)."""
+    heaps_on(s)
     while s.cnt[NV] < n_target:
         if s.cnt[HEAP_N] == 0:
             break
@@ -289,7 +375,8 @@ def set_mode(s, mode):
         if s.tv[3 * t] < 0 or s.t_npts[t] == 0:
             continue
         s.t_key[t] = s.t_sse[t] if mode == MODE_SSE else s.t_err[t]
-        _h_push(s.heap, s.hpos, s.t_key, s.cnt, HEAP_N, t)
+        if s.cnt[HEAPED]:
+            _h_push(s.heap, s.hpos, s.t_key, s.cnt, HEAP_N, t)
 
 
 @njit(cache=True, _nrt=False)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from .ops import _flush, move_vertex
+from .ops import _flush, flush_journal, heaps_off, heaps_on, journal_off, journal_on
 from .state import HEAP_N, NT, NV
 from .topology import _insert_as, _locate, _move_geom, _remove_geom, star_of
 
@@ -23,13 +23,19 @@ def try_move(s, v, r, c, tol):
     """
     r0 = s.vr[v]
     c0 = s.vc[v]
-    code = move_vertex(s, v, r, c)
+    s.tot[1] = 0.0
+    journal_on(s)
+    code = _move_geom(s, v, r, c)
+    journal_off(s)
+    _flush(s)
     if code < 0:
         return code, 0.0
     d = s.tot[1]
     if d < -tol:
         return 1, d
-    move_vertex(s, v, r0, c0)
+    # Moving back restores the mesh (canonical), so the journal has the old measurements.
+    _move_geom(s, v, r0, c0)
+    flush_journal(s)
     return 0, 0.0
 
 
@@ -373,13 +379,15 @@ def removal_cost(s, v):
     r0 = s.vr[v]
     c0 = s.vc[v]
     s.tot[1] = 0.0
+    journal_on(s)
     t = _remove_geom(s, v)
+    journal_off(s)
     if t < 0:
         return np.inf
     _flush(s)
     d = s.tot[1]
     _insert_as(s, _locate(s, r0, c0, t), r0, c0, v)
-    _flush(s)
+    flush_journal(s)
     return d
 
 
@@ -395,8 +403,12 @@ def exchange_pass(s, order, max_fail, tol_rel):
     """Move vertices (cheapest removal first, ``order``) to the candidate of the triangle at
     the top of the heap, while that pays; stop after ``max_fail`` failures.
 
+    The heaps are kept during the pass (:func:`heaps_on`) and turned off again after it if
+    they were off.
+
     Returns (trials, accepted, delta).
     """
+    was_on = heaps_on(s)
     trials = 0
     acc = 0
     fails = 0
@@ -414,6 +426,8 @@ def exchange_pass(s, order, max_fail, tol_rel):
             fails += 1
             if fails >= max_fail:
                 break
+    if not was_on:
+        heaps_off(s)
     return trials, acc, total
 
 

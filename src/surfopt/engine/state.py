@@ -9,7 +9,10 @@ from collections import namedtuple
 
 import numpy as np
 
-NV, NT, HEAP_N, EHEAP_N, PEND_N, FREE_N, MODE, STACK_N, TIE = range(9)
+(NV, NT, HEAP_N, EHEAP_N, PEND_N, FREE_N, MODE, STACK_N, TIE, IN_PLACE, HEAPED, JOURNAL,
+ JOURNAL_ON) = range(13)  # fmt: skip
+#: Triangles a trial's journal holds (a one-cell move changes about 15).
+JOURNAL_CAP = 64
 MODE_MAX_ERROR = 0
 MODE_SSE = 1
 MODE_GEOM = 2  # evaluation-only build: geometry, no per-triangle accounting
@@ -44,12 +47,20 @@ TinState = namedtuple(
         "vmap",
         "vfix",
         "ring",
+        "jint",
+        "jflt",
     ],
 )
 
 
 def allocate(
-    z, valid, vcap: int, mode: int = MODE_MAX_ERROR, canonical: bool = False, error_heap=True
+    z,
+    valid,
+    vcap: int,
+    mode: int = MODE_MAX_ERROR,
+    canonical: bool = False,
+    error_heap=True,
+    heaps=True,
 ) -> TinState:
     """Empty state with room for ``vcap`` vertices (and the ``2 vcap`` triangles they allow).
 
@@ -58,16 +69,19 @@ def allocate(
     ``error_heap=False`` leaves out MODE_SSE's second heap (by max error), which only a
     greedy run with a max-error stop reads: the optimizers' trial moves then skip its upkeep
     (0.94x the time of a relocation trial, ``benchmarks/bench_engine.py``; 0.90-0.95x for the
-    ILS on four surfaces).
+    ILS on four surfaces). ``heaps=False`` starts with no heap kept at all (``cnt[HEAPED]``
+    0) until a greedy run or an exchange pass needs one (:func:`surfopt.engine.heaps_on`).
     """
     vcap = int(vcap)
     tcap = 2 * vcap + 8
     ecap = tcap if mode == MODE_SSE and error_heap else 0
     # An evaluation-only build (MODE_GEOM) never touches the accounting, heap or queue arrays.
     acap = 0 if mode == MODE_GEOM else tcap
-    cnt = np.zeros(9, dtype=np.int64)
+    cnt = np.zeros(13, dtype=np.int64)
     cnt[MODE] = mode
     cnt[TIE] = int(bool(canonical))
+    cnt[IN_PLACE] = 1
+    cnt[HEAPED] = int(bool(heaps))
     return TinState(
         z=z,
         valid=valid,
@@ -96,6 +110,8 @@ def allocate(
         vmap=np.full(0 if mode == MODE_GEOM else z.size, -1, np.int32),
         vfix=np.zeros(vcap, np.uint8),
         ring=np.zeros(4 * (vcap + 8), np.int64),
+        jint=np.zeros((JOURNAL_CAP if acap else 0, 6), np.int64),
+        jflt=np.zeros((JOURNAL_CAP if acap else 0, 3), np.float64),
     )
 
 

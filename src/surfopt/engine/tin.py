@@ -137,6 +137,10 @@ class Tin:
     error_heap : bool
         With ``variant="sse"``, keep the second heap (by max error) that :meth:`run`'s
         ``max_error`` stop needs; False (the optimizers' TINs) saves its upkeep on every move.
+    heaps : bool
+        Keep the heaps from the start; False (the optimizers' TINs) keeps none until
+        :meth:`run` or an exchange pass needs them (:func:`surfopt.engine.heaps_on`), so
+        the trial moves of a local search skip their upkeep.
 
     Examples
     --------
@@ -157,6 +161,7 @@ class Tin:
         fixed=None,
         canonical=False,
         error_heap=True,
+        heaps=True,
     ):
         if variant not in ("max_error", "sse"):
             raise ParameterError(f"variant: must be 'max_error' or 'sse', got {variant!r}")
@@ -165,7 +170,9 @@ class Tin:
         self.surface = surface
         self.variant = variant
         mode = MODE_SSE if variant == "sse" else MODE_MAX_ERROR
-        self.state = s = allocate(surface.z, surface.valid, capacity, mode, canonical, error_heap)
+        self.state = s = allocate(
+            surface.z, surface.valid, capacity, mode, canonical, error_heap, heaps
+        )
         _, h = build_into(s, pts)
         s.vfix[:h] = 1
         if fixed is not None:

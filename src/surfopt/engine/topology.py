@@ -10,7 +10,21 @@ from numba import njit
 
 from .heap import _h_remove
 from .predicates import _incircle_v, _orient, pick_ear
-from .state import EHEAP_N, FREE_N, HEAP_N, MODE, MODE_GEOM, NT, NV, PEND_N, STACK_N, TIE
+from .state import (
+    EHEAP_N,
+    FREE_N,
+    HEAP_N,
+    IN_PLACE,
+    JOURNAL,
+    JOURNAL_ON,
+    MODE,
+    MODE_GEOM,
+    NT,
+    NV,
+    PEND_N,
+    STACK_N,
+    TIE,
+)  # fmt: skip
 
 
 @njit(cache=True, _nrt=False, inline="always")
@@ -24,8 +38,44 @@ def _new_tri(s):
 
 
 @njit(cache=True, _nrt=False, inline="always")
+def _sorted3(a, b, c):
+    """a, b, c in increasing order."""
+    lo = min(a, min(b, c))
+    hi = max(a, max(b, c))
+    return lo, a + b + c - lo - hi, hi
+
+
+@njit(cache=True, _nrt=False)
+def _journal(s, t):
+    """Note triangle t's corners and measurements before a trial changes it (see
+    :func:`surfopt.engine.ops.flush_journal`); a full journal notes nothing more."""
+    k = s.cnt[JOURNAL]
+    if k >= s.jint.shape[0]:
+        return
+    e = 3 * t
+    a, b, c = _sorted3(s.tv[e], s.tv[e + 1], s.tv[e + 2])
+    ji = s.jint[k]
+    ji[0] = a
+    ji[1] = b
+    ji[2] = c
+    ji[3] = s.t_npts[t]
+    ji[4] = s.cand_r[t]
+    ji[5] = s.cand_c[t]
+    jf = s.jflt[k]
+    jf[0] = s.t_sse[t]
+    jf[1] = s.t_err[t]
+    jf[2] = s.t_key[t]
+    s.cnt[JOURNAL] = k + 1
+
+
+@njit(cache=True, _nrt=False, inline="always")
 def _unaccount(s, t):
-    """Take triangle t out of the heaps and the running total (its content is changing)."""
+    """Take triangle t out of the heaps and the running total (its content is changing).
+
+    While a trial keeps a journal (``cnt[JOURNAL_ON]``), a triangle measured before the trial
+    (live and not yet re-queued) is noted first."""
+    if s.cnt[JOURNAL_ON] and s.dirty[t] == 0 and s.tv[3 * t] >= 0:
+        _journal(s, t)
     if s.hpos[t] >= 0:
         _h_remove(s.heap, s.hpos, s.t_key, s.cnt, HEAP_N, t)
     if s.epos.shape[0] > 0 and s.epos[t] >= 0:
@@ -431,6 +481,8 @@ def _move_geom(s, v, r, c):
         return -4
     if s.vmap[r * W + c] >= 0:
         return -1
+    if s.cnt[IN_PLACE] and _move_in_place(s, v, r, c):
+        return 0
     r0 = s.vr[v]
     c0 = s.vc[v]
     t = _remove_geom(s, v)
@@ -445,3 +497,46 @@ def _move_geom(s, v, r, c):
     t = t1
     _insert_as(s, t, r, c, v)
     return 0
+
+
+@njit(cache=True, _nrt=False)
+def _move_in_place(s, v, r, c):
+    """Move interior vertex v to the free cell (r, c) inside its star, then flip to Delaunay:
+    when every triangle of v's star stays counter-clockwise with v at (r, c), the star is
+    still a triangulation, and Lawson flips from its edges (the only ones that may have
+    become illegal) give the Delaunay mesh, which with the tie rule is the one removal plus
+    re-insertion gives. Returns whether it moved (False: nothing changed).
+
+    A one-cell move of a local search mostly stays inside the star, and so skips the hole's
+    ears and the point location; when nothing flips, the triangles keep their slots."""
+    if s.vfix[v] or s.v_edge[v] < 0:
+        return False
+    buf, n, on_hull = star_of(s, v)
+    if on_hull:
+        return False
+    tv, vr, vc = s.tv, s.vr, s.vc
+    for i in range(n):
+        e = buf[i]
+        b = e - e % 3
+        p = tv[b + (e + 1) % 3]
+        q = tv[b + (e + 2) % 3]
+        if _orient(vc[p], vr[p], vc[q], vr[q], c, r) <= 0:
+            return False
+    W = s.z.shape[1]
+    s.vmap[vr[v] * W + vc[v]] = -1
+    s.vmap[r * W + c] = v
+    vr[v] = r
+    vc[v] = c
+    s.vz[v] = s.z[r, c]
+    for i in range(n):
+        e = buf[i]
+        t = e // 3
+        _unaccount(s, t)
+        if s.dirty[t] == 0:
+            s.dirty[t] = 1
+            s.pending[s.cnt[PEND_N]] = t
+            s.cnt[PEND_N] += 1
+        _push_edge(s, e)  # the spoke
+        _push_edge(s, t * 3 + (e + 1) % 3)  # the link edge
+    _legalize_any(s)
+    return True

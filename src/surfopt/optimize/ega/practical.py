@@ -134,8 +134,9 @@ class Practical(LocalSearch):
     def _tin(self, points) -> Tin:
         p = self.problem
         return Tin(
-            p.surface, points, variant="sse", fixed=p.fixed, canonical=True, error_heap=False
-        )
+            p.surface, points, variant="sse", fixed=p.fixed, canonical=True, error_heap=False,
+            heaps=False,
+        )  # fmt: skip
 
     # ---------------------------------------------------------------- seeds
     def _greedy(self, g: Tin, n: int) -> bool:

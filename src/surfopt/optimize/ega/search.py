@@ -17,8 +17,8 @@ from ...engine import search as _search
 from .individual import NO_LOG, TOL_REL, Individual, load_queue, offsets
 from .regions import RegionSearch
 
-#: Trial moves an ILS slice aims at: about 0.3 s on one core of the loaded development machine
-#: (25-50 us a trial, nearly independent of n and of the triangles' size). The slice size
+#: Trial moves an ILS slice aims at: 0.05-0.1 s on one core of the development machine (4-9 us
+#: a trial since the in-place moves, the journal and the heap-free TINs). The slice size
 #: adapts to the trials an iteration took, never to the clock, so a run bounded by
 #: evaluations is a function of its seed.
 SLICE_TRIALS = 12_000
