@@ -14,6 +14,7 @@ from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize import registry
 from surfopt.optimize.budget import STOP_REASONS, Stall, Termination
+from surfopt.optimize.ega import workers
 
 
 def surface(seed=0, H=24, W=28, holes=False):
@@ -122,7 +123,7 @@ def test_the_default_ega_stops_when_stalled_long_before_its_cap():
     r = surfopt.optimize(s, 40, seed=0)
     assert r.info["stopped_by"] == "stalled" and r.seconds < 5
     d = r.info["default_budget"]
-    assert d["time_cap"] == 5.0 and d["stall_window"] == 2000 * 40
+    assert d["time_cap"] == 5.0 and d["stall_window"] == workers.STALL_PER_VERTEX * 40
     # It stopped exactly one window after its last gain of at least rtol.
     h = np.array(r.history)
     anchor = h[0]
@@ -133,7 +134,6 @@ def test_the_default_ega_stops_when_stalled_long_before_its_cap():
 
 
 def test_the_default_cap_holds(monkeypatch):
-    from surfopt.optimize.ega import workers
 
     monkeypatch.setattr(workers, "STALL_PER_VERTEX", 10**9)  # never stalls
     s = surface(4, 40, 40)
@@ -220,7 +220,7 @@ def test_the_report_says_why_the_run_stopped(tmp_path):
 
     from conftest import run_cli
 
-    # Small enough to stall (a window of 2000 x 12 trials) well inside the 5-s default cap.
+    # Small enough to stall (a window of 4000 x 12 trials) well inside the 5-s default cap.
     z = random_surface(np.random.default_rng(9), 16, 16)
     np.save(tmp_path / "z.npy", z)
     for extra, why in ((["--max-evaluations", "3000"], "max_evaluations"), ([], "stalled")):

@@ -5,7 +5,7 @@ When to stop
 With ``time_limit`` or ``max_evaluations`` (or ``generations``) given, the run stops at the
 first one reached (a time limit counts from the call, numba's warm-up included). With none,
 it stops when it has **stalled**: the best SSE improved by less than ``STALL_RTOL`` (0.1 %)
-relative over the last ``STALL_PER_VERTEX * n`` evaluations (2000 trial moves per vertex;
+relative over the last ``STALL_PER_VERTEX * n`` evaluations (4000 trial moves per vertex;
 :class:`surfopt.optimize.budget.Stall`), or at the default time cap, whichever comes first:
 :func:`surfopt.optimize.budget.default_time_cap` seconds (5 s up to 5 M grid points, then 1 s
 per million points, at most 60 s; the tiled path has the same cap), less what is kept for
@@ -49,8 +49,11 @@ from .practical import Practical
 
 #: Relative gain of the best SSE that counts as progress for the stall rule.
 STALL_RTOL = 1e-3
-#: Stall window, in evaluations per vertex of the budget n.
-STALL_PER_VERTEX = 2000
+#: Stall window, in evaluations per vertex of the budget n. 4000 since trials got about 1.9x
+#: cheaper (in-place moves, the trial journal, heap-free TINs), about the seconds 2000 were:
+#: on the paper's function (10 seeds, same process) 2000 stopped at 1.1-4.9 s (median 3.6 s)
+#: at a median 1.032x the old default's 20-s SSE, 4000 at 4.1-4.9 s at 1.020x.
+STALL_PER_VERTEX = 4000
 
 
 def default_search_limit(n_points: int) -> float:
@@ -117,7 +120,7 @@ def solve(
     Options: ``population`` (1, per worker; >= 2 turns the OAX generations on: measured
     slower to quality, see the module docstring), ``radius`` (1), ``crossover`` (True),
     ``block`` (2); when ``termination`` has no budget, the run stops when stalled
-    (``stall_rtol``, 1e-3; ``stall_window``, 2000 evaluations per vertex) or after
+    (``stall_rtol``, 1e-3; ``stall_window``, 4000 evaluations per vertex) or after
     ``default_time_limit`` seconds (default: the size-scaled cap of the module docstring);
     ``workers`` (default: the cores this process may
     use): threads of the region-parallel iterated local search; ``exchange_kicks`` (True):
