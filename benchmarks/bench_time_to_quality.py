@@ -102,10 +102,12 @@ def main():
             continue
         secs, ratios, stops, par, runs = [], [], [], [], []
         for seed in range(args.repeats):
+            t0 = time.perf_counter()
             base = surfopt.optimize(
                 s, n, seed=seed, time_limit=args.long, population=2, workers=1, radius=2,
                 exchange_kicks=False,
             )  # fmt: skip
+            base_s = time.perf_counter() - t0
             t0 = time.perf_counter()
             d = surfopt.optimize(s, n, seed=seed)
             secs.append(time.perf_counter() - t0)
@@ -118,7 +120,9 @@ def main():
             print(
                 f"  {name:13s} seed {seed}: default {secs[-1]:6.2f} s SSE {d.sse:.5g} "
                 f"({d.info['stopped_by']}, workers {d.info['workers']}); baseline "
-                f"{args.long:g} s: {base.sse:.5g}; ratio {ratios[-1]:.4f}; 1 worker 5 s "
+                f"{args.long:g} s: {base.sse:.5g} ({base_s:.1f} s wall, "
+                f"{base.evaluations} evaluations, {base.info['stopped_by']}, origin "
+                f"{base.info.get('origin')}); ratio {ratios[-1]:.4f}; 1 worker 5 s "
                 f"{one.sse:.5g}, 2 workers 2 s {two.sse:.5g} ({par[-1]:.4f})",
                 flush=True,
             )

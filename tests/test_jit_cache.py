@@ -69,9 +69,12 @@ def test_every_kernel_is_stamped_with_all_kernel_sources(tmp_path):
     (tmp_path / "a.py").write_text("from numba import njit\n")
     (tmp_path / "sub").mkdir()
     (tmp_path / "sub" / "b.py").write_text("import numba\n")
-    (tmp_path / "plain.py").write_text("x = 1\n")
+    (tmp_path / "plain.py").write_text('"""Not numba code."""\nx = 1\n')
+    (tmp_path / "engine").mkdir()
+    (tmp_path / "engine" / "consts.py").write_text("NV = 0\n")
     found = jit_cache.kernel_sources(str(tmp_path))
-    assert found == sorted([str(tmp_path / "a.py"), str(tmp_path / "sub" / "b.py")])
+    want = [tmp_path / "a.py", tmp_path / "engine" / "consts.py", tmp_path / "sub" / "b.py"]
+    assert found == sorted(map(str, want))
     s0 = jit_cache.sources_stamp(found)
     (tmp_path / "sub" / "b.py").write_text("import numba  # edited\n")
     assert jit_cache.sources_stamp(found) != s0

@@ -38,9 +38,10 @@ pending       (tcap,) i8          triangles changed by the current operation, to
 dirty         (tcap,) u1          1 while a triangle is in ``pending``
 stack         (3 tcap + 16,) i8   half-edges waiting for the Delaunay test
 free          (tcap,) i8          recycled triangle slots (vertex removal frees them)
-cnt           (10,) i8            counters and flags, indexed by NV, NT, HEAP_N, EHEAP_N,
-                                  PEND_N, FREE_N, MODE, STACK_N, TIE, IN_PLACE,
-                                  HEAPED
+cnt           (13,) i8            counters and flags, indexed by NV, NT, HEAP_N, EHEAP_N,
+                                  PEND_N, FREE_N, MODE, STACK_N, TIE, IN_PLACE (moves
+                                  inside the star in place), HEAPED (the heaps are kept),
+                                  JOURNAL, JOURNAL_ON (a trial's journal: its entries, on)
 tot           (2,) f8             ``tot[0]``: running total of ``t_sse`` (refresh with
                                   :func:`resum`); ``tot[1]``: the change since it was last
                                   zeroed, summed from the touched triangles only, so the delta
@@ -49,6 +50,8 @@ vmap          (H W,) or (0,) i4   vertex id at each grid cell (row-major), -1 if
                                   evaluation-only build, MODE_GEOM)
 vfix          (vcap,) u1          1 for vertices that must not be removed or moved
 ring          (4 (vcap + 8),) i8  scratch for a vertex's star and the hole polygon
+jint, jflt    (64, 6) i8, (64, 3) f8  the trial journal: sorted corners, point count and
+                                  candidate; SSE, max error and key of each noted triangle
 ============  ==================  ============================================================
 
 Ownership of grid points (each valid point counted exactly once) is the one rule of
@@ -66,11 +69,13 @@ inside its circumcircle; Lawson flips on the new diagonals then repair anything 
 tie left), so only the hole's triangles are re-rasterised. Strict corners of the hull cannot
 be removed (the domain would shrink); vertices lying on a straight stretch of the hull can, and
 their two hull edges merge. A move (:func:`move_vertex`) is a removal plus an insertion that
-keeps the vertex id (or, when every edge of the vertex's star stays locally Delaunay with it at
-its new cell, only the new position and the star's re-rasterisation: the same mesh; clear
-``cnt[IN_PLACE]`` to always take the long way); vertex ids are otherwise stable except that a permanent removal moves the
-last vertex into the freed id (so 0 .. NV-1 stay live). ``tot[1]`` carries each operation's
-exact delta.
+keeps the vertex id; a move to a cell inside the vertex's star is made in place instead
+(the vertex moved, then Lawson flips from the star's edges: the same canonical mesh; clear
+``cnt[IN_PLACE]`` to always take the long way). Vertex ids are otherwise stable except that a
+permanent removal moves the last vertex into the freed id (so 0 .. NV-1 stay live).
+``tot[1]`` carries each operation's exact delta. A trial (:func:`try_move`,
+:func:`removal_cost`) notes the triangles it changes in a journal, and once undone gives them
+back their noted measurements instead of rasterising them again.
 
 Local-search kernels for optimizers (on a canonical TIN, where undo is exact):
 :func:`try_move`, :func:`relocate_pass`, :func:`relocate_queue` (with a work queue, "don't

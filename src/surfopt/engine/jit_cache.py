@@ -30,15 +30,21 @@ from numba.core import caching
 PACKAGE_ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
 
-def kernel_sources(root: str = PACKAGE_ROOT) -> list[str]:
-    """The ``.py`` files below ``root`` that use numba, sorted."""
+def kernel_sources(root: str = PACKAGE_ROOT, engine: str = "engine") -> list[str]:
+    """The ``.py`` files below ``root`` that import numba (a line starting ``from numba`` or
+    ``import numba``), and every ``.py`` file of the ``engine`` folder (its kernels freeze
+    the constants of ``engine/state.py`` and the like into their code), sorted."""
     out = []
+    kernels = os.path.join(root, engine)
     for folder, _, files in os.walk(root):
         for name in files:
             if name.endswith(".py"):
                 path = os.path.join(folder, name)
+                if os.path.commonpath([path, kernels]) == kernels:
+                    out.append(path)
+                    continue
                 with open(path, encoding="utf-8", errors="replace") as f:
-                    if "numba" in f.read():
+                    if any(line.startswith(("from numba", "import numba")) for line in f):
                         out.append(path)
     return sorted(out)
 

@@ -158,6 +158,7 @@ def journal_on(s):
 
 @njit(cache=True, _nrt=False, inline="always")
 def journal_off(s):
+    """Stop noting triangles (the entries stay for :func:`flush_journal`)."""
     s.cnt[JOURNAL_ON] = 0
 
 
