@@ -66,6 +66,21 @@ def check_invariants(tin, *, naive=True):
             assert st.hpos[t] == -1
 
 
+def random_short_move(rng, tin, radius=1):
+    """A random movable vertex v at (r0, c0) and a cell (r, c) at most ``radius`` rows and
+    columns away: (v, r0, c0, r, c), or None when that cell is off the grid, invalid or
+    taken."""
+    s = tin.surface
+    v = int(rng.choice(np.flatnonzero(~tin.is_fixed())))
+    r0, c0 = (int(q) for q in tin.vertices_rc()[v])
+    r = r0 + int(rng.integers(-radius, radius + 1))
+    c = c0 + int(rng.integers(-radius, radius + 1))
+    H, W = s.shape
+    if not (0 <= r < H and 0 <= c < W) or not s.valid[r, c] or tin.vertex_at(r, c) >= 0:
+        return None
+    return v, r0, c0, r, c
+
+
 # ----------------------------------------------------------------------------- tests
 
 
@@ -378,11 +393,10 @@ def test_move_and_move_back_restores_the_canonical_mesh_exactly():
     for _ in range(76):
         tin.insert(*random_free_cell(rng, tin))
     for _ in range(150):
-        v = int(rng.choice(np.flatnonzero(~tin.is_fixed())))
-        r0, c0 = (int(q) for q in tin.vertices_rc()[v])
-        r, c = r0 + int(rng.integers(-1, 2)), c0 + int(rng.integers(-1, 2))
-        if not (0 <= r < 30 and 0 <= c < 30) or tin.vertex_at(r, c) >= 0:
+        move = random_short_move(rng, tin)
+        if move is None:
             continue
+        v, r0, c0, r, c = move
         t0, e0 = tri_set(tin), tin.sse()
         d = tin.move(v, r, c)
         d2 = tin.move(v, r0, c0)
@@ -441,11 +455,10 @@ def test_in_place_moves_give_the_mesh_of_removal_and_reinsertion():
     b.state.cnt[_tin.IN_PLACE] = 0  # always the long way
     in_place = tried = 0
     for it in range(400):
-        v = int(rng.choice(np.flatnonzero(~a.is_fixed())))
-        r0, c0 = (int(q) for q in a.vertices_rc()[v])
-        r, c = r0 + int(rng.integers(-1, 2)), c0 + int(rng.integers(-1, 2))
-        if not (0 <= r < 26 and 0 <= c < 24) or a.vertex_at(r, c) >= 0:
+        move = random_short_move(rng, a)
+        if move is None:
             continue
+        v, _, _, r, c = move
         probe = a.copy()
         tried += 1
         in_place += bool(_move_in_place(probe.state, v, r, c))
@@ -478,16 +491,16 @@ def test_a_rejected_trial_gets_its_measurements_back_from_the_journal():
     for it in range(300):
         before, tris = _measurements(tin), tri_set(tin)
         st.jint[:] = 0  # a restored entry is marked -1
-        v = int(rng.choice(np.flatnonzero(~tin.is_fixed())))
         if it % 3 == 0:
+            v = int(rng.choice(np.flatnonzero(~tin.is_fixed())))
             d = _tin.removal_cost(st, v)
             assert d == pytest.approx(_tin.removal_cost(twin.state, v), rel=1e-9, abs=1e-12)
             status = 0
         else:
-            r0, c0 = (int(q) for q in tin.vertices_rc()[v])
-            r, c = r0 + int(rng.integers(-2, 3)), c0 + int(rng.integers(-2, 3))
-            if not (0 <= r < 22 and 0 <= c < 22) or tin.vertex_at(r, c) >= 0:
+            move = random_short_move(rng, tin, radius=2)
+            if move is None:
                 continue
+            v, _, _, r, c = move
             status, d = _tin.try_move(st, v, r, c, 0.0)
             assert (status, d) == pytest.approx(_tin.try_move(twin.state, v, r, c, 0.0), rel=1e-9)
         if status == 0:
