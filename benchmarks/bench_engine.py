@@ -45,6 +45,7 @@ from surfopt.optimize.greedy import greedy_insert
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from data_gen.synthetic_terrain import hills  # noqa: E402
 
+from inputs import paper_function  # noqa: E402
 from timing import median_time, timings  # noqa: E402
 
 
@@ -250,9 +251,7 @@ def main():
     bench_error_heap(s, points, args.repeat)
     print("   ILS trials by way of making a trial (in place, no heaps, journal: issue 12):")
     bench_trial_paths("512x512 hills, n = 1 %", s, points, args.repeat, 60_000)
-    x = np.linspace(-2.5, 2.5, 30)
-    X, Y = np.meshgrid(x, x)
-    pf = GridSurface.from_array(-0.5 * X * np.exp(-(X**2 + Y**2)))
+    pf = paper_function()
     pf_points, _, _ = greedy_insert(pf, 160)
     bench_trial_paths("the paper's 30x30 function, n = 160", pf, pf_points, args.repeat, 200_000)
     if not args.skip_memory:
