@@ -3,8 +3,11 @@ VENV    ?= .venv
 PYTHON  ?= python3
 PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
+DEBUG   := .debug-build
+# The engine's tests, run once more against the kernels compiled with bounds checks.
+DEBUG_TESTS ?= tests/test_engine.py tests/test_greedy.py tests/test_ddt.py tests/test_evaluation.py
 
-.PHONY: demo test lint format bench clean sysdeps
+.PHONY: demo test test-debug lint format bench clean sysdeps
 
 # open3d needs libusb-1.0 at import time; fresh Debian machines lack it (we run as root there).
 sysdeps:
@@ -14,14 +17,14 @@ sysdeps:
 	  $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null; \
 	fi
 
-$(STAMP): pyproject.toml src/surfopt/warmup.py
+# An editable install: the package build compiles the Cython kernels once (build/), and an
+# import after an edit recompiles only the module that changed.
+$(STAMP): pyproject.toml meson.build meson.options
 	@$(MAKE) --no-print-directory sysdeps
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q -e ".[test]"
-	@# Compile every numba kernel into the package (surfopt/engine/jit_cache.py) now, so the
-	@# first conversion starts fast whatever NUMBA_CACHE_DIR says.
-	$(PY) -m surfopt.warmup
+	$(PY) -m pip install -q "meson-python>=0.15" "meson>=1.1" ninja "Cython>=3.0.8" "numpy>=2.0"
+	$(PY) -m pip install -q --no-build-isolation -Cbuild-dir=build/release -e ".[test]"
 	@touch $@
 
 demo: $(STAMP)
@@ -29,6 +32,17 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(VENV)/bin/pytest -q
+	@$(MAKE) --no-print-directory test-debug
+
+# The same package built with boundscheck/wraparound/initializedcheck on, installed into
+# $(DEBUG)/ and imported from there instead of the editable build.
+test-debug: $(STAMP)
+	rm -rf $(DEBUG)
+	$(PY) -m pip install -q --no-deps --no-build-isolation --target $(DEBUG) \
+	  -Cbuild-dir=build/debug -Csetup-args=-Ddebug-checks=true .
+	MESONPY_EDITABLE_SKIP=$(CURDIR)/build/release PYTHONPATH=$(CURDIR)/$(DEBUG) \
+	  SURFOPT_EXPECT_DEBUG_BUILD=1 $(VENV)/bin/pytest -q -p no:cacheprovider \
+	  -W error::pytest.PytestUnraisableExceptionWarning tests/test_build.py $(DEBUG_TESTS)
 
 lint: $(STAMP)
 	$(VENV)/bin/ruff check src tests data_gen benchmarks
@@ -42,4 +56,4 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) demo_out .pytest_cache
+	rm -rf $(VENV) $(DEBUG) build demo_out .pytest_cache

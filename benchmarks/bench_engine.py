@@ -13,7 +13,7 @@ Run: ``.venv/bin/python benchmarks/bench_engine.py [--repeat 7] [--skip-memory]`
    cocircular ties its own way, so its figure differs slightly; ours are one figure).
 2. One incremental vertex move on that mesh (remove + Delaunay re-insert + re-rasterise the
    changed triangles + update the total): the median over single moves called from Python
-   (including numba's argument dispatch, ~7 us), and the mean per move inside the kernel in
+   (including the Python call), and the mean per move inside the kernel in
    batches of 100 (median over batches), for short moves (within 2 cells, as local search
    makes) and long ones (anywhere, as an exchange makes).
    Then the optimizers' trial moves with and without MODE_SSE's second heap (by max error,
@@ -65,7 +65,7 @@ def bench_full(repeat):
     z = hills()
     s = GridSurface.from_array(z)
     v, _, _ = greedy_insert(s, 2621)
-    Tin(s, v, canonical=True)  # load the numba cache
+    Tin(s, v, canonical=True)  # a first run, not timed
     surfopt.evaluate(s, v)
     surfopt.sse(s, v)
     ts_sp, e_sp = timings(lambda: scipy_sse(z, v), max(3, repeat // 2))
@@ -165,7 +165,7 @@ def bench_trial_paths(name, s, points, repeat, trials):
     trial: the long way (removal + re-insertion, heaps kept, every undone triangle measured
     anew), then with in-place moves, without heaps, and with the trial journal (all three:
     the optimizers' TIN). Same kicks for all; alternated; microseconds a trial."""
-    from surfopt.engine.search import ils_mixed
+    from surfopt.engine import ils_mixed
     from surfopt.optimize.budget import Termination
     from surfopt.optimize.ega.individual import NO_LOG, TOL_REL, Individual, load_queue, offsets
     from surfopt.optimize.ega.search import LocalSearch
@@ -189,9 +189,9 @@ def bench_trial_paths(name, s, points, repeat, trials):
             tin = Tin(s, start, variant="sse", fixed=fixed, canonical=True, error_heap=False,
                       heaps=k < 2)  # fmt: skip
             st = tin.state
-            st.cnt[_tin.IN_PLACE] = int(k >= 1)
+            st.in_place = k >= 1
             if k < 3:  # a journal without rows notes nothing
-                st = tin.state = st._replace(jint=st.jint[:0], jflt=st.jflt[:0])
+                st.set_journal_capacity(0)
             ind = Individual(tin, "x")
             q = ind.queue
             t0 = time.perf_counter()

@@ -7,7 +7,7 @@ memory), in one process; the speed-up is ``2 * t(1 thread) / t(2 threads)`` (2.0
 
 * ``spin``: a floating-point loop that touches no memory (the cores themselves);
 * ``random reads``: random loads from a 128 MB array (the memory system);
-* ``ILS kernel``: the engine's iterated local search (:func:`surfopt.engine.search.ils_mixed`,
+* ``ILS kernel``: the engine's iterated local search (:func:`surfopt.engine.ils_mixed`,
   through the GIL-free wrapper the region workers use) on two private copies of a polished
   Jacksboro mesh (n = 1386), a fixed number of trial moves each: the region search's ceiling.
 
@@ -31,27 +31,22 @@ import threading
 import time
 
 import numpy as np
-from numba import njit
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 
-@njit(nogil=True, cache=False)
-def spin(n):
-    s = 0.0
-    for i in range(n):
-        s += (i * 1.000001) % 7.3
-    return s
+def spin(x):
+    """A floating-point loop over a small private buffer (numpy's ufunc loops run without
+    the GIL): the cores themselves."""
+    for _ in range(400):
+        np.sin(x, out=x)
 
 
-@njit(nogil=True, cache=False)
-def random_reads(a, n):
-    s = 0.0
-    j = 0
-    for _ in range(n):
-        j = (j * 1103515245 + 12345) % a.size
-        s += a[j]
-    return s
+def random_reads(a, idx):
+    """Random loads from a large shared array (``take`` runs without the GIL): the memory
+    system."""
+    for _ in range(4):
+        a.take(idx)
 
 
 def timed_threads(jobs) -> float:
@@ -69,9 +64,8 @@ def ils_jobs(k: int, trials: int, seed: int):
     """``k`` callables, each running ``trials`` ILS trial moves on its own copy of the mesh."""
     import surfopt
     from inputs import jacksboro
-    from surfopt.engine import Tin
+    from surfopt.engine import Tin, ils_mixed
     from surfopt.optimize.budget import Termination
-    from surfopt.optimize.ega import _kernels_ext as ext
     from surfopt.optimize.ega.individual import TOL_REL, Individual
     from surfopt.optimize.ega.search import LocalSearch
 
@@ -90,7 +84,7 @@ def ils_jobs(k: int, trials: int, seed: int):
             q = ind.queue
             q.inq[:] = 0
             q.qh[:] = 0
-            ext.ils_mixed(
+            ils_mixed(
                 ind.tin.state, *kicks, ls.near[0], ls.near[1], TOL_REL, trials, q.queue, q.inq,
                 q.qh, q.nb, q.kv, q.log, q.logn, np.zeros((2, 3)),
             )  # fmt: skip
@@ -106,12 +100,12 @@ def main():
     args = ap.parse_args()
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores", flush=True)
     a = np.random.default_rng(0).random(1 << 24)
-    spin(10)
-    random_reads(a, 10)
+    rng = np.random.default_rng(1)
+    idx = rng.integers(0, a.size, 1 << 22)
     ils_jobs(1, 100, 0)[0]()  # compile and polish once
     workloads = {
-        "spin": lambda k, rep: [lambda: spin(150_000_000)] * k,
-        "random reads": lambda k, rep: [lambda: random_reads(a, 25_000_000)] * k,
+        "spin": lambda k, rep: [lambda b=np.ones(1 << 15): spin(b) for _ in range(k)],
+        "random reads": lambda k, rep: [lambda: random_reads(a, idx)] * k,
         "ILS kernel": lambda k, rep: ils_jobs(k, args.trials, rep),
     }
     for name, make in workloads.items():

@@ -569,7 +569,7 @@ def naive_covered(shape, verts, tris):
 
 def naive_free_sse(z, valid, vertices_rc, triangles, vertices_z):
     """Eq. (1) of a mesh with real vertex positions, by the ownership rule of
-    :mod:`surfopt.engine.model`, in exact rational arithmetic.
+    :mod:`surfopt.engine._model`, in exact rational arithmetic.
 
     Every valid grid point is tested against every triangle: a point at a boundary vertex (an
     end of a hull edge) is that vertex's own term; otherwise a triangle owns it when, for each

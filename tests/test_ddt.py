@@ -6,9 +6,8 @@ import pytest
 from conftest import random_selection, random_surface
 from naive import naive_owned_sse
 from surfopt import GridSurface
+from surfopt.engine import _fixed, _raster
 from surfopt.engine.ddt import Ddt, adjacency, ddt
-from surfopt.engine.fixed import all_tri_sse
-from surfopt.engine.raster import owner_counts
 from surfopt.evaluation.eq1 import delaunay, evaluate
 from surfopt.evaluation.meshscore import score_mesh
 from surfopt.exceptions import ParameterError
@@ -55,7 +54,7 @@ def test_kernel_matches_naive_twin(seed):
     tris = _scrambled(rng, GridSurface.from_array(np.nan_to_num(z)), v)
     hull = adjacency(tris) < 0
     vz = np.nan_to_num(z)[v[:, 0], v[:, 1]] + rng.normal(size=len(v))
-    got, _ = all_tri_sse(
+    got, _ = _fixed.all_tri_sse(
         s.z, s.valid, _vmap(s.shape, v), v[:, 0].copy(), v[:, 1].copy(), vz, tris, hull
     )
     want = naive_owned_sse(s.z, s.valid, v, tris, hull, vz)
@@ -74,7 +73,7 @@ def test_every_point_owned_once_on_any_triangulation():
             tris = np.ascontiguousarray(tris)
             # owner_counts indexes edge k (corner k -> k + 1): adjacency's entry k + 2.
             hull = np.ascontiguousarray((adjacency(tris) < 0)[:, [2, 0, 1]])
-            owner_counts(v[:, 0].copy(), v[:, 1].copy(), tris, hull, counts)
+            _raster.owner_counts(v[:, 0].copy(), v[:, 1].copy(), tris, hull, counts)
             expect = np.ones(s.shape, dtype=np.int64)
             expect[v[:, 0], v[:, 1]] = 0
             np.testing.assert_array_equal(counts, expect)

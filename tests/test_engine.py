@@ -19,8 +19,8 @@ from naive import (
 )
 from surfopt import engine as _tin
 from surfopt import evaluate
-from surfopt.engine import NT, Tin, _cell_weight, _incircle, _orient
-from surfopt.engine.state import JOURNAL_ON
+from surfopt.engine import Tin
+from surfopt.engine import _tin as compiled
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize.problem import hull_points
@@ -43,27 +43,33 @@ def check_invariants(tin, *, naive=True):
     assert ev.uncovered == 0
     assert tin.owned_points().sum() + len(v) == np.count_nonzero(s.valid & (counts + vmask > 0))
     assert tin.sse() == pytest.approx(ev.sse, rel=1e-9, abs=1e-12)
-    assert float(tin.state.tot[0]) == pytest.approx(ev.sse, rel=1e-6, abs=1e-9)
+    assert tin.state.total == pytest.approx(ev.sse, rel=1e-6, abs=1e-9)
+    tin.check()  # twins, vertex map, heaps, queues
     if not naive:
         return
     owned = naive_owned(s, v, tris)
     st = tin.state
-    alive = np.flatnonzero(st.tv[: 3 * st.cnt[NT] : 3] >= 0)
-    for k, (t, pts) in enumerate(zip(alive, owned)):
+    npts, sse, err = st.per_triangle("t_npts"), st.per_triangle("t_sse"), st.per_triangle("t_err")
+    cand_r, cand_c, hpos = (
+        st.per_triangle("cand_r"),
+        st.per_triangle("cand_c"),
+        st.per_triangle("hpos"),
+    )
+    for k, pts in enumerate(owned):
         pts = [p for p in pts if s.valid[p]]
         res = np.array([naive_residual(s, v, tris[k], r, c) for r, c in pts])
-        assert st.t_npts[t] == len(pts)
-        assert st.t_sse[t] == pytest.approx(float((res**2).sum()), rel=1e-9, abs=1e-12)
+        assert npts[k] == len(pts)
+        assert sse[k] == pytest.approx(float((res**2).sum()), rel=1e-9, abs=1e-12)
         if pts:
             # The candidate is a point of largest abs residual (an exact tie may go either
             # way by the rounding of the plane's evaluation).
-            cand = (int(st.cand_r[t]), int(st.cand_c[t]))
+            cand = (int(cand_r[k]), int(cand_c[k]))
             assert cand in pts
-            err = np.abs(res[pts.index(cand)])
-            assert err == pytest.approx(np.abs(res).max(), rel=1e-9, abs=1e-15)
-            assert st.t_err[t] == pytest.approx(np.abs(res).max(), rel=1e-9)
+            e = np.abs(res[pts.index(cand)])
+            assert e == pytest.approx(np.abs(res).max(), rel=1e-9, abs=1e-15)
+            assert err[k] == pytest.approx(np.abs(res).max(), rel=1e-9)
         else:
-            assert st.hpos[t] == -1
+            assert hpos[k] == -1
 
 
 def random_short_move(rng, tin, radius=1):
@@ -88,7 +94,7 @@ def test_orient_and_incircle_against_float_geometry():
     rng = np.random.default_rng(0)
     for _ in range(300):
         p = rng.integers(-50, 50, size=(4, 2))
-        o = _orient(p[0, 0], p[0, 1], p[1, 0], p[1, 1], p[2, 0], p[2, 1])
+        o = compiled.orient(p[0, 0], p[0, 1], p[1, 0], p[1, 1], p[2, 0], p[2, 1])
         assert o == (p[1, 0] - p[0, 0]) * (p[2, 1] - p[0, 1]) - (p[1, 1] - p[0, 1]) * (
             p[2, 0] - p[0, 0]
         )
@@ -100,10 +106,10 @@ def test_orient_and_incircle_against_float_geometry():
         centre = np.linalg.solve(A, b)
         rad2 = ((p[0] - centre) ** 2).sum()
         d2 = ((p[3] - centre) ** 2).sum()
-        ic = _incircle(*p[0], *p[1], *p[2], *p[3])
+        ic = compiled.incircle(*p[0], *p[1], *p[2], *p[3])
         if abs(d2 - rad2) > 1e-6 * rad2:
             assert (ic > 0) == (d2 < rad2)
-    assert _incircle(0, 0, 2, 0, 2, 2, 0, 2) == 0  # a square's corners are cocircular
+    assert compiled.incircle(0, 0, 2, 0, 2, 2, 0, 2) == 0  # a square's corners are cocircular
 
 
 def test_build_from_corners_and_sse_matches_evaluator():
@@ -190,8 +196,8 @@ def test_masked_grids_with_many_hull_vertices(seed):
     check_invariants(tin)
     # Candidates are never no-data cells, and never vertices.
     st = tin.state
-    alive = np.flatnonzero((st.tv[: 3 * st.cnt[NT] : 3] >= 0) & (st.t_npts[: st.cnt[NT]] > 0))
-    assert s.valid[st.cand_r[alive], st.cand_c[alive]].all()
+    owns = st.per_triangle("t_npts") > 0
+    assert s.valid[st.per_triangle("cand_r")[owns], st.per_triangle("cand_c")[owns]].all()
 
 
 def test_build_with_interior_and_collinear_fixed_points():
@@ -259,7 +265,7 @@ def random_free_cell(rng, tin):
 
 def test_cell_weight_matches_its_twin():
     for r, c in [(0, 0), (1, 0), (0, 1), (123, 4567), (2047, 2047), (29999, 1)]:
-        assert _cell_weight(r, c) == naive_weight(r, c)
+        assert compiled.cell_weight(r, c) == naive_weight(r, c)
 
 
 @pytest.mark.parametrize("canonical", [False, True])
@@ -414,7 +420,7 @@ def test_a_tin_without_the_error_heap_makes_the_same_moves():
     pts = np.unique(np.r_[hull_points(s.valid), pts], axis=0)
     a = Tin(s, pts, variant="sse", canonical=True)
     b = Tin(s, pts, variant="sse", canonical=True, error_heap=False)
-    assert len(a.state.epos) > 0 and len(b.state.epos) == 0
+    assert a.state.has_error_heap and not b.state.has_error_heap
     for _ in range(200):
         v = int(rng.choice(np.flatnonzero(~a.is_fixed())))
         r, c = int(rng.integers(0, 24)), int(rng.integers(0, 28))
@@ -433,26 +439,24 @@ def test_a_tin_without_the_error_heap_makes_the_same_moves():
 def _measurements(tin):
     """{corner cells: (npts, cand_r, cand_c, t_sse, t_err, t_key)} of every live triangle."""
     st, v = tin.state, tin.vertices_rc()
-    out = {}
-    for t in np.flatnonzero(st.tv[: 3 * st.cnt[NT] : 3] >= 0):
-        key = frozenset(map(tuple, v[st.tv[3 * t : 3 * t + 3]]))
-        out[key] = (st.t_npts[t], st.cand_r[t], st.cand_c[t], st.t_sse[t], st.t_err[t], st.t_key[t])
-    return out
+    names = ("t_npts", "cand_r", "cand_c", "t_sse", "t_err", "t_key")
+    cols = [st.per_triangle(name) for name in names]
+    return {
+        frozenset(map(tuple, v[t])): tuple(c[k] for c in cols) for k, t in enumerate(st.triangles())
+    }
 
 
 def test_in_place_moves_give_the_mesh_of_removal_and_reinsertion():
-    """A move inside the vertex's star (moved, then flipped to Delaunay, ``cnt[IN_PLACE]``)
+    """A move inside the vertex's star (moved, then flipped to Delaunay, ``in_place``)
     gives the same canonical mesh and measurements as removal plus re-insertion, and most
     one-cell moves take it."""
-    from surfopt.engine.topology import _move_in_place
-
     rng = np.random.default_rng(41)
     s = plane_free_surface(rng, 26, 24)
     pts = np.unique(np.c_[rng.integers(0, 26, 90), rng.integers(0, 24, 90)], axis=0)
     pts = np.unique(np.r_[hull_points(s.valid), pts], axis=0)
     a = Tin(s, pts, variant="sse", canonical=True)
     b = Tin(s, pts, variant="sse", canonical=True)
-    b.state.cnt[_tin.IN_PLACE] = 0  # always the long way
+    b.state.in_place = False  # always the long way
     in_place = tried = 0
     for it in range(400):
         move = random_short_move(rng, a)
@@ -461,7 +465,7 @@ def test_in_place_moves_give_the_mesh_of_removal_and_reinsertion():
         v, _, _, r, c = move
         probe = a.copy()
         tried += 1
-        in_place += bool(_move_in_place(probe.state, v, r, c))
+        in_place += bool(compiled.move_in_place(probe.state, v, r, c))
         assert a.move(v, r, c) == pytest.approx(b.move(v, r, c), rel=1e-9, abs=1e-12)
         assert tri_set(a) == tri_set(b)
         if it % 50 == 0:
@@ -486,11 +490,11 @@ def test_a_rejected_trial_gets_its_measurements_back_from_the_journal():
     st = tin.state
     # A twin without a journal (no rows to note in) measures every undone triangle anew.
     twin = tin.copy()
-    twin.state = twin.state._replace(jint=np.zeros((0, 6), np.int64), jflt=np.zeros((0, 3)))
+    twin.state.set_journal_capacity(0)
     undone = restored = 0
     for it in range(300):
         before, tris = _measurements(tin), tri_set(tin)
-        st.jint[:] = 0  # a restored entry is marked -1
+        st.clear_journal()  # a restored entry is marked -1
         if it % 3 == 0:
             v = int(rng.choice(np.flatnonzero(~tin.is_fixed())))
             d = _tin.removal_cost(st, v)
@@ -512,7 +516,7 @@ def test_a_rejected_trial_gets_its_measurements_back_from_the_journal():
     mt, mi = _measurements(twin), _measurements(tin)
     for k in mi:
         assert mi[k][:3] == mt[k][:3] and mi[k][3:] == pytest.approx(mt[k][3:], rel=1e-9, abs=1e-12)
-    assert st.cnt[JOURNAL_ON] == 0
+    assert not st.journal_on
     check_invariants(tin)
 
 
@@ -527,25 +531,26 @@ def test_a_tin_without_heaps_keeps_none_until_one_is_needed():
     b = Tin(s, a.vertices_rc(), capacity=60, variant="sse", canonical=True, heaps=False)
     a = Tin(s, a.vertices_rc(), capacity=60, variant="sse", canonical=True)
     sb = b.state
-    assert sb.cnt[_tin.HEAPED] == 0 and sb.cnt[_tin.HEAP_N] == 0
+    assert not sb.heaped and sb.heap_n == 0
     for _ in range(60):
         v = int(rng.choice(np.flatnonzero(~a.is_fixed())))
         r, c = random_free_cell(rng, a)
         a.move(v, r, c)
         b.move(v, r, c)
-    assert sb.cnt[_tin.HEAP_N] == 0 and (sb.hpos == -1).all()
+    assert sb.heap_n == 0 and (sb.hpos == -1).all()
     ids = np.flatnonzero(~a.is_fixed())
     ra = _tin.exchange_pass(a.state, ids, 4, 1e-12)
     rb = _tin.exchange_pass(sb, ids, 4, 1e-12)
     assert ra == pytest.approx(rb) and tri_set(a) == tri_set(b)
-    assert sb.cnt[_tin.HEAPED] == 0 and sb.cnt[_tin.HEAP_N] == 0
+    assert not sb.heaped and sb.heap_n == 0
     assert not _tin.heaps_on(sb) and _tin.heaps_on(sb)
-    live = np.flatnonzero((sb.tv[: 3 * sb.cnt[NT] : 3] >= 0) & (sb.t_npts[: sb.cnt[NT]] > 0))
-    n = int(sb.cnt[_tin.HEAP_N])
+    live = np.flatnonzero(sb.alive() & (sb.t_npts[: sb.nt] > 0))
+    n = sb.heap_n
     heap = sb.heap[:n]
     assert sorted(heap) == sorted(live) and (sb.hpos[heap] == np.arange(n)).all()
     kids = np.arange(1, n)
     assert (sb.t_key[heap[(kids - 1) // 2]] >= sb.t_key[heap[kids]]).all()  # a max-heap
+    b.check()
     _tin.heaps_off(sb)
     a.run(55)
     b.run(55)  # turns the heaps on
@@ -650,12 +655,13 @@ def test_exchange_pass_and_apply_moves_and_set_mode():
     assert tri_set(tin) == tri_set(Tin(s, want, canonical=True))
     # set_mode re-keys the heap: its root is the triangle of largest SSE, then of largest error.
     st = tin.state
-    alive = np.flatnonzero(st.tv[: 3 * st.cnt[_tin.NT] : 3] >= 0)
+    alive = np.flatnonzero(st.alive())
     _tin.set_mode(st, _tin.MODE_SSE)
     assert st.t_sse[st.heap[0]] == st.t_sse[alive].max()
     _tin.set_mode(st, _tin.MODE_MAX_ERROR)
     assert st.t_err[st.heap[0]] == st.t_err[alive].max()
-    assert st.cnt[_tin.HEAP_N] == np.count_nonzero(st.t_npts[alive] > 0)
+    assert st.heap_n == np.count_nonzero(st.t_npts[alive] > 0)
+    tin.check()
 
 
 def test_removal_down_to_the_hull_and_back():
@@ -876,7 +882,7 @@ def test_the_evaluator_on_the_full_grid_hull_and_bad_input():
 
 
 def test_ils_mixed_exchange_kicks_never_worsen_undo_exactly_and_count_per_kind():
-    from surfopt.engine.search import ils_mixed, removal_cost
+    from surfopt.engine import ils_mixed, removal_cost
 
     rng, tin, st, (queue, inq, qh, nb, kv, log, logn), dr, dc, movable = _ils_setup(41)
     kinds = set()

@@ -254,7 +254,7 @@ def test_against_pydelatin_on_jacksboro(jacksboro):
     z = jacksboro.astype(np.float64)
     s = GridSurface.from_array(z)
     n = 1000
-    greedy_insert(s, 50)  # numba compile / cache load is not timed
+    greedy_insert(s, 50)  # a first run (imports, caches) is not timed
     _delatin_points(z, 50)
     ours_t, theirs_t = [], []
     for _ in range(3):

@@ -196,32 +196,17 @@ def test_nothing_to_move_returns_at_once():
     assert r.sse == pytest.approx(0.0, abs=1e-20)
 
 
-def test_compilation_is_charged_to_the_time_limit(monkeypatch):
-    """The time limit is a cap on the whole run, the warm-up (numba compiling or loading its
-    cache) included (issue 12; it used to run before the clock started). A warm-up that eats
-    the whole budget leaves the greedy seed, and the result says so."""
-    import time
-
-    from surfopt.optimize import registry
-
-    calls = []
-    real = registry.WARM_UPS["ega"]
-    monkeypatch.setitem(
-        registry.WARM_UPS, "ega", lambda: (calls.append(1), real(), time.sleep(0.6))
-    )
-    monkeypatch.setattr(registry, "_WARMED", set())
+def test_a_limit_spent_before_the_seeding_still_gets_a_complete_greedy_seed():
+    """A time limit that is over before the search starts leaves the greedy seed, whole, and
+    the result says so."""
     s = smooth_surface(7, 40, 48)
-    t0 = time.perf_counter()
-    r = surfopt.optimize(s, 60, seed=0, time_limit=0.5)
-    assert time.perf_counter() - t0 < 0.5 + 0.6 + 1.0  # the sleep overran; nothing else did
-    assert r.info["stopped_by"] == "time_limit" and r.seconds >= 0.6
+    r = surfopt.optimize(s, 60, seed=0, time_limit=1e-6)
+    assert r.info["stopped_by"] == "time_limit"
     assert r.info["relocated"] == 0 and r.info["ils_iterations"] == 0
     assert "before any search" in r.info["note"]
-    # The time was up before the seeding began, so the seed is a complete greedy run, not a
-    # few greedy points topped up by the largest errors.
+    # Not a few greedy points topped up by the largest errors: a complete greedy run.
     assert r.info["origin"] == "greedy sse 1" and r.sse == pytest.approx(r.info["greedy_sse"])
     r2 = surfopt.optimize(s, 60, seed=0, time_limit=0.5)
-    assert calls == [1]  # once per process
     assert r2.info["relocated"] > 0 and r2.sse < r2.info["greedy_sse"] and "note" not in r2.info
 
 
@@ -251,8 +236,7 @@ def test_region_slice_merges_the_moves_of_every_stripe():
     mov = ind.movable
     opt.regions.slice(ind, 4000)
     _, part = opt.regions._last_split
-    now = ind.tin.state
-    moved = (now.vr[mov] != start[mov, 0]) | (now.vc[mov] != start[mov, 1])
+    moved = (ind.tin.vertices_rc()[mov] != start[mov]).any(axis=1)
     assert ind.sse < before
     assert len(set(part[moved].tolist())) == 2  # moves of both stripes are in the mesh
     assert ind.sse == pytest.approx(surfopt.sse(s, ind.tin.vertices_rc()), rel=1e-9)

@@ -12,7 +12,7 @@ import trimesh
 from conftest import assert_fails_cleanly, load_data_gen
 from conftest import run_cli as run
 from naive import scipy_sse
-from surfopt.engine import export_kernels as _mesh_kernels
+from surfopt.engine import _mesh_kernels
 from surfopt.exceptions import InputError, ParameterError
 from surfopt.grid import GridSurface, Intrinsics
 from surfopt.io import guess_kind, read_surface

@@ -76,9 +76,3 @@ def test_the_summary_line_says_when_no_search_ran():
     )
     del rep["info"]
     assert "note" not in summary_line(rep)
-
-
-def test_the_install_time_warm_up_runs():
-    from surfopt.warmup import warm_up
-
-    assert warm_up() > 0

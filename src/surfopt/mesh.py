@@ -9,7 +9,7 @@ triangulation minus the triangles that would invent surface:
   ``max_nodata=0`` keeps only faces that cover no no-data point at all;
 - across a depth jump (range images by default, any kind when ``max_depth_jump`` is given): a
   triangle is left out when the depth jumps along one of its edges, by more than
-  ``max_depth_jump`` times the nearer depth per pixel walked (:func:`surfopt.engine.export_kernels.
+  ``max_depth_jump`` times the nearer depth per pixel walked (:func:`surfopt.engine._mesh_kernels.
   edges_jump`, MVE's relative test).
 
 A full-turn cylindrical scan is periodic in θ: its triangles already wrap round the seam
@@ -31,7 +31,7 @@ import math
 import numpy as np
 import trimesh
 
-from .engine import export_kernels as _mesh_kernels
+from .engine import _mesh_kernels
 from .exceptions import ParameterError
 from .grid import GridSurface
 

@@ -1,4 +1,4 @@
-"""The engine: a triangulated irregular network over a grid, kept in flat numba arrays.
+"""The engine: a triangulated irregular network over a grid, kept in typed buffers.
 
 The TIN is a Delaunay triangulation of selected grid points whose triangles each know their
 share of Eq. (1) (the squared errors of the grid points they own) and their worst grid point
@@ -6,24 +6,25 @@ share of Eq. (1) (the squared errors of the grid points they own) and their wors
 priority, so greedy insertion (Garland & Heckbert 1995; mapbox/delatin, fogleman/hmm) pops the
 best candidate in O(log m) and only re-rasterises the triangles an insertion creates.
 
-Every kernel is ``@njit(cache=True, _nrt=False)``: without numba's reference counting, a call
-between kernels no longer increfs and decrefs each of the state's ~27 arrays, which made a
-call cost ~1.5 us and the whole engine 5-10x slower; no kernel here allocates, so nothing
-needs the runtime (scratch space lives in the state, or is passed in).
+The kernels are compiled ahead of time (Cython, :mod:`surfopt.engine._tin`): ``cdef``
+functions on a :class:`TinState` that run without the GIL, so worker threads on separate
+states run side by side. No kernel allocates: scratch space lives in the state, or is passed
+in.
 
-State layout (:class:`TinState`, a named tuple of arrays so that every kernel is a plain
-``@njit`` function with no jitclass to compile):
+State layout (:class:`TinState`, a ``cdef class`` of typed buffers and named counters; the
+buffers read from Python as numpy arrays of the same names, read-only but ``vz`` and
+``vfix``):
 
 ============  ==================  ============================================================
 field         shape, dtype        meaning
 ============  ==================  ============================================================
-z, valid      (H, W) f8 / bool    the surface (NaN where invalid)
-vr, vc, vz    (vcap,) i8/i8/f8    vertex row, column and height; vertices 0 .. NV-1 are live
+z, valid      (H, W) f8 / bool    the surface (NaN where invalid): ``z_array``, ``valid_array``
+vr, vc, vz    (vcap,) i8/i8/f8    vertex row, column and height; vertices 0 .. nv-1 are live
 v_edge        (vcap,) i8          one half-edge *leaving* each vertex (``tv[e] == v``), so a
                                   vertex's fan can be walked for removal / moves (issue 5)
 tv            (3 tcap,) i8        half-edge ``e = 3 t + k`` leaves vertex ``tv[e]`` and ends at
                                   ``tv[3 t + (k + 1) % 3]``; triangles are counter-clockwise in
-                                  (x, y) = (col, row), i.e. ``_orient > 0``; ``tv[3 t] == -1``
+                                  (x, y) = (col, row), i.e. ``orient > 0``; ``tv[3 t] == -1``
                                   marks a free slot
 he            (3 tcap,) i8        opposite half-edge, or -1 on the convex hull
 t_sse         (tcap,) f8          squared errors of the grid points the triangle owns
@@ -38,14 +39,6 @@ pending       (tcap,) i8          triangles changed by the current operation, to
 dirty         (tcap,) u1          1 while a triangle is in ``pending``
 stack         (3 tcap + 16,) i8   half-edges waiting for the Delaunay test
 free          (tcap,) i8          recycled triangle slots (vertex removal frees them)
-cnt           (13,) i8            counters and flags, indexed by NV, NT, HEAP_N, EHEAP_N,
-                                  PEND_N, FREE_N, MODE, STACK_N, TIE, IN_PLACE (moves
-                                  inside the star in place), HEAPED (the heaps are kept),
-                                  JOURNAL, JOURNAL_ON (a trial's journal: its entries, on)
-tot           (2,) f8             ``tot[0]``: running total of ``t_sse`` (refresh with
-                                  :func:`resum`); ``tot[1]``: the change since it was last
-                                  zeroed, summed from the touched triangles only, so the delta
-                                  of one operation is exact to the rounding of local sums
 vmap          (H W,) or (0,) i4   vertex id at each grid cell (row-major), -1 if none (empty in an
                                   evaluation-only build, MODE_GEOM)
 vfix          (vcap,) u1          1 for vertices that must not be removed or moved
@@ -54,8 +47,15 @@ jint, jflt    (64, 6) i8, (64, 3) f8  the trial journal: sorted corners, point c
                                   candidate; SSE, max error and key of each noted triangle
 ============  ==================  ============================================================
 
+Counters and flags (named fields): ``nv``, ``nt`` (triangle slots used), ``heap_n``,
+``eheap_n``, ``pend_n``, ``free_n``, ``stack_n``, ``journal_n``; ``mode``, ``tie`` (canonical
+ties), ``in_place`` (moves inside the star in place), ``heaped`` (the heaps are kept),
+``journal_on`` (a trial's journal is on); ``total``, the running total of ``t_sse`` (refresh
+with :func:`resum`), and ``delta``, the change since it was last zeroed, summed from the
+touched triangles only, so the delta of one operation is exact to the rounding of local sums.
+
 Ownership of grid points (each valid point counted exactly once) is the one rule of
-:mod:`surfopt.engine.raster`. Insertion keeps the triangulation
+the rasteriser (``_span.pxd``). Insertion keeps the triangulation
 Delaunay with exact integer in-circle tests (grid coordinates, so no round-off), flipping
 only strictly illegal edges; cocircular ties keep the current diagonal (what greedy, hmm and
 delatin do), or, in a *canonical* TIN, are broken by a fixed pseudo-random perturbation of each
@@ -71,9 +71,9 @@ be removed (the domain would shrink); vertices lying on a straight stretch of th
 their two hull edges merge. A move (:func:`move_vertex`) is a removal plus an insertion that
 keeps the vertex id; a move to a cell inside the vertex's star is made in place instead
 (the vertex moved, then Lawson flips from the star's edges: the same canonical mesh; clear
-``cnt[IN_PLACE]`` to always take the long way). Vertex ids are otherwise stable except that a
-permanent removal moves the last vertex into the freed id (so 0 .. NV-1 stay live).
-``tot[1]`` carries each operation's exact delta. A trial (:func:`try_move`,
+``in_place`` to always take the long way). Vertex ids are otherwise stable except that a
+permanent removal moves the last vertex into the freed id (so 0 .. nv-1 stay live).
+``delta`` carries each operation's exact delta. A trial (:func:`try_move`,
 :func:`removal_cost`) notes the triangles it changes in a journal, and once undone gives them
 back their noted measurements instead of rasterising them again.
 
@@ -82,76 +82,59 @@ Local-search kernels for optimizers (on a canonical TIN, where undo is exact):
 look" bits, and an undo log), :func:`removal_cost` / :func:`removal_costs`, :func:`exchange_pass`,
 :func:`apply_moves`, :func:`ils_batch` (kick, repair, keep or undo) and :func:`set_mode`.
 
-Files by job: ``state`` (layout, allocation), ``predicates`` (exact orientation / in-circle,
-the canonical tie-break), ``heap``, ``topology`` (insert, flip, locate, remove, move),
-``raster`` (the one rasteriser), ``ops`` (public build / greedy / remove / move kernels),
-``search`` (local-search kernels), ``hull``, ``tin`` (:func:`build`, the one triangulation of a
-vertex set, and the :class:`Tin` class), ``fixed`` (kernels on any fixed triangulation),
-``ddt`` (data-dependent flips), ``raster_mesh`` (meshes with off-grid vertices) and
-``export_kernels`` (which triangles of a grid mesh to export), and ``periodic`` (a full-turn
-cylinder: its Delaunay triangulation and Eq. (1) with columns wrapping round).
+Files by job: ``_tin`` (the compiled state and kernels; its sources ``_tin_heap``,
+``_tin_topology`` (insert, flip, locate, remove, move), ``_tin_ops`` (rasterising, build,
+greedy, remove, move), ``_tin_search`` (local-search kernels), ``_tin_hull``, ``_tin_state``,
+``_tin_api``), ``_predicates.pxd`` (exact orientation / in-circle, the canonical tie-break),
+``_span.pxd`` (the rasteriser's primitives), ``hull``, ``tin`` (:func:`build`, the one
+triangulation of a vertex set, and the :class:`Tin` class), ``_raster`` (Eq. (1) and the
+least-squares blocks of a grid triangulation), ``_fixed`` (kernels on any fixed
+triangulation), ``ddt`` (data-dependent flips), ``_mesh_kernels`` (meshes with off-grid
+vertices; which triangles of a grid mesh to export), and ``periodic`` (a full-turn cylinder:
+its Delaunay triangulation and Eq. (1) with columns wrapping round).
 """
 
 from __future__ import annotations
 
-# First, so that every kernel below caches in the package (importing it installs the locator).
-from . import jit_cache  # noqa: F401
-from .hull import convex_hull
-from .ops import (
-    add_vertex_raw,
+from ._tin import (
+    MODE_GEOM,
+    MODE_MAX_ERROR,
+    MODE_SSE,
+    TinState,
+    add_vertices,
+    apply_moves,
+    exchange_pass,
     greedy_run,
     heaps_off,
     heaps_on,
     hilbert_keys,
+    ils_batch,
+    ils_mixed,
     init_fan,
     insert_at,
     insert_points,
     legalize_all,
     mark_owned,
     move_vertex,
-    remove_vertex,
-    resum,
-    set_mode,
-    sse_all,
-)
-from .predicates import _cell_weight, _incircle, _orient
-from .search import (
-    apply_moves,
-    exchange_pass,
-    ils_batch,
     relocate_pass,
     relocate_queue,
     removal_cost,
     removal_costs,
+    remove_vertex,
+    resum,
+    set_mode,
+    sse_all,
     try_move,
 )
-from .state import (
-    EHEAP_N,
-    FREE_N,
-    HEAP_N,
-    HEAPED,
-    IN_PLACE,
-    MODE,
-    MODE_GEOM,
-    MODE_MAX_ERROR,
-    MODE_SSE,
-    NT,
-    NV,
-    PEND_N,
-    STACK_N,
-    TIE,
-    TinState,
-    allocate,
-)
+from .hull import convex_hull, hull_points
 from .tin import Tin, build, build_into, check_points, state_hull, state_triangles
 
 __all__ = [
-    "EHEAP_N", "FREE_N", "HEAP_N", "HEAPED", "IN_PLACE", "MODE", "MODE_GEOM", "MODE_MAX_ERROR",
-    "MODE_SSE", "NT", "NV", "PEND_N", "STACK_N", "TIE", "Tin", "TinState", "_cell_weight",
-    "_incircle", "_orient", "add_vertex_raw", "allocate", "apply_moves", "build", "build_into",
-    "check_points", "convex_hull", "exchange_pass", "greedy_run", "heaps_off", "heaps_on",
-    "hilbert_keys", "ils_batch", "init_fan", "insert_at", "insert_points", "legalize_all",
-    "mark_owned", "move_vertex", "relocate_pass", "relocate_queue", "removal_cost",
-    "removal_costs", "remove_vertex", "resum", "set_mode", "sse_all", "state_hull",
-    "state_triangles", "try_move",
+    "MODE_GEOM", "MODE_MAX_ERROR", "MODE_SSE", "Tin", "TinState", "add_vertices",
+    "apply_moves", "build", "build_into", "check_points", "convex_hull", "exchange_pass",
+    "greedy_run", "heaps_off", "heaps_on", "hilbert_keys", "hull_points", "ils_batch",
+    "ils_mixed", "init_fan", "insert_at", "insert_points", "legalize_all", "mark_owned",
+    "move_vertex", "relocate_pass", "relocate_queue", "removal_cost", "removal_costs",
+    "remove_vertex", "resum", "set_mode", "sse_all", "state_hull", "state_triangles",
+    "try_move",
 ]  # fmt: skip

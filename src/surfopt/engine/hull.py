@@ -3,40 +3,8 @@
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
-from .predicates import _orient
-
-
-@njit(cache=True, inline="always")
-def _push(xs, ys, out, k, floor, p):
-    """Append point p to the chain ``out[:k]``, first dropping points that do not turn
-    strictly left (never below ``floor``); returns the new length."""
-    while (
-        k >= floor
-        and _orient(xs[out[k - 2]], ys[out[k - 2]], xs[out[k - 1]], ys[out[k - 1]], xs[p], ys[p])
-        <= 0
-    ):
-        k -= 1
-    out[k] = p
-    return k + 1
-
-
-@njit(cache=True)
-def _chain(xs, ys, order, out):
-    """Andrew's monotone chain over points sorted by (x, y); strict corners only.
-
-    Writes point indices counter-clockwise in (x, y) into ``out`` (shape (2 n + 1,)) and
-    returns their count (< 3 when the points lie on one line).
-    """
-    n = order.shape[0]
-    k = 0
-    for i in range(n):  # lower chain
-        k = _push(xs, ys, out, k, 2, order[i])
-    lower = k + 1
-    for i in range(n - 2, -1, -1):  # upper chain
-        k = _push(xs, ys, out, k, lower, order[i])
-    return k - 1  # the last point is the first again
+from ._tin import hull_chain
 
 
 def convex_hull(rows, cols) -> np.ndarray:
@@ -60,7 +28,7 @@ def convex_hull(rows, cols) -> np.ndarray:
     rr = r - r.min()
     order = np.argsort(c * (int(rr.max()) + 1) + rr).astype(np.int64)  # by (col, row)
     out = np.empty(2 * n + 1, np.int64)
-    h = _chain(c, r, order, out)
+    h = hull_chain(c, r, order, out)
     if h < 3:  # on one line: the extreme points
         return np.array([order[0], order[-1]], np.int64) if n > 1 else order[:1]
     return out[:h].copy()

@@ -11,9 +11,9 @@ from __future__ import annotations
 import numpy as np
 
 from ..exceptions import ParameterError
-from . import ops
+from . import _tin as ops
+from ._tin import MODE_GEOM, MODE_MAX_ERROR, MODE_SSE, TinState
 from .hull import convex_hull
-from .state import MODE_GEOM, MODE_MAX_ERROR, MODE_SSE, NT, NV, TIE, TinState, allocate
 
 
 def check_points(shape, points_rc, valid=None, name="points_rc") -> np.ndarray:
@@ -92,24 +92,20 @@ def build(surface, points_rc, *, canonical=True, name="points_rc", checked=False
         State vertex i is input point ``order[i]``.
     """
     pts = points_rc if checked else check_points(surface.shape, points_rc, None, name)
-    s = allocate(surface.z, surface.valid, len(pts), MODE_GEOM, canonical)
+    s = TinState(surface.z, surface.valid, len(pts), MODE_GEOM, canonical)
     order, _ = build_into(s, pts, name)
     return s, order
 
 
-def state_triangles(s) -> np.ndarray:
+def state_triangles(s: TinState) -> np.ndarray:
     """(m, 3) int64 live triangles of a state, as vertex ids, counter-clockwise in (col, row)."""
-    nt = int(s.cnt[NT])
-    tris = s.tv[: 3 * nt].reshape(nt, 3)
-    return tris[tris[:, 0] >= 0].copy()
+    return s.triangles()
 
 
-def state_hull(s) -> np.ndarray:
+def state_hull(s: TinState) -> np.ndarray:
     """(m, 3) bool aligned with :func:`state_triangles`: edge k (corner k -> k + 1) of the
     triangle is on the hull."""
-    nt = int(s.cnt[NT])
-    alive = s.tv[: 3 * nt : 3] >= 0
-    return (s.he[: 3 * nt].reshape(nt, 3) < 0)[alive]
+    return s.hull_edges()
 
 
 # --------------------------------------------------------------------------- Python face
@@ -170,7 +166,7 @@ class Tin:
         self.surface = surface
         self.variant = variant
         mode = MODE_SSE if variant == "sse" else MODE_MAX_ERROR
-        self.state = s = allocate(
+        self.state = s = TinState(
             surface.z, surface.valid, capacity, mode, canonical, error_heap, heaps
         )
         _, h = build_into(s, pts)
@@ -181,13 +177,13 @@ class Tin:
             ids = s.vmap[f[:, 0] * W + f[:, 1]]
             if (ids < 0).any():
                 raise ParameterError("fixed: points that are not among points_rc")
-            s.vfix[ids] = 1
+            self.fix(ids)
 
     def canonicalize(self) -> None:
         """Break every cocircular tie canonically from now on (flipping the ties kept so far),
         so the mesh becomes the one :func:`delaunay` gives the vertex set."""
         s = self.state
-        s.cnt[TIE] = 1
+        s.tie = True
         ops.legalize_all(s)
 
     def copy(self) -> Tin:
@@ -195,45 +191,45 @@ class Tin:
         new = object.__new__(Tin)
         new.surface = self.surface
         new.variant = self.variant
-        st = self.state
-        new.state = TinState(
-            *(a if name in ("z", "valid") else a.copy() for name, a in zip(st._fields, st))
-        )
+        new.state = self.state.copy()
         return new
+
+    def copy_from(self, other: Tin) -> None:
+        """Make this TIN a copy of ``other`` in place (a copy of the same TIN: same surface
+        and capacity)."""
+        self.state.copy_from(other.state)
 
     # -- sizes and arrays
     @property
     def n_vertices(self) -> int:
-        return int(self.state.cnt[NV])
+        return self.state.nv
 
     @property
     def n_triangles(self) -> int:
-        return int(np.count_nonzero(self._alive()))
+        return int(np.count_nonzero(self.state.alive()))
 
-    def _alive(self) -> np.ndarray:
-        s = self.state
-        return s.tv[: 3 * s.cnt[NT] : 3] >= 0
+    @property
+    def capacity(self) -> int:
+        """Most vertices the TIN can hold."""
+        return self.state.capacity
 
     def vertices_rc(self) -> np.ndarray:
         """(n, 2) int64 (row, col) of the vertices, in insertion order."""
         s = self.state
-        nv = s.cnt[NV]
+        nv = s.nv
         return np.c_[s.vr[:nv], s.vc[:nv]]
 
     def triangles(self) -> np.ndarray:
         """(m, 3) int64 vertex ids, counter-clockwise in (col, row)."""
-        s = self.state
-        return s.tv[: 3 * s.cnt[NT]].reshape(-1, 3)[self._alive()].copy()
+        return self.state.triangles()
 
     def per_triangle_sse(self) -> np.ndarray:
         """(m,) float64, aligned with :meth:`triangles`."""
-        s = self.state
-        return s.t_sse[: s.cnt[NT]][self._alive()].copy()
+        return self.state.per_triangle("t_sse")
 
     def owned_points(self) -> np.ndarray:
         """(m,) int64 valid points each triangle owns, aligned with :meth:`triangles`."""
-        s = self.state
-        return s.t_npts[: s.cnt[NT]][self._alive()].copy()
+        return self.state.per_triangle("t_npts")
 
     def sse(self) -> float:
         """Eq. (1) of the current mesh, summed afresh over the triangles."""
@@ -241,8 +237,7 @@ class Tin:
 
     def max_error(self) -> float:
         """Largest abs error over the valid grid points (0 when all are vertices)."""
-        s = self.state
-        e = s.t_err[: s.cnt[NT]][self._alive()]
+        e = self.state.per_triangle("t_err")
         return float(max(e.max(), 0.0)) if len(e) else 0.0
 
     def owner_counts(self) -> np.ndarray:
@@ -253,17 +248,31 @@ class Tin:
 
     def vertex_at(self, r: int, c: int) -> int:
         """Vertex id at grid point (r, c), or -1."""
-        return int(self.state.vmap[int(r) * self.surface.shape[1] + int(c)])
+        return self.state.vertex_at(int(r), int(c))
 
     def is_fixed(self) -> np.ndarray:
         """(n,) bool: vertices :meth:`remove` and :meth:`move` refuse."""
         s = self.state
-        return s.vfix[: s.cnt[NV]].astype(bool)
+        return s.vfix[: s.nv].astype(bool)
+
+    def fix(self, ids, fixed: bool = True) -> None:
+        """Mark vertices ``ids`` as fixed (or movable again with ``fixed=False``); the strict
+        corners of the hull are refused by the geometry in any case."""
+        self.state.vfix[np.asarray(ids, dtype=np.int64)] = int(bool(fixed))
+
+    def set_fixed(self, other: Tin) -> None:
+        """Give this TIN ``other``'s fixed flags (a copy of the same TIN)."""
+        self.state.vfix[:] = other.state.vfix
+
+    def check(self) -> None:
+        """Raise AssertionError unless the mesh's topology, heaps, queues and vertex map are
+        consistent (for tests)."""
+        self.state.check()
 
     @property
     def last_delta(self) -> float:
         """Exact change of the total SSE made by the last :meth:`remove` or :meth:`move`."""
-        return float(self.state.tot[1])
+        return self.state.delta
 
     # -- operations
     def remove(self, v: int) -> float:
@@ -310,7 +319,8 @@ class Tin:
 
     def run(self, n: int, max_error: float | None = None) -> int:
         """Greedy insertion until ``n`` vertices (or ``max_error`` reached); returns the count."""
-        if max_error is not None and self.variant == "sse" and len(self.state.epos) == 0:
+        s = self.state
+        if max_error is not None and self.variant == "sse" and not s.has_error_heap:
             raise ParameterError("max_error: this TIN was built with error_heap=False")
         stop = -1.0 if max_error is None else float(max_error)
-        return int(ops.greedy_run(self.state, int(min(n, len(self.state.vr))), stop))
+        return int(ops.greedy_run(s, int(min(n, s.capacity)), stop))

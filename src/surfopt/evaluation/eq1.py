@@ -4,7 +4,7 @@ The mesh of a set of selected grid points is the 2-D Delaunay triangulation of t
 the (col, row) plane, with cocircular ties broken canonically (:func:`surfopt.engine.build`),
 so a vertex set has exactly one mesh and one SSE. Its error is the sum, over every valid grid
 point, of the squared difference between the grid height and the linear interpolation on the
-triangle that owns the point (:mod:`surfopt.engine.raster`: each point counted once; a vertex
+triangle that owns the point (the rasteriser's rule, ``surfopt/engine/_span.pxd``: each point counted once; a vertex
 owns its own point).
 """
 
@@ -15,8 +15,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..engine import build, check_points, sse_all, state_hull, state_triangles
+from ..engine._raster import rasterize
 from ..engine.ddt import adjacency
-from ..engine.raster import rasterize
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 
@@ -75,7 +75,7 @@ def delaunay(vertices_rc) -> np.ndarray:
     """The Delaunay triangulation of grid points: the engine's, canonical tie-break.
 
     Grid points are often cocircular, so a Delaunay triangulation is not unique; ties are
-    broken by a fixed per-cell perturbation (:mod:`surfopt.engine.predicates`), so the same set
+    broken by a fixed per-cell perturbation (``surfopt/engine/_predicates.pxd``), so the same set
     gets the same triangles whatever the points' order, and every method, the evaluator and
     the optimizers agree on them.
 

@@ -7,7 +7,7 @@ a height field may lack:
 
 Coverage
     Each triangle's (x, y) = (col, row) projection is rasterised over the grid
-    (:func:`surfopt.engine.raster_mesh.rasterize_mesh`). A grid point within ``tol`` grid units of a
+    (:func:`surfopt.engine._mesh_kernels.rasterize_mesh`). A grid point within ``tol`` grid units of a
     triangle is *covered* and takes that triangle's linearly interpolated height.
 Overlaps (pessimistic)
     Where several triangles cover a point (a fold or overlap, not a shared edge or vertex:
@@ -35,7 +35,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..engine.raster_mesh import rasterize_mesh
+from ..engine._mesh_kernels import rasterize_mesh
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 

@@ -110,19 +110,8 @@ def optimize(
     ):
         raise ParameterError(f"seed must be a non-negative whole number, got {seed!r}")
     rng = np.random.default_rng(seed)
-    # The clock starts before the warm-up (numba compiling, or loading its cache): a time
-    # limit is a cap on the whole run, compilation included. The warm-up still runs first so
-    # that the kernels are ready before the method looks at the clock; `make` compiles them
-    # at install time (python -m surfopt.warmup), so it costs a cache load.
     termination = Termination(time_limit, max_evaluations, generations)
-    if time_limit is not None or not (max_evaluations or generations):
-        registry.warm_up(method)
-    if share < 1.0 or in_loop or positions == "free":  # the model search's kernels, too
-        from .model_search import warm_up
-
-        warm_up()
-    warm = termination.elapsed()
-    t0 = termination.start  # seconds include the warm-up, like the time limit
+    t0 = termination.start
     # With a search under the model after it, the method gets its share of the time limit.
     method_term = termination
     if share >= 1.0 and time_limit is not None:
@@ -133,7 +122,7 @@ def optimize(
         method_term.start = termination.start
     if share < 1.0 and time_limit is not None:
         method_term = Termination(
-            max(time_limit * share - warm, 1e-3), max_evaluations, generations
+            max(time_limit * share - termination.elapsed(), 1e-3), max_evaluations, generations
         )
     if surface.periodic:  # a full-turn cylinder: the mesh wraps round the seam
         from .periodic import solve_periodic
@@ -149,7 +138,7 @@ def optimize(
     else:
         result = solve(problem, rng=rng, termination=method_term, progress=progress, **options)
     stopped_by = result.info.get("stopped_by") or method_term.stopped_by or "completed"
-    info = {**result.info, "stopped_by": stopped_by, "warm_up_seconds": round(warm, 3)}
+    info = {**result.info, "stopped_by": stopped_by}
     result = dataclasses.replace(result, method=method, seed=seed, info=info)
     if is_active(triangulation, heights, in_loop, positions):
         result.seconds = time.perf_counter() - t0

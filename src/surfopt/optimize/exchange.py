@@ -2,7 +2,7 @@
 
 A second optimizer, run after a method when ``in_loop`` is set (:func:`surfopt.optimize.refine.refine`):
 repeated exchanges remove the vertices whose removal costs least (their star re-triangulated by
-the engine's Delaunay ear clipping, neighbours' heights kept: :func:`surfopt.engine.fixed.removal_cost`)
+the engine's Delaunay ear clipping, neighbours' heights kept: :func:`surfopt.engine._fixed.removal_cost`)
 and insert the worst point of the triangles of largest SSE, the model is re-fitted
 (Delaunay -> flips <-> heights), and the exchange is kept only when Eq. (1) went down; otherwise
 the batch is halved and, at one pair, the pair is put on a tabu list for a while. So the loop is
@@ -14,8 +14,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..engine._fixed import removal_costs, worst_points
 from ..engine.ddt import Ddt
-from ..engine.fixed import removal_costs, worst_points
 from .budget import Termination
 from .problem import Problem
 from .refine import fit_model

@@ -9,7 +9,7 @@ within half a cell of a valid grid point.
 
 Eq. (1) is then the sum over the valid grid points the hull covers of
 ``(z_p - mesh(p))^2``, mesh(p) the linear interpolation of the owning triangle. Each point is
-counted once, by the ownership rule of :mod:`surfopt.engine.model`: a point at a
+counted once, by the ownership rule of :mod:`surfopt.engine._model`: a point at a
 boundary vertex is that vertex's own term; a point on a hull edge belongs to the edge's
 triangle; any other point to the triangle containing it nudged by (eps, eps^2) in
 (x, y) = (col, row) (on an interior edge exactly one of its two triangles claims it). On grid

@@ -8,7 +8,7 @@ Eq. (1) is then a linear least-squares problem,
 
 whose normal equations ``G h = b`` are sparse (G couples only vertices sharing a triangle) and
 symmetric positive definite: every vertex on a valid cell contributes its own point, a unit row.
-The blocks of G and b are summed per triangle by :func:`surfopt.engine.raster.tri_blocks`
+The blocks of G and b are summed per triangle by :func:`surfopt.engine._raster.tri_blocks`
 (each grid point counted once, whatever the triangulation) and the system is solved by a sparse
 LU factorisation (SuperLU via :func:`scipy.sparse.linalg.spsolve`): the graph of a planar
 triangulation has small separators, so this is a few milliseconds for thousands of vertices.
@@ -25,8 +25,8 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
+from ..engine._raster import tri_blocks
 from ..engine.ddt import adjacency, oriented
-from ..engine.raster import tri_blocks
 from ..exceptions import ParameterError
 from ..grid import GridSurface
 

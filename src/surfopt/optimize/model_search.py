@@ -2,7 +2,7 @@
 
 The in-loop exchanges of :mod:`surfopt.optimize.exchange` re-fit the whole model after every
 trial (0.1-0.3 s on 10^5 points). Here a trial is a local edit of one mesh state
-(:class:`ModelMesh`, kernels in :mod:`surfopt.engine.model`):
+(:class:`ModelMesh`, kernels in :mod:`surfopt.engine._model`):
 
 - *relocation* of one vertex to a trial position: only its star is re-rasterised, and its
   height is the exact least-squares optimum on the star with the neighbours' heights fixed
@@ -29,7 +29,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import spsolve
 
-from ..engine import model as K
+from ..engine import _model as K
 from ..engine.ddt import adjacency
 from ..exceptions import ParameterError
 
@@ -190,7 +190,7 @@ class ModelMesh:
 
     def relocate(self, order, steps, dirs, *, lsq=True, integer=False, flip=True,
                  max_trials=1 << 62, min_area=0.0):  # fmt: skip
-        """One pass of :func:`surfopt.engine.model.relocate`; returns
+        """One pass of :func:`surfopt.engine._model.relocate`; returns
         ``(trials, kept, flips, done)``."""
         s = self.surface
         tol = 1e-12 * self.sse() + 1e-300
@@ -309,23 +309,3 @@ def model_search(surface, vertices_rc, triangles, vertices_z=None, *, positions=
     h = mm.h.copy() if lsq else None
     return v, mm.triangles(), h, mm.sse(), stats
 
-
-_WARMED = []
-
-
-def warm_up() -> None:
-    """Compile (or load from numba's cache) the kernels on a tiny mesh, once per process, so
-    that a time-bounded search does not spend its budget on compilation."""
-    if _WARMED:
-        return
-    _WARMED.append(True)
-    from ..evaluation.eq1 import delaunay
-    from ..grid import GridSurface
-
-    rng = np.random.default_rng(0)
-    s = GridSurface.from_array(rng.normal(size=(12, 12)).cumsum(0))
-    v = np.array([[0, 0], [0, 11], [11, 0], [11, 11], [4, 5], [7, 3], [6, 8], [3, 9]])
-    t = delaunay(v)
-    for positions, heights in (("grid", "grid"), ("grid", "lsq"), ("free", "lsq")):
-        model_search(s, v, t, positions=positions, heights=heights, seconds=None,
-                     max_trials=200)  # fmt: skip

@@ -21,7 +21,7 @@ import time
 
 import numpy as np
 
-from ..engine import NT, Tin
+from ..engine import Tin
 from ..evaluation.periodic import evaluate_periodic, periodic_triangles
 from ..exceptions import ParameterError
 from ..grid import GridSurface
@@ -124,8 +124,8 @@ def periodic_greedy(
     while len(chosen) < problem.n:
         if termination is not None and len(chosen) % 64 == 0 and termination.done():
             break
-        nt = int(st.cnt[NT])
-        alive = st.tv[0 : 3 * nt : 3] >= 0
+        nt = st.nt
+        alive = st.alive()
         cc = st.cand_c[:nt]
         key = np.where(alive & (st.t_err[:nt] > 0) & (cc >= g) & (cc < W + g), st.t_key[:nt], -1.0)
         t = int(np.argmax(key))

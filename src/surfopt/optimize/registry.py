@@ -16,8 +16,6 @@ METHODS: dict[str, Callable] = {}
 DESCRIPTIONS: dict[str, str] = {}
 
 
-WARM_UPS: dict[str, Callable] = {}
-_WARMED: set[str] = set()
 OPTIONS: dict[str, Callable] = {}
 #: Keywords every method takes from :func:`surfopt.optimize.optimize` itself.
 _COMMON = ("problem", "rng", "termination", "progress")
@@ -38,13 +36,10 @@ def _signature_options(fn) -> Callable:
 def register(
     name: str,
     description: str = "",
-    warm_up: Callable | None = None,
     options: Callable | None = None,
 ):
     """Decorator: make ``fn`` available as ``optimize(..., method=name)``.
 
-    ``warm_up()``, if given, runs once per process before the method's first budgeted run, so
-    that numba's compilation (or loading its cache) is not charged to the user's time limit.
     ``options(given) -> names`` lists the options the method takes (they may depend on the
     given ones, e.g. a preset); by default, the keyword parameters of ``fn``.
     """
@@ -54,8 +49,6 @@ def register(
             raise RuntimeError(f"method {name!r} registered twice")
         METHODS[name] = fn
         DESCRIPTIONS[name] = description or (fn.__doc__ or "").strip().split("\n")[0]
-        if warm_up is not None:
-            WARM_UPS[name] = warm_up
         OPTIONS[name] = options if options is not None else _signature_options(fn)
         return fn
 
@@ -82,13 +75,6 @@ def check_options(name: str, options: dict) -> None:
         )
 
 
-def warm_up(name: str) -> None:
-    """Run ``name``'s warm-up once in this process (a no-op for methods without one)."""
-    if name in WARM_UPS and name not in _WARMED:
-        _WARMED.add(name)
-        WARM_UPS[name]()
-
-
 def get(name: str) -> Callable:
     _load_builtin()
     try:
@@ -105,7 +91,7 @@ def names() -> list[str]:
 
 
 def _load_builtin():
-    # Importing the modules registers their methods; done lazily so numba compiles on first use.
+    # Importing the modules registers their methods; done lazily so `import surfopt` stays light.
     import importlib
 
     for module in BUILTIN_MODULES:

@@ -12,30 +12,20 @@ A flip is taken only when the quadrilateral, placed round the shared edge (the n
 corner moved by the shared corner's shift, not by its own minimal unwrap), is strictly convex
 and both new triangles span less than half the turn. The triangles then keep tiling the
 cylinder once, each with an unambiguous minimal unwrap, the two boundary chains (hull edges)
-never change, and the vertex set is the one given.
+never change, and the vertex set is the one given. The kernels (``all_ptri_sse``, the flips'
+``pflip_gain``) are compiled in :mod:`surfopt.engine._ddt`.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from numba import njit
 
 from ...exceptions import ParameterError
-from ..ddt import Ddt, adjacency, ptri_sse
+from .._ddt import all_ptri_sse
+from ..ddt import Ddt, adjacency
 from .raster import tiled, unwrapped_ccw
 
-
-@njit(cache=True)
-def all_ptri_sse(z3, valid3, vr, vc, vz, tv, hull, W):
-    """:func:`ptri_sse` of every triangle, (m,) float64."""
-    m = tv.shape[0]
-    out = np.zeros(m, dtype=np.float64)
-    for t in range(m):
-        out[t] = ptri_sse(
-            z3, valid3, vr, vc, vz, tv[t, 0], tv[t, 1], tv[t, 2], hull[t, 0], hull[t, 1],
-            hull[t, 2], W,
-        )  # fmt: skip
-    return out
+__all__ = ["PeriodicDdt"]
 
 
 class PeriodicDdt(Ddt):

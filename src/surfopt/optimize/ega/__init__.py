@@ -12,8 +12,6 @@ from __future__ import annotations
 
 import inspect
 
-import numpy as np
-
 from ...exceptions import ParameterError
 from ..ga import GAOptions, SurfaceFitness
 from ..problem import Problem, Result
@@ -24,32 +22,6 @@ from .workers import solve
 __all__ = ["EGA", "PRESETS", "ega", "solve"]
 
 PRESETS = ("practical", "paper")
-
-
-def _warm_up():
-    """Compile (or load from numba's cache) the engine's kernels on a tiny problem."""
-    from ...grid import GridSurface
-    from ..budget import Termination
-    from .workers import default_workers
-
-    z = np.add.outer(np.sin(np.arange(12.0)), np.cos(np.arange(14.0) / 2))
-    # Long enough to reach the iterated local search (serial, and in threads when this
-    # machine has several cores: the default); OAX is compiled only by a population >= 2.
-    for workers in sorted({1, default_workers()}):
-        solve(
-            Problem(GridSurface.from_array(z), 20),
-            rng=np.random.default_rng(0),
-            termination=Termination(max_evaluations=3000),
-            workers=min(workers, 2),
-        )
-    if default_workers() > 1:  # enough vertices for the threaded first relocation too
-        big = np.add.outer(np.sin(np.arange(40.0) / 3), np.cos(np.arange(44.0) / 4))
-        solve(
-            Problem(GridSurface.from_array(big), 200),
-            rng=np.random.default_rng(0),
-            termination=Termination(max_evaluations=3000),
-            workers=2,
-        )
 
 
 def _known_options(options: dict) -> list[str]:
@@ -67,7 +39,6 @@ def _known_options(options: dict) -> list[str]:
     "ega",
     "EGA with the 2-D orthogonal crossover: greedy-seeded, incremental, anytime "
     "(preset=paper: the paper's pure GA)",
-    warm_up=_warm_up,
     options=_known_options,
 )
 def ega(

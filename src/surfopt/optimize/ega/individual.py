@@ -59,9 +59,9 @@ class Individual:
 
     @property
     def queue(self):
-        """Work-queue arrays of :func:`surfopt.engine.search.relocate_queue` (made on first use)."""
+        """Work-queue arrays of :func:`surfopt.engine.relocate_queue` (made on first use)."""
         if self._queue is None:
-            cap = len(self.tin.state.vr)
+            cap = self.tin.capacity
             self._queue = _Queue(
                 np.zeros(cap, np.int64), np.zeros(cap, np.uint8), np.zeros(2, np.int64),
                 np.zeros(cap, np.int64), np.zeros(64, np.int64),

@@ -14,7 +14,7 @@ incremental engine (:class:`surfopt.engine.Tin`) instead of from random starts:
    only after a kept move changed its neighbourhood: "don't look" bits); *exchange*: the
    vertex whose removal costs least jumps to the worst point of the triangle with the
    largest SSE. A converged individual then gets iterated local search
-   (:func:`surfopt.engine.search.ils_mixed`), each iteration one of two kicks: a *local
+   (:func:`surfopt.engine.ils_mixed`), each iteration one of two kicks: a *local
    kick* (a vertex and two of its neighbours moved up to 3 cells) or an *exchange kick* (of
    32 random vertices the one cheapest to remove jumps to the worst point of a triangle drawn
    by SSE); the queue relocation repairs the region, and the result is kept only if better,
@@ -60,8 +60,8 @@ Jacksboro (n = 1386) 4.55e7 at 3 s against population 2's 4.75e7 (which reaches 
 The run is anytime: it stops at the budget (:class:`~surfopt.optimize.budget.Termination`)
 and returns the best individual so far, never worse than the best greedy seed (the seeds are
 full greedy runs; should the time limit end during the first one, its points are completed by
-:func:`surfopt.optimize.fill.top_up`, unless the time was up before the seeding began, as
-after a warm-up that had to compile: then that first seed runs to the end). Without a time
+:func:`surfopt.optimize.fill.top_up`, unless the time was up before the seeding began: then
+that first seed runs to the end). Without a time
 limit or evaluation budget it stops when it has stalled (see
 :mod:`surfopt.optimize.ega.workers`). One trial move or one OA experiment
 counts as one evaluation. All random choices go through ``rng``, and nothing but a time limit
@@ -160,10 +160,10 @@ class Practical(LocalSearch):
         mixes = [("sse", 1.0), ("max_error", 1.0), ("sse", 0.5), ("max_error", 0.5),
                  ("sse", 0.75), ("max_error", 0.25), ("sse", 0.25), ("max_error", 0.75)]  # fmt: skip
         out = []
-        # A time limit already spent before the seeding (a warm-up that had to compile the
-        # kernels: 72 s on a cold install) still gets one complete greedy seed, the run being
-        # over its limit anyway: topping up a few greedy points instead ended at 48x greedy's
-        # SSE on Jacksboro (n = 1000), for the 0.02 s greedy takes there.
+        # A time limit already spent before the seeding (a slow read, a tiny limit) still gets
+        # one complete greedy seed, the run being over its limit anyway: topping up a few
+        # greedy points instead ended at 48x greedy's SSE on Jacksboro (n = 1000), for the
+        # 0.02 s greedy takes there.
         self._seed_grace = self.budget.left_seconds() == 0.0
         # One individual: the pure ``sse`` seed only; it had the lower SSE on all five
         # surfaces of bench_time_to_quality.py, and the second greedy run cost up to 5 % of

@@ -8,11 +8,10 @@ One *round* with ``K`` workers:
    no boundary stays where it was.
 2. Worker ``k`` gets a copy of the TIN in which every vertex outside stripe ``k`` is fixed
    and runs one ILS slice of the same number of trial moves on it
-   (:func:`surfopt.engine.search.ils_mixed` through a GIL-free wrapper,
-   :mod:`surfopt.optimize.ega._kernels_ext`), with kicks drawn in advance from the run's
-   generator: the threads share no writable memory and their results do not depend on how the
+   (:func:`surfopt.engine.ils_mixed`, which runs without the GIL), with kicks drawn in
+   advance from the run's generator: the threads share no writable memory and their results do not depend on how the
    operating system schedules them.
-3. The moves of every stripe are applied to worker 0's copy (:func:`surfopt.engine.search.apply_moves`;
+3. The moves of every stripe are applied to worker 0's copy (:func:`surfopt.engine.apply_moves`;
    a move onto a cell another stripe's vertex took meanwhile is skipped), and the run keeps the
    best of the merged mesh and the workers' own meshes. Gains far from the stripe boundaries
    add up, so a round does about ``K`` slices' work in the wall time of one.
@@ -34,7 +33,6 @@ import time
 import numpy as np
 
 from ... import engine as _tin
-from . import _kernels_ext as ext
 from .individual import NO_LOG, TOL_REL, Individual, load_queue
 
 #: Queued vertices a worker, summed over the stripes, for which the first relocation re-cuts
@@ -74,23 +72,21 @@ def stripes(rc: np.ndarray, k: int, axis: int, phase: float, weight=None) -> np.
     return (np.floor(at * k + phase).astype(np.int64)) % k
 
 
-def _apply(state, ids, rows, cols, passes=4) -> None:
-    """Move vertices ``ids`` to (rows, cols), retrying moves whose target was still taken
-    (a vertex moving onto a cell another one vacates later in the list)."""
+def _apply(tin, ids, rows, cols, passes=4) -> None:
+    """Move vertices ``ids`` of ``tin`` to (rows, cols), retrying moves whose target was still
+    taken (a vertex moving onto a cell another one vacates later in the list)."""
     for _ in range(passes):
         if len(ids) == 0:
             return
-        _tin.apply_moves(state, ids, rows, cols)
-        left = (state.vr[ids] != rows) | (state.vc[ids] != cols)
+        _tin.apply_moves(tin.state, ids, rows, cols)
+        at = tin.vertices_rc()[ids]
+        left = (at[:, 0] != rows) | (at[:, 1] != cols)
         ids, rows, cols = ids[left], rows[left], cols[left]
 
 
 def _adopt(ind: Individual, other: Individual) -> None:
     """Make ``ind``'s TIN a copy of ``other``'s, in place (the surface arrays are shared)."""
-    dst, src = ind.tin.state, other.tin.state
-    for name, a, b in zip(dst._fields, dst, src):
-        if name not in ("z", "valid"):
-            np.copyto(a, b)
+    ind.tin.copy_from(other.tin)
     ind.refresh()
 
 
@@ -114,19 +110,18 @@ class RegionSearch:
     def _split(self, ind: Individual, weight=None):
         """Worker copies of ``ind``, each with the vertices outside its stripe fixed (stripes
         of equal movable-vertex counts, or of equal ``weight`` sums over them)."""
-        st = ind.tin.state
         mov = ind.movable
         axis = self.round % 2
         self.round += 1
         part = stripes(
-            np.c_[st.vr[mov], st.vc[mov]], self.workers, axis, float(self.search.rng.random()),
+            ind.tin.vertices_rc()[mov], self.workers, axis, float(self.search.rng.random()),
             weight,
         )  # fmt: skip
         self._last_split = (mov, part)
         jobs = []
         for k in range(self.workers):
             tin = ind.tin.copy()
-            tin.state.vfix[mov[part != k]] = 1
+            tin.fix(mov[part != k])
             jobs.append((Individual(tin, ind.origin), mov[part == k]))
         return jobs
 
@@ -156,18 +151,18 @@ class RegionSearch:
         """Merge every stripe's moves into worker 0's copy; ``ind`` becomes the best of the
         merged mesh and the workers' own meshes (only the merged one with ``merged_only``) if
         that is better than ``ind``."""
-        st = ind.tin.state
         base = jobs[0][0]
-        bs = base.tin.state
-        bs.vfix[:] = st.vfix  # the other stripes' vertices may move again (or none would land)
+        # The other stripes' vertices may move again (or none would land).
+        base.tin.set_fixed(ind.tin)
+        at = ind.tin.vertices_rc()
         for k in range(1, self.workers):
             w, mine = jobs[k]
-            ws = w.tin.state
-            moved = mine[(ws.vr[mine] != st.vr[mine]) | (ws.vc[mine] != st.vc[mine])]
-            _apply(bs, moved, ws.vr[moved].copy(), ws.vc[moved].copy())
+            wat = w.tin.vertices_rc()
+            moved = mine[(wat[mine] != at[mine]).any(axis=1)]
+            _apply(base.tin, moved, wat[moved, 0].copy(), wat[moved, 1].copy())
         cands = []
         for k, (w, _) in enumerate(jobs):
-            w.tin.state.vfix[:] = st.vfix
+            w.tin.set_fixed(ind.tin)
             if k == 0 or not merged_only:
                 w.refresh()
                 cands.append((w.sse, k, w))
@@ -207,7 +202,7 @@ class RegionSearch:
                 todo = np.concatenate([self._queued(w) for w, _ in jobs])
                 self._merge(ind, jobs, merged_only=True)
                 todo = np.union1d(todo, self.border(ind))
-                weight = np.zeros(len(ind.tin.state.vr))
+                weight = np.zeros(ind.tin.capacity)
                 weight[todo] = 1.0
                 jobs = self._load(self._split(ind, weight[ind.movable]), todo)
                 sizes = [int(w.queue.qh[1]) for w, _ in jobs]
@@ -222,7 +217,7 @@ class RegionSearch:
                 q = w.queue
                 if q.qh[1] == 0 or lefts[k] == 0:
                     return 0, 0, 0.0
-                return ext.relocate_queue(
+                return _tin.relocate_queue(
                     w.tin.state, offs[0], offs[1], TOL_REL, lefts[k], q.queue, q.inq, q.qh,
                     q.nb, NO_LOG, q.logn,
                 )  # fmt: skip
@@ -256,12 +251,9 @@ class RegionSearch:
         """Movable vertices of ``ind`` joined by an edge to a vertex of another stripe of the
         last split."""
         mov, part = self._last_split
-        st = ind.tin.state
-        lab = np.full(len(st.vr), -1, np.int64)
+        lab = np.full(ind.tin.capacity, -1, np.int64)
         lab[mov] = part
-        nt = int(st.cnt[_tin.NT])
-        tv = st.tv[: 3 * nt].reshape(-1, 3)
-        tv = tv[tv[:, 0] >= 0]
+        tv = ind.tin.triangles()
         L = lab[tv]
         cross = np.zeros(len(tv), bool)
         for a, b in ((0, 1), (1, 2), (2, 0)):
@@ -292,7 +284,7 @@ class RegionSearch:
             q = w.queue
             q.inq[:] = 0
             q.qh[:] = 0
-            return ext.ils_mixed(
+            return _tin.ils_mixed(
                 w.tin.state, kv, kr, kc, xv, xu, S.near[0], S.near[1], TOL_REL, limit, q.queue, q.inq,
                 q.qh, q.nb, q.kv, q.log, q.logn, kstats[k],
             )  # fmt: skip

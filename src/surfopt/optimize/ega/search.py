@@ -13,7 +13,6 @@ import time
 import numpy as np
 
 from ... import engine as _tin
-from ...engine import search as _search
 from .individual import NO_LOG, TOL_REL, Individual, load_queue, offsets
 from .regions import RegionSearch
 
@@ -153,7 +152,7 @@ class LocalSearch:
 
     def kicks(self, movable, B):
         """The random part of ``B`` ILS iterations on vertices ``movable``: (kick_v, kick_dr,
-        kick_dc, xv, xu) of :func:`surfopt.engine.search.ils_mixed`."""
+        kick_dc, xv, xu) of :func:`surfopt.engine.ils_mixed`."""
         rng = self.rng
         k, R, m = self.kick_size, self.kick_radius, self.exchange_candidates
         kick_v = rng.choice(movable, size=B)
@@ -186,7 +185,7 @@ class LocalSearch:
         of its neighbours up to 3 cells, or an exchange: the cheapest of
         ``exchange_candidates`` removals jumps to the worst point of a triangle drawn by SSE,
         a share ``exchange_share`` of the iterations), repair by queue relocation, keep only
-        if better (exact undo otherwise, see :func:`surfopt.engine.search.ils_mixed`); never
+        if better (exact undo otherwise, see :func:`surfopt.engine.ils_mixed`); never
         makes it worse.
 
         The slice holds ``self.ils_batch`` kicks, re-sized after each slice so that the next
@@ -228,7 +227,7 @@ class LocalSearch:
         target = self._slice_target()
         left = min(4 * target if target >= SLICE_TRIALS else target, self.budget.left_evaluations())
         t0 = time.perf_counter()
-        it, imp, tr, _ = _search.ils_mixed(
+        it, imp, tr, _ = _tin.ils_mixed(
             st, kick_v, kick_dr, kick_dc, xv, xu, self.near[0], self.near[1], TOL_REL, left,
             q.queue, q.inq, q.qh, q.nb, q.kv, q.log, q.logn, kstat,
         )  # fmt: skip

@@ -3,7 +3,7 @@
 When to stop
 ------------
 With ``time_limit`` or ``max_evaluations`` (or ``generations``) given, the run stops at the
-first one reached (a time limit counts from the call, numba's warm-up included). With none,
+first one reached (a time limit counts from the call, any set-up included). With none,
 it stops when it has **stalled**: the best SSE improved by less than ``STALL_RTOL`` (0.1 %)
 relative over the last ``STALL_PER_VERTEX * n`` evaluations (4000 trial moves per vertex;
 :class:`surfopt.optimize.budget.Stall`), or at the default time cap, whichever comes first:
@@ -124,7 +124,7 @@ def solve(
     ``default_time_limit`` seconds (default: the size-scaled cap of the module docstring);
     ``workers`` (default: the cores this process may
     use): threads of the region-parallel iterated local search; ``exchange_kicks`` (True):
-    the ILS also kicks by exchanges (:func:`surfopt.engine.search.ils_mixed`; False: local
+    the ILS also kicks by exchanges (:func:`surfopt.engine.ils_mixed`; False: local
     kicks only, as before issue 14's search work).
     """
     population = _whole("population", population, 1)
@@ -171,9 +171,8 @@ def solve(
     if info["stopped_by"] == "time_limit" and (searched == 0 or "topped up" in origin):
         # Say so instead of silently handing back the seed (issue 12).
         info["note"] = (
-            "the time limit ended during set-up (numba's warm-up) or seeding, before any "
-            "search: the mesh is the greedy seed; give a larger --time-limit for an optimized "
-            "one (if numba was compiling, `python -m surfopt.warmup` does that once for all)"
+            "the time limit ended during set-up or seeding, before any search: the mesh is "
+            "the greedy seed; give a larger --time-limit for an optimized one"
         )
     if termination is not budget:
         termination.spend(budget.evaluations - termination.evaluations)

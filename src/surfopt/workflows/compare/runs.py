@@ -234,7 +234,6 @@ def run_method(
         base, model = parse_spec(method)  # "greedy+ddt+lsq" -> greedy with the richer model
         if base not in registry.names():
             return Run(method, n, "skipped", f"method {base!r} is not registered in this build")
-        _warm_up(method)
         t0 = time.perf_counter()
         result = optimize(
             surface,
@@ -301,27 +300,6 @@ def _periodic_score(surface: GridSurface, result, error_map: bool) -> MeshScore:
         gap_mask=None,
     )
 
-
-_WARM: set = set()
-
-
-def _warm_up(method: str) -> None:
-    """Run ``method`` once on a tiny grid, so its timing leaves out one-time JIT compilation."""
-    if method in _WARM:
-        return
-    _WARM.add(method)
-    from ...optimize import optimize
-    from ...optimize.spec import parse_spec
-
-    rng = np.random.default_rng(0)
-    tiny = GridSurface.from_array(rng.normal(size=(12, 12)).cumsum(0))
-    try:
-        base, model = parse_spec(method)
-        if "in_loop" in model:
-            model["in_loop"] = 0.2
-        optimize(tiny, 10, method=base, time_limit=0.5, max_evaluations=200, **model)
-    except Exception:  # the real run will report the failure
-        pass
 
 
 def compare(
