@@ -4,7 +4,10 @@ PYTHON  ?= python3
 PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 
-.PHONY: demo test lint format bench clean sysdeps
+JS       := tests/js
+JS_STAMP := $(JS)/node_modules/.installed
+
+.PHONY: demo test lint format bench clean sysdeps jsdeps
 
 # open3d needs libusb-1.0 at import time; fresh Debian machines lack it (we run as root there).
 sysdeps:
@@ -27,7 +30,18 @@ $(STAMP): pyproject.toml src/surfopt/warmup.py
 demo: $(STAMP)
 	$(VENV)/bin/surfopt demo -o demo_out
 
-test: $(STAMP)
+# The programs the export tests open our glTF in (three.js's GLTFLoader, the Khronos validator),
+# exactly as pinned in tests/js/package-lock.json. Without Node those tests skip.
+$(JS_STAMP): $(JS)/package.json $(JS)/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+	  cd $(JS) && npm ci --no-audit --no-fund --loglevel=error && touch node_modules/.installed; \
+	else \
+	  echo "npm not found: the glTF client tests (tests/test_export_clients.py) will skip"; \
+	fi
+
+jsdeps: $(JS_STAMP)
+
+test: $(STAMP) $(JS_STAMP)
 	$(VENV)/bin/pytest -q
 
 lint: $(STAMP)
@@ -42,4 +56,4 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) demo_out .pytest_cache
+	rm -rf $(VENV) demo_out .pytest_cache $(JS)/node_modules

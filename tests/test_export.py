@@ -10,6 +10,7 @@ import trimesh
 import surfopt
 from conftest import assert_fails_cleanly, load_data_gen, run_cli
 from surfopt.export import obj_bytes, ply_bytes, write_atomic
+from surfopt.export.orient import Z_TO_Y
 from surfopt.mesh import to_mesh, world_coordinates
 
 
@@ -171,9 +172,10 @@ def test_ply_obj_glb_gltf_round_trip_exact_vertices(utm_run):
     for ext in ("glb", "gltf"):
         scene = trimesh.load(folder / f"m.{ext}", process=False)
         (g,) = scene.geometry.values()
-        np.testing.assert_allclose(g.vertices, want, rtol=0, atol=1e-3)
+        # glTF is +Y up: (x, z, -y) of the Z-up export, in metres (the CRS's unit)
+        np.testing.assert_allclose(g.vertices, want @ Z_TO_Y.T, rtol=0, atol=1e-3)
         np.testing.assert_array_equal(g.faces, ply.faces)
-        assert (g.face_normals[:, 2] > 0).all()
+        assert (g.face_normals[:, 1] > 0).all()
 
 
 def test_stl_round_trip_binary(utm_run):

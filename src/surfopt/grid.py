@@ -178,6 +178,12 @@ class GridSurface:
             raise ParameterError(
                 f"z must be at least 2x2 grid points, got {z.shape[0]}x{z.shape[1]}"
             )
+        if not (z.flags.c_contiguous and valid.flags.c_contiguous):
+            # The kernels walk rows; a Fortran-ordered (or strided) grid would make each of
+            # their reads a cache miss, and a time limit buy a hundred times fewer evaluations.
+            z, valid = np.ascontiguousarray(z), np.ascontiguousarray(valid)
+            object.__setattr__(self, "z", z)
+            object.__setattr__(self, "valid", valid)
         if self.kind not in KINDS:
             raise ParameterError(f"kind must be one of {', '.join(KINDS)}, got {self.kind!r}")
         sy, sx = (float(v) for v in self.spacing)
@@ -247,7 +253,7 @@ class GridSurface:
             raise ParameterError(f"z must be numeric, got dtype {arr.dtype}")
         if np.iscomplexobj(arr):
             raise ParameterError("z must be real, got a complex array")
-        zf = arr.astype(np.float64, copy=True)
+        zf = arr.astype(np.float64, order="C", copy=True)  # rows contiguous, as the kernels read
         mask = np.isfinite(zf)
         if invalid_value is not None:
             mask &= zf != float(invalid_value)

@@ -20,6 +20,9 @@ import numpy as np
 F32_MAX = float(np.finfo(np.float32).max)
 #: Largest float64.
 F64_MAX = float(np.finfo(np.float64).max)
+#: Smallest normal float32: a grid step below it rounds to 0 (or to a few subnormal steps) in
+#: a float32 file, so neighbouring points would share a coordinate.
+F32_TINY = float(np.finfo(np.float32).tiny)
 
 
 def height_problem(surface) -> str | None:
@@ -43,6 +46,11 @@ def height_problem(surface) -> str | None:
     if big > F32_MAX:
         return (
             f"heights up to {big:.3g} do not fit the float32 of a mesh file (at most {F32_MAX:.2g})"
+        )
+    if 0 < big < F32_TINY:
+        return (
+            f"heights of at most {big:.3g} round to 0 in the float32 of a mesh file (smallest "
+            f"{F32_TINY:.2g}); raise --z-scale / --depth-scale"
         )
     span = hi - lo
     with np.errstate(over="ignore"):
@@ -101,7 +109,11 @@ def world_extent(surface) -> float:
 
 
 def coordinate_problem(surface) -> str | None:
-    """Why the world coordinates of ``surface`` cannot be written, or None when they can."""
+    """Why the world coordinates of ``surface`` cannot be written, or None when they can:
+    they overflow, or the grid step of a height field is too small for float32 to tell
+    neighbouring points apart."""
+    if surface.kind == "height" and (why := spacing_problem(surface.spacing)):
+        return why
     ext = world_extent(surface)
     if not np.isfinite(ext):
         return "world coordinates overflow float64 (check --spacing, --fx/--fy, the axis)"
@@ -111,6 +123,44 @@ def coordinate_problem(surface) -> str | None:
             f"(at most {F32_MAX:.2g}; check --spacing, --fx/--fy)"
         )
     return None
+
+
+def spacing_problem(spacing) -> str | None:
+    """Why a height field's grid spacing ``(sy, sx)`` cannot be written, or None when it can.
+
+    Examples
+    --------
+    >>> spacing_problem((1e-320, 1e-320))
+    'a grid spacing of 1e-320 rounds to 0 in the float32 of a mesh file (smallest 1.2e-38): every x, y would be 0; check --spacing'
+    """
+    step = min(float(v) for v in spacing)
+    if step < F32_TINY:
+        return (
+            f"a grid spacing of {step:.3g} rounds to 0 in the float32 of a mesh file "
+            f"(smallest {F32_TINY:.2g}): every x, y would be 0; check --spacing"
+        )
+    return None
+
+
+def solid_problem(surface, base: float) -> str | None:
+    """Why a print solid whose flat base lies ``base`` below the lowest point (beyond the
+    farthest one for range images) cannot be written, or None when it can.
+
+    Examples
+    --------
+    >>> from surfopt.grid import GridSurface
+    >>> solid_problem(GridSurface.from_array(np.zeros((3, 3))), 1e39)
+    '--solid 1e+39 puts the base at z = -1e+39, which does not fit the float32 of a mesh file (at most 3.4e+38)'
+    """
+    lo, hi, _ = _valid_range(surface)
+    with np.errstate(over="ignore", invalid="ignore"):
+        z = np.float64(hi) + base if surface.kind == "range" else np.float64(lo) - base
+    if np.isfinite(z) and abs(z) <= F32_MAX:
+        return None
+    return (
+        f"--solid {base:g} puts the base at z = {float(z):.3g}, which does not fit the float32 "
+        f"of a mesh file (at most {F32_MAX:.2g})"
+    )
 
 
 def surface_problem(surface) -> str | None:

@@ -39,6 +39,9 @@ from .grid import GridSurface
 DEFAULT_MAX_NODATA = 0.1
 #: Relative depth change per pixel above which a range-image edge crosses a discontinuity.
 DEFAULT_MAX_DEPTH_JUMP = 0.1
+#: ``mesh.metadata["frame"]`` of each kind's mesh (:mod:`surfopt.export.orient`): height fields
+#: are Z-up, range images in the OpenCV camera frame, scans in their own coordinates.
+MESH_FRAMES = {"height": "z_up", "range": "camera", "cylinder": "scan"}
 
 
 def mesh_options(max_nodata=None, max_depth_jump=None) -> dict:
@@ -270,7 +273,8 @@ def to_mesh(
     Returns
     -------
     trimesh.Trimesh
-        Vertex k < n is ``result.vertices_rc[k]``; faces wind so that normals point up (height
+        ``metadata``: ``frame`` (:data:`MESH_FRAMES`) and ``solid`` (bool). Vertex k < n is
+        ``result.vertices_rc[k]``; faces wind so that normals point up (height
         fields), towards the camera (range images) or outwards (cylinders). Closed full-turn
         cylinders get their two caps (faces only: still n vertices). Solids append the n base vertices
         (vertex n + k below vertex k), then any extra base vertices (:func:`close_solid`).
@@ -311,6 +315,8 @@ def to_mesh(
         up = -1.0 if surface.kind == "range" else 1.0
         verts, faces, source = close_solid(verts, faces, solid, up=up)
     mesh = trimesh.Trimesh(vertices=verts, faces=faces, process=False, validate=False)
+    # the exporters turn each file's axes from this (surfopt.export.orient)
+    mesh.metadata.update(frame=MESH_FRAMES[surface.kind], solid=solid is not None)
     if texture is not None:
         mesh.visual = _texture_visuals(surface, texture, rc[source])
     _ = mesh.vertex_normals  # computed now, so exporters write them

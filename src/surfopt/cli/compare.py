@@ -98,12 +98,16 @@ def compare(
     prepare_output_dir(output_dir)
     importer = importer_kwargs(params)
     kind = params.pop("kind")
+    # the budget options, checked before the input is read
+    budget_options = ConvertOptions(
+        n=n, fraction=fraction, time_limit=time_limit, max_evaluations=max_evaluations
+    )
     inputs = input_files(input_path, ConvertOptions(importer=importer))
     check_not_inputs(
         output_files(output_dir, pictures=not no_pictures, sweep=bool(fractions)), inputs
     )
     surface = read_surface(input_path, kind=kind, **importer)
-    budget = checked_budget(input_path, surface, ConvertOptions(n=n, fraction=fraction))
+    budget = checked_budget(input_path, surface, budget_options)
 
     def log(message):
         if not quiet:

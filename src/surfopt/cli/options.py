@@ -56,8 +56,9 @@ def workers_option(fn):
         "--workers",
         type=int,
         default=None,
-        help="Cores to use: the optimizer's threads (ega), or the tiled path's processes "
-        "[default: all].",
+        help="The optimizer's threads (ega; the mesh depends on them) [default: 2 on any "
+        "machine, so a command gives the same mesh everywhere], or the tiled path's processes "
+        "[default: all cores].",
     )(fn)
 
 
@@ -227,11 +228,22 @@ EXTRA_IMPORTER_OPTIONS: list[str] = [
 
 
 #: Options of the exporter (``ExportOptions``), popped by :func:`convert_options`.
-EXPORT_OPTION_NAMES = ("max_nodata", "max_depth_jump", "origin", "solid", "color", "error_map")
+EXPORT_OPTION_NAMES = (
+    "max_nodata",
+    "max_depth_jump",
+    "origin",
+    "solid",
+    "color",
+    "error_map",
+    "up",
+    "print_size",
+    "print_base",
+)
 
 
 def shape_options(fn):
-    """--origin, --solid: the export options that apply to every input alike (``batch`` too)."""
+    """--origin, --solid, --up, --print-size, --print-base: the export options that apply to
+    every input alike (``batch`` too)."""
     return _compose(
         click.option(
             "--origin",
@@ -246,6 +258,29 @@ def shape_options(fn):
             default=None,
             metavar="BASE",
             help="Watertight print solid: walls down to a flat base BASE below the lowest point.",
+        ),
+        click.option(
+            "--up",
+            type=click.Choice(["z", "y"]),
+            default="z",
+            show_default=True,
+            help="Up axis of PLY, OBJ and STL: z (GIS, slicers, Blender's STL/PLY) or y "
+            "(Blender's OBJ, three.js, game engines). glTF is always +Y up.",
+        ),
+        click.option(
+            "--print-size",
+            type=float,
+            default=None,
+            metavar="MM",
+            help="Scale the solid to this many millimetres along its longer horizontal side, "
+            "standing on z = 0 (vertical exaggeration: --z-scale).",
+        ),
+        click.option(
+            "--print-base",
+            type=float,
+            default=None,
+            metavar="MM",
+            help="With --print-size: the base's thickness in millimetres (instead of --solid).",
         ),
     )(fn)
 

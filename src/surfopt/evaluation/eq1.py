@@ -219,10 +219,46 @@ def sse(surface: GridSurface, vertices_rc) -> float:
     Returns
     -------
     float
+
+    Raises
+    ------
+    ParameterError
+        When the triangulation leaves valid grid points uncovered (the points do not include
+        the strict corners of the valid region's convex hull, :func:`surfopt.engine.hull.
+        hull_points`; the four grid corners on a fully valid grid). Eq. (1) sums over every
+        valid point: a sum over the covered ones only would look better than the truth, and
+        no height is defined outside the mesh to account for the others.
     """
     v = check_points(surface.shape, vertices_rc, surface.valid, "vertices_rc")
     if surface.periodic:  # a full-turn cylinder: the cylinder's mesh (see evaluate)
-        return evaluate(surface, v).sse
+        ev = evaluate(surface, v)
+        _refuse_uncovered(surface, ev.uncovered)
+        return ev.sse
+    if not _covers_hull(surface, v):
+        _refuse_uncovered(surface, evaluate(surface, v).uncovered)
     st, _ = build(surface, v, name="vertices_rc", checked=True)
     # As evaluate() sums it (the vertex points add exactly 0 with the grid's heights).
     return float(sse_all(st)) + 0.0
+
+
+def _covers_hull(surface: GridSurface, v: np.ndarray) -> bool:
+    """Whether the points ``v`` include every strict corner of the convex hull of the valid
+    points: exactly when their triangulation covers every valid point (a corner of that hull
+    is no convex combination of other valid points, so only itself covers it)."""
+    from ..engine.hull import hull_points
+
+    H, W = surface.shape
+    corners = hull_points(surface.valid)
+    have = np.zeros(H * W, dtype=bool)
+    have[v[:, 0].astype(np.int64) * W + v[:, 1]] = True
+    return bool(have[corners[:, 0] * W + corners[:, 1]].all())
+
+
+def _refuse_uncovered(surface: GridSurface, uncovered: int) -> None:
+    if uncovered > 0:
+        raise ParameterError(
+            f"vertices_rc: their triangulation leaves {uncovered} of the {surface.n_valid} "
+            "valid grid points uncovered, and Eq. (1) is over every valid point; include the "
+            "corners of the valid region's convex hull (surfopt.optimize.problem.hull_points("
+            "surface.valid); the four grid corners on a grid without no-data)"
+        )

@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import ParameterError
-from .mesh import MESH_WRITERS
+from .mesh import MESH_WRITERS, encode_mesh
 from .raster import ERROR_MAP_EXTENSIONS, error_map_bytes, prj_bytes
 
 
@@ -38,6 +38,15 @@ class ExportOptions:
         Also write the signed error raster here (.tif georeferenced like the input, or .npy).
     max_nodata, max_depth_jump : float or None
         Face cuts (:func:`surfopt.mesh.faces_to_keep`).
+    up : {"z", "y"}
+        Up axis of PLY, OBJ and STL (:func:`surfopt.export.mesh.encode_mesh`); glTF is always
+        +Y up.
+    print_size : float or None
+        Scale the solid so that its longer horizontal side is this many millimetres, its top
+        up, standing on z = 0 (:func:`surfopt.export.orient.to_print`).
+    print_base : float or None
+        With ``print_size``: the base's thickness in millimetres of the print (instead of
+        ``solid``, which is in world units).
     """
 
     ascii: bool = False
@@ -47,9 +56,16 @@ class ExportOptions:
     error_map: str | None = None
     max_nodata: float | None = None
     max_depth_jump: float | None = None
+    up: str = "z"
+    print_size: float | None = None
+    print_base: float | None = None
 
     def __post_init__(self):
         from ..mesh import ORIGIN_MODES, mesh_options
+        from .orient import check_up
+
+        check_up(self.up)
+        _check_print(self)
 
         if self.origin is not None and self.origin not in ORIGIN_MODES:
             raise ParameterError(f"--origin must be auto or none, got {self.origin!r}")
@@ -65,6 +81,25 @@ class ExportOptions:
                     f"{' or '.join(ERROR_MAP_EXTENSIONS)}"
                 )
         mesh_options(self.max_nodata, self.max_depth_jump)
+
+
+def _check_print(options: ExportOptions) -> None:
+    for flag, value in (("--print-size", options.print_size), ("--print-base", options.print_base)):
+        if value is not None and not (math.isfinite(float(value)) and float(value) > 0):
+            raise ParameterError(f"{flag} must be a positive number of millimetres, got {value!r}")
+    if options.print_base is not None and options.print_size is None:
+        raise ParameterError("--print-base needs --print-size (the base is in print millimetres)")
+    if options.print_size is None:
+        return
+    if options.solid is None and options.print_base is None:
+        raise ParameterError(
+            "--print-size scales a print solid: give --solid BASE (world units) or "
+            "--print-base MM (millimetres)"
+        )
+    if options.solid is not None and options.print_base is not None:
+        raise ParameterError(
+            "--solid BASE and --print-base MM both set the base's thickness; give one"
+        )
 
 
 @dataclass
@@ -100,11 +135,13 @@ def companion_paths(surface, mesh_paths, options: ExportOptions) -> list[Path]:
     exts = {p.suffix.lower() for p in paths}
     if ".terrain" in exts:
         _check_terrain(surface, options)
+    if options.print_size is not None and surface.kind == "cylinder":
+        raise ParameterError("--print-size applies to height and range images, not to scans")
     if options.color is not None:
         from ..io.color import read_color
 
         read_color(options.color, surface)
-    if exts & set(FLOAT32_FORMATS):
+    if exts & set(FLOAT32_FORMATS) and options.print_size is None:  # a print is in mm from 0
         # A sample of the valid points (every one up to 10^5) stands for the mesh's extent.
         flat = np.flatnonzero(surface.valid)
         flat = flat[:: max(1, len(flat) // 100_000)]
@@ -130,7 +167,7 @@ def companion_paths(surface, mesh_paths, options: ExportOptions) -> list[Path]:
 
 
 def _check_terrain(surface, options: ExportOptions) -> None:
-    if options.solid is not None:
+    if options.solid is not None or options.print_size is not None:
         raise ParameterError("--solid does not apply to .terrain (a terrain tile is a surface)")
     if surface.crs is None:
         raise ParameterError(
@@ -181,14 +218,14 @@ def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=No
     world = world_coordinates(surface, rc[:, 0], rc[:, 1], vz)
     offset = world_offset(surface, world, options.origin)
     cuts = {"max_nodata": options.max_nodata, "max_depth_jump": options.max_depth_jump}
-    mesh = to_mesh(surface, result, offset=offset, texture=texture, solid=options.solid, **cuts)
+    mesh, printed = _shaped_mesh(surface, result, options, offset, texture, cuts)
     out = Bundle()
     for p in paths:
         ext = p.suffix.lower()
         m = mesh
         if ext == ".terrain":
             m = _lonlat_mesh(surface, to_mesh(surface, result, **cuts), options)
-        data = MESH_WRITERS[ext](m, ascii=options.ascii, name=p.name)
+        data = encode_mesh(m, ext, ascii=options.ascii, name=p.name, up=options.up)
         if isinstance(data, dict):
             out.files[p] = data.pop(p.name)
             out.files.update({p.parent / name: blob for name, blob in data.items()})
@@ -202,17 +239,63 @@ def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=No
         ep = Path(os.fspath(options.error_map))
         out.files[ep] = error_map_bytes(surface, evaluation.error_map, ep.suffix)
     out.report = {
-        "world_offset": [float(x) for x in offset],
+        "world_offset": [float(x) for x in printed.get("world_offset", offset)],
         "faces_exported": int(len(mesh.faces)),
         "vertices_exported": int(len(mesh.vertices)),
+        "up": options.up,
     }
-    if options.solid is not None:
-        out.report["solid_base"] = float(options.solid)
+    if mesh.metadata.get("metres_per_unit"):
+        out.report["metres_per_unit"] = float(mesh.metadata["metres_per_unit"])
+    if printed.get("solid_base") is not None:
+        out.report["solid_base"] = printed["solid_base"]
+    if "print" in printed:
+        out.report["print"] = printed["print"]
     if options.color is not None:
         out.report["color"] = str(options.color)
     elif texture is not None:
         out.report["color"] = "the scan's vertex colours"
     return out
+
+
+def _shaped_mesh(surface, result, options: ExportOptions, offset, texture, cuts):
+    """The mesh every output of :func:`bundle` is encoded from: the surface (or solid) less the
+    world offset, with its units, or, with ``print_size``, the solid scaled for a slicer.
+
+    Returns
+    -------
+    mesh : trimesh.Trimesh
+    printed : dict
+        Report fields: ``solid_base`` (world units), and for a print ``print`` (``size_mm``,
+        ``base_mm``, ``scale`` in mm per world unit) and the ``world_offset`` that makes
+        ``world = R^T exported / scale + world_offset`` (R: :func:`orient.print_frame`).
+    """
+    from ..mesh import faces_to_keep, to_mesh
+    from .orient import frame_of, metres_per_unit, print_scale, to_print
+
+    solid = options.solid
+    kw = {"offset": offset, **cuts}
+    if options.print_size is None:
+        mesh = to_mesh(surface, result, texture=texture, solid=solid, **kw)
+        units = metres_per_unit(surface.crs)
+        if units is not None:  # glTF is in metres
+            mesh.metadata["metres_per_unit"] = units
+        return mesh, {"solid_base": None if solid is None else float(solid)}
+    rc = np.rint(np.asarray(result.vertices_rc, dtype=np.float64)).astype(np.int64)
+    keep = faces_to_keep(surface, rc.reshape(-1, 2), result.triangles, **cuts)
+    top = to_mesh(surface, result, keep=keep, **kw)
+    used = np.unique(np.asarray(top.faces, dtype=np.int64))
+    scale = print_scale(top.vertices[used], frame_of(top), options.print_size)
+    if options.print_base is not None:
+        solid = float(options.print_base) / scale  # millimetres of the print, in world units
+    mesh = to_mesh(surface, result, keep=keep, texture=texture, solid=solid, **kw)
+    mesh, rot, corner = to_print(mesh, scale)
+    info = {"size_mm": float(options.print_size), "base_mm": float(solid) * scale}
+    info["scale"] = scale
+    return mesh, {
+        "solid_base": float(solid),
+        "print": info,
+        "world_offset": rot.T @ corner + np.asarray(offset, dtype=np.float64),
+    }
 
 
 def _lonlat_mesh(surface, mesh, options: ExportOptions):

@@ -355,7 +355,7 @@ def write_atomic(path, data: bytes) -> Path:
     return write_outputs({Path(os.fspath(path)): data})[0]
 
 
-def export(mesh, path, *, ascii: bool = False) -> Path:
+def export(mesh, path, *, ascii: bool = False, up: str = "z") -> Path:
     """Write ``mesh`` to ``path``, the format chosen by the extension (``MESH_WRITERS``: .ply
     .obj .stl .glb .gltf .terrain), with its companion files, all or none.
 
@@ -368,16 +368,19 @@ def export(mesh, path, *, ascii: bool = False) -> Path:
     path : str or os.PathLike
     ascii : bool
         ASCII PLY / STL instead of binary (OBJ is always text).
+    up : {"z", "y"}
+        The up axis of PLY, OBJ and STL (:func:`surfopt.export.mesh.encode_mesh`); glTF is
+        always +Y up.
 
     Returns
     -------
     Path
         ``path`` (the companions, when any, sit beside it).
     """
-    from .mesh import MESH_WRITERS
+    from .mesh import MESH_WRITERS, encode_mesh
 
     p = check_writable(path, tuple(MESH_WRITERS))
-    data = MESH_WRITERS[p.suffix.lower()](mesh, ascii=ascii, name=p.name)
+    data = encode_mesh(mesh, p.suffix.lower(), ascii=ascii, name=p.name, up=up)
     if not isinstance(data, dict):
         return write_atomic(p, data)
     files = {p: data.pop(p.name)}

@@ -5,6 +5,9 @@ bytes of the file, or, for a format that needs companion files (a textured OBJ: 
 the image), a dict ``{file name: bytes}`` whose names start from ``name`` (the mesh file's
 name). Vertex order is kept by every writer, so vertex k is the report's ``vertices_rc[k]``.
 
+Axes: glTF is written +Y up in metres (:mod:`surfopt.export.gltf`); PLY, OBJ and STL keep the
+mesh's coordinates unless :func:`encode_mesh` is asked for another up axis.
+
 Precision: PLY writes float32 coordinates when float32 keeps them to 1e-6 of the mesh's extent
 and float64 (``property double``) otherwise; OBJ writes 12 significant digits; STL, glTF and
 GLB are float32 formats and refuse coordinates float32 would round by more than that (subtract
@@ -18,6 +21,8 @@ import io
 import numpy as np
 
 from ..exceptions import ParameterError
+from .gltf import glb_bytes, gltf_bytes
+from .orient import oriented
 
 #: float32 is used while its rounding stays within this share of the bounding-box diagonal.
 FLOAT32_TOLERANCE = 1e-6
@@ -174,24 +179,6 @@ def stl_bytes(mesh, *, ascii: bool = False, name=None) -> bytes:
     return export_stl(mesh)
 
 
-def glb_bytes(mesh, *, ascii: bool = False, name=None) -> bytes:
-    """Binary glTF 2.0 (GLB): positions, normals, faces, and the texture embedded when the mesh
-    has one."""
-    from trimesh.exchange.gltf import export_glb
-
-    _require_float32(mesh, "glTF")
-    return export_glb(mesh, include_normals=True)
-
-
-def gltf_bytes(mesh, *, ascii: bool = False, name=None) -> bytes:
-    """glTF 2.0 JSON with its buffers (and texture) embedded as data URIs: one file."""
-    from trimesh.exchange.gltf import export_gltf
-
-    _require_float32(mesh, "glTF")
-    files = export_gltf(mesh, include_normals=True, embed_buffers=True)
-    return files["model.gltf"]
-
-
 def terrain_bytes(mesh, *, ascii: bool = False, name=None) -> bytes:
     """Cesium quantized-mesh 1.0 (``.terrain``) with the oct-encoded vertex normals extension.
 
@@ -251,3 +238,33 @@ MESH_WRITERS = {
     ".gltf": gltf_bytes,
     ".terrain": terrain_bytes,
 }
+
+#: Formats whose up axis ``--up`` chooses (glTF is +Y up by its specification; a terrain tile
+#: lies on the globe).
+UP_FORMATS = (".ply", ".obj", ".stl")
+
+
+def encode_mesh(mesh, ext: str, *, ascii: bool = False, name=None, up: str = "z"):
+    """The file of ``mesh`` in format ``ext`` (:data:`MESH_WRITERS`), turned so that ``up`` is
+    its up axis for the formats that let the user choose (:data:`UP_FORMATS`).
+
+    Parameters
+    ----------
+    mesh : trimesh.Trimesh
+    ext : str
+        ``".ply"``, ``".glb"``, ...
+    ascii : bool
+    name : str, optional
+        The file's name (companions of a textured OBJ are named after it).
+    up : {"z", "y"}
+        z keeps surfopt's coordinates; y turns Z-up meshes to Y-up
+        (:func:`surfopt.export.orient.up_rotation`).
+
+    Returns
+    -------
+    bytes, or dict of {str: bytes}
+        As the writer returns.
+    """
+    if ext in UP_FORMATS:
+        mesh = oriented(mesh, up)
+    return MESH_WRITERS[ext](mesh, ascii=ascii, name=name)

@@ -136,7 +136,9 @@ def read_band(path: Path, *, to_crs=None, allow_geographic: bool = False) -> Ban
     data = np.ma.getdata(masked)
     valid = ~np.ma.getmaskarray(masked)
     if np.issubdtype(data.dtype, np.floating):
-        valid &= np.isfinite(data)
+        # NaN is no data; an undeclared inf stays for the importer to refuse (heights) or
+        # drop (range images, whose no-data rule names it)
+        valid &= ~np.isnan(data)
     georef = crs is not None or not _is_identity(transform)
     info = crs_info(crs) if crs is not None else None
     band = Band(
@@ -151,6 +153,18 @@ def read_band(path: Path, *, to_crs=None, allow_geographic: bool = False) -> Ban
         if info is None:
             raise InputError(path, "has no CRS, so --to-crs cannot reproject it")
         target = to_crs if isinstance(to_crs, CRSInfo) else parse_crs(to_crs)
+        if target.geographic and not allow_geographic:
+            raise InputError(
+                path,
+                f"--to-crs {to_crs} is a geographic CRS ({target.name}): x, y would be degrees "
+                "beside heights in metres; choose a projected CRS (e.g. the UTM zone) or keep "
+                "degrees with --allow-geographic",
+            )
+        if np.issubdtype(data.dtype, np.floating) and np.isinf(data[valid]).any():
+            # the warp would smear an inf into its neighbours and call them all no data
+            raise InputError(
+                path, "holds infinite heights; heights must be finite (NaN marks no data)"
+            )
         return _reproject(path, band, target)
     if info is not None and info.geographic and not allow_geographic:
         raise InputError(

@@ -1,4 +1,5 @@
-"""Height images: 8/16-bit PNG, GeoTIFF and other GDAL rasters, NumPy .npy/.npz (NaN = no data).
+"""Height images: 8/16-bit PNG, GeoTIFF and other GDAL rasters, NumPy .npy/.npz (NaN = no data;
+an infinite height is refused unless ``invalid_value`` names it).
 
 TIFF and GDAL rasters are read through rasterio (:mod:`surfopt.io.geotiff`): the no-data tag and
 mask are honoured, and a georeferenced raster keeps its transform and CRS. PNG, NumPy files and
@@ -109,7 +110,8 @@ def load_band(path: Path, **options) -> Band:
                 path, f"cannot be read as a {ext[1:].upper()} file (no image data)"
             )
         arr = _to_2d(path, arr, image=True)
-        valid = np.isfinite(arr) if np.issubdtype(arr.dtype, np.floating) else None
+        # NaN is no data; an inf is left for the importer to refuse (heights) or drop (range)
+        valid = ~np.isnan(arr) if np.issubdtype(arr.dtype, np.floating) else None
         if valid is None:
             valid = np.ones(arr.shape, dtype=bool)
         return Band(arr, valid, None, None, None, None)
@@ -205,7 +207,8 @@ def read_height(
     origin : (float, float)
         World ``(y, x)`` of pixel (0, 0).
     invalid_value : float, optional
-        A stored value meaning no data (NaN and ±inf always do).
+        A stored value meaning no data (NaN always does; ±inf only when named here, and
+        refused otherwise).
     key : str, optional
         Array name inside an ``.npz``.
     to_crs : str, optional
@@ -240,6 +243,7 @@ def read_height(
         z[~valid] = np.nan
     if not np.isfinite(z).any():
         raise InputError(path, "has no finite values (all NaN, inf or no data)")
+    _refuse_infinite(path, z, invalid_value)
     keep = np.isfinite(z) if invalid_value is None else np.isfinite(z) & (z != invalid_value)
     with np.errstate(over="ignore", invalid="ignore"):
         top = float(np.max(np.abs(z[keep]), initial=0.0)) * abs(float(z_scale))
@@ -258,6 +262,25 @@ def read_height(
         **geo,
     )
     return surface
+
+
+def _refuse_infinite(path: Path, z: np.ndarray, invalid_value) -> None:
+    """Refuse a height of ±inf that no rule declares no data: it is an overflow or a bug
+    upstream far more often than a void, and taking it for one would hide it (NaN, the file's
+    no-data tag or mask, and ``--invalid inf`` / ``--invalid -inf`` do declare it)."""
+    bad = np.isinf(z)
+    if invalid_value is not None:
+        bad &= z != float(invalid_value)
+    count = int(np.count_nonzero(bad))
+    if count:
+        r, c = (int(v) for v in np.argwhere(bad)[0])
+        sign = "-" if z[r, c] < 0 else ""
+        raise InputError(
+            path,
+            f"holds {count} infinite height{'s' if count > 1 else ''} (the first {sign}inf at "
+            f"row {r}, column {c}); heights must be finite: NaN marks no data, or say "
+            f"--invalid {sign}inf",
+        )
 
 
 def _georef(band: Band) -> dict:

@@ -177,6 +177,10 @@ def open_source(path, *, kind="auto", invalid_value=None, z_scale=None, spacing=
     from ..io.height import parse_spacing
 
     sp = parse_spacing(spacing)
+    from ..limits import spacing_problem
+
+    if why := spacing_problem(sp):  # read_surface checks this for the inputs read whole
+        raise InputError(p, why)
     suffix = p.suffix.lower()
     if kind not in ("auto", "height"):
         raise ParameterError(f"--tiles: only height rasters are tiled, not kind {kind!r}")

@@ -49,6 +49,28 @@ class ConvertOptions:
     #: How the mesh is exported (origin offset, solid, colour, error map, face cuts).
     export: ExportOptions = field(default_factory=ExportOptions)
 
+    def __post_init__(self):
+        # Checked here, when the options are made (before any file is read), so a bad option
+        # gets its own message instead of one about the surface it was applied to.
+        if self.n is not None and self.fraction is not None:
+            raise ParameterError("give exactly one of -n N or --fraction F, not both")
+        if self.fraction is not None:
+            f = float(self.fraction)
+            if not (np.isfinite(f) and 0 < f <= 1):
+                raise ParameterError(f"--fraction must be in (0, 1], got {f:g}")
+        if self.time_limit is not None:
+            t = float(self.time_limit)
+            if not (np.isfinite(t) and t > 0):
+                # a conversion's limit is shortened by what reading took; 0 or less would
+                # silently become "the greedy mesh", which nobody asks for by a time limit
+                raise ParameterError(
+                    f"--time-limit must be a positive number of seconds, got {t:g}"
+                )
+        if self.max_evaluations is not None and not int(self.max_evaluations) >= 1:
+            raise ParameterError(
+                f"--max-evaluations must be at least 1, got {self.max_evaluations}"
+            )
+
     @property
     def has_target(self) -> bool:
         return self.target_rmse is not None or self.target_max_error is not None
@@ -74,10 +96,7 @@ class ConvertOptions:
             raise ParameterError("give exactly one of -n N or --fraction F")
         if self.n is not None:
             return self.n
-        f = float(self.fraction)
-        if not (np.isfinite(f) and 0 < f <= 1):
-            raise ParameterError(f"--fraction must be in (0, 1], got {self.fraction}")
-        return int(round(f * n_valid))
+        return int(round(float(self.fraction) * n_valid))
 
 
 def input_files(input_path, options: ConvertOptions) -> list[Path]:
@@ -260,15 +279,72 @@ def convert_files(
     if tiled is not None:
         return (*tiled, inputs)
     surface = read_surface(input_path, kind=options.kind, **options.importer)
+    check_solid(input_path, surface, options.export.solid)
     companions = companion_paths(surface, paths["mesh"], export_options(options))
     for q in companions:
         check_writable(q)
-    # companion_paths lists the meshes (and the error map) again, with their sidecars
-    check_not_inputs(list(dict.fromkeys([*_all_outputs(paths), *companions])), inputs)
+    # companion_paths lists the meshes (and the error map) again, with their sidecars: only
+    # the sidecars are new (o.ply and o.obj share one o.prj), and one that is also the
+    # picture or the report would be overwritten by it
+    own = {*paths["mesh"], paths["error_map"]}
+    sidecars = list(dict.fromkeys(q for q in companions if q not in own))
+    _check_sidecars(paths, sidecars)
+    check_not_inputs([*_all_outputs(paths), *sidecars], inputs)
     n = checked_budget(input_path, surface, options)
     result = run_method(surface, n, options, progress=progress, t0=t0)
     report, files = encode_outputs(surface, result, options, paths, input_path=input_path, t0=t0)
     return report, files, inputs
+
+
+def check_solid(input_path, surface, base) -> None:
+    """Refuse, before any work, a ``--solid`` base whose z would not fit a mesh file.
+
+    Raises
+    ------
+    InputError
+        Naming the input, e.g. ``dem.npy: --solid 1e+39 puts the base at z = -1e+39, ...``.
+    """
+    from ..limits import solid_problem
+
+    if base is not None and (why := solid_problem(surface, float(base))):
+        raise InputError(input_path, why)
+
+
+def check_faces(input_path, surface, result, export: ExportOptions) -> None:
+    """Refuse, before anything is encoded, a mesh whose every face the export leaves out
+    (over no data, or across a depth jump): a file of vertices and no faces is no mesh.
+
+    Raises
+    ------
+    InputError
+        Saying why, and which option keeps the faces.
+    """
+    from ..mesh import faces_to_keep
+
+    rc = np.asarray(result.vertices_rc)
+    if rc.dtype.kind == "f" or (surface.valid.all() and surface.kind != "range"):
+        return  # free positions: checked on the mesh; a full grid (not range): nothing is cut
+    keep = faces_to_keep(
+        surface,
+        rc,
+        result.triangles,
+        max_nodata=export.max_nodata,
+        max_depth_jump=export.max_depth_jump,
+    )
+    if len(keep) and not keep.any():
+        raise InputError(input_path, _empty_mesh(surface, export, len(keep)))
+
+
+def _empty_mesh(surface, export: ExportOptions, faces: int) -> str:
+    from ..mesh import DEFAULT_MAX_NODATA
+
+    share = DEFAULT_MAX_NODATA if export.max_nodata is None else export.max_nodata
+    jump = " or across a depth jump (--max-depth-jump)" if surface.kind == "range" else ""
+    return (
+        f"all {faces} faces of the mesh lie over no data{jump} (a face is left out when more "
+        f"than {share:g} of its grid points are no data, --max-nodata), so the mesh file "
+        "would have 0 faces; raise --max-nodata (1 keeps every face) or give more vertices"
+    )
 
 
 def export_options(options: ConvertOptions) -> ExportOptions:
@@ -278,6 +354,32 @@ def export_options(options: ConvertOptions) -> ExportOptions:
     if options.ascii and not options.export.ascii:
         return dataclasses.replace(options.export, ascii=True)
     return options.export
+
+
+#: What each sidecar of a mesh is, by suffix, for the message of :func:`_check_sidecars`.
+SIDECAR_ROLES = {".prj": "projection file", ".mtl": "material file", ".png": "texture"}
+
+
+def _check_sidecars(paths: dict, sidecars: list) -> None:
+    """Refuse a named output (picture, report, error map) that is one of the files written
+    beside a mesh (``.prj``, ``.mtl``, texture), which it would silently replace."""
+    from ..export.files import check_not_inputs
+
+    named = {"--picture": paths["picture"], "--report": paths["report"]}
+    named["--error-map"] = paths.get("error_map")
+    for option, out in named.items():
+        if out is None:
+            continue
+        for q in sidecars:
+            try:
+                check_not_inputs([out], [q])  # same file: path, inode or case-folded name
+            except ParameterError:
+                role = SIDECAR_ROLES.get(q.suffix.lower(), "companion file")
+                mesh = next((m for m in paths["mesh"] if m.with_suffix(q.suffix) == q), None)
+                raise ParameterError(
+                    f"{out}: {option} would overwrite the {role} of {mesh or 'the mesh'} "
+                    f"({q}); choose another name"
+                ) from None
 
 
 def _all_outputs(paths: dict) -> list[Path]:
@@ -386,7 +488,10 @@ def encode_outputs(surface, result, options, paths: dict, *, input_path, t0=None
             vertices_z=result.vertices_z,
             error_map=True,  # cheap, and the report's |error| percentiles come from it
         )
+    check_faces(input_path, surface, result, options.export)
     exported = bundle(surface, result, paths["mesh"], export_options(options), evaluation=ev)
+    if exported.report.get("faces_exported") == 0:  # free positions: known only here
+        raise InputError(input_path, _empty_mesh(surface, options.export, len(result.triangles)))
     files: dict = dict(exported.files)
     report = build_report(surface, result, ev, input_path=input_path)
     report["sse"] = float(result.sse)

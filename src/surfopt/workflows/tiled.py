@@ -73,7 +73,8 @@ def _unsupported(options, picture_path) -> list[str]:
     if options.kind not in ("auto", "height"):
         why.append(f"--kind {options.kind}")
     export = options.export
-    for flag, value in (("--solid", export.solid), ("--color", export.color)):
+    shaped = (("--solid", export.solid), ("--print-size", export.print_size))
+    for flag, value in (*shaped, ("--color", export.color)):
         if value is not None:
             why.append(flag)
     if export.error_map is not None:
@@ -182,7 +183,8 @@ def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=No
                 "path; use --tiles off"
             )
     src_kwargs, mesh_opts = _source_kwargs(options)
-    from ..export import MESH_WRITERS, report_bytes
+    from ..export import report_bytes
+    from ..export.mesh import encode_mesh
     from ..export.raster import prj_bytes
     from ..mesh import world_offset
     from ..optimize import DEFAULT_METHOD
@@ -222,7 +224,8 @@ def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=No
     for p in outs:
         _check_float32(p.suffix.lower(), world)
         mesh = _trimesh(world, tm.triangles[tm.keep], _flip(source))
-        files.append((p, MESH_WRITERS[p.suffix.lower()](mesh, ascii=options.ascii)))
+        data = encode_mesh(mesh, p.suffix.lower(), ascii=options.ascii, up=options.export.up)
+        files.append((p, data))
         if prj is not None:
             files.append((p.with_suffix(".prj"), prj))
     report = _report(input_path, source, tm, method, options.seed, executor_kind)
@@ -313,7 +316,8 @@ def _flip(source) -> bool:
 def _tile_files(folder, ext, world, tm, options, report, flip, prj=None):
     """One mesh (with its ``.prj`` when the CRS is known) and one report per tile; the union of
     their faces is the whole mesh, in the same exported coordinates (``world_offset``)."""
-    from ..export import MESH_WRITERS, report_bytes
+    from ..export import report_bytes
+    from ..export.mesh import encode_mesh
 
     files = []
     for info in tm.tiles:
@@ -324,7 +328,8 @@ def _tile_files(folder, ext, world, tm, options, report, flip, prj=None):
         local = local.reshape(-1, 3)
         name = f"tile_{i:03d}_{j:03d}"
         mesh = _trimesh(world[used], local[tm.keep[sel]], flip)
-        files.append((folder / f"{name}{ext}", MESH_WRITERS[ext](mesh, ascii=options.ascii)))
+        data = encode_mesh(mesh, ext, ascii=options.ascii, up=options.export.up)
+        files.append((folder / f"{name}{ext}", data))
         if prj is not None:
             files.append((folder / f"{name}.prj", prj))
         rep = {

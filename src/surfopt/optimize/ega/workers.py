@@ -26,10 +26,12 @@ large inputs still gain at 5 s, now from a far lower SSE (README, "Time to quali
 
 Workers
 -------
-``workers`` (default: every core this process may use) threads share the first relocation
-and the iterated local search: each round cuts the surface into ``workers`` stripes and
-polishes each in its own thread (:mod:`surfopt.optimize.ega.regions`). Same seed and same
-worker count give the same mesh when the run is bounded by evaluations or stalls.
+``workers`` (default: :data:`DEFAULT_WORKERS`, 2, whatever the machine) threads share the
+first relocation and the iterated local search: each round cuts the surface into ``workers``
+stripes and polishes each in its own thread (:mod:`surfopt.optimize.ega.regions`). Same seed
+and same worker count give the same mesh when the run is bounded by evaluations or stalls; a
+different worker count gives a different (equally good) mesh, which is why the default is a
+fixed number and not the core count.
 
 The stall rule counts evaluations, not seconds, so a stalled run is, like an evaluation-bounded
 one, a function of the seed: the same mesh on a fast or a slow machine (only the time cap
@@ -37,8 +39,6 @@ reads the clock).
 """
 
 from __future__ import annotations
-
-import os
 
 import numpy as np
 
@@ -69,18 +69,21 @@ def default_search_limit(n_points: int) -> float:
     return cap - final_reserve(n_points, cap)
 
 
+#: Threads of a run that does not say ``workers``: a fixed number, not the machine's cores.
+#: The regions each round polishes are cut by the worker count, so the mesh depends on it;
+#: fixed, the same command gives the same mesh on a laptop and on a 64-core server.
+DEFAULT_WORKERS = 2
+
+
 def default_workers() -> int:
-    """The cores this process may run on (its affinity mask, else ``os.cpu_count()``); 1 in a
-    child process of :mod:`multiprocessing` (``surfopt batch``'s pool, the paper runs),
-    whose parent already runs one process per core."""
+    """:data:`DEFAULT_WORKERS`; 1 in a child process of :mod:`multiprocessing` (``surfopt
+    batch``'s pool, the tiles, the paper runs), whose parent already runs one process per
+    core. Both are fixed numbers, so the default result never depends on the machine."""
     import multiprocessing
 
     if multiprocessing.parent_process() is not None:
         return 1
-    try:
-        return max(len(os.sched_getaffinity(0)), 1)
-    except (AttributeError, OSError):
-        return max(os.cpu_count() or 1, 1)
+    return DEFAULT_WORKERS
 
 
 def _whole(name, v, lo):
@@ -122,8 +125,8 @@ def solve(
     ``block`` (2); when ``termination`` has no budget, the run stops when stalled
     (``stall_rtol``, 1e-3; ``stall_window``, 4000 evaluations per vertex) or after
     ``default_time_limit`` seconds (default: the size-scaled cap of the module docstring);
-    ``workers`` (default: the cores this process may
-    use): threads of the region-parallel iterated local search; ``exchange_kicks`` (True):
+    ``workers`` (default: :data:`DEFAULT_WORKERS`, a fixed 2 whatever the machine):
+    threads of the region-parallel iterated local search; ``exchange_kicks`` (True):
     the ILS also kicks by exchanges (:func:`surfopt.engine.search.ils_mixed`; False: local
     kicks only, as before issue 14's search work).
     """

@@ -51,7 +51,22 @@ def write_outputs(
 
     out = prepare_output_dir(out_dir)
     check_not_inputs(output_files(out, pictures=pictures, sweep=bool(sweep_rows)), inputs)
+    files = _render(surface, runs, sweep_rows, input_name, command, settings, pictures)
+    created = not out.exists()
     out.mkdir(exist_ok=True)
+    try:
+        return write_outputs({out / name: data for name, data in files.items()}, inputs=inputs)
+    except BaseException:
+        if created:  # nothing written on failure: not even the folder made for the files
+            try:
+                out.rmdir()
+            except OSError:
+                pass  # not empty (another writer put a file there) or gone: leave it
+        raise
+
+
+def _render(surface, runs, sweep_rows, input_name, command, settings, pictures) -> dict:
+    """The comparison's files as ``{name: bytes}`` (see :func:`write_outputs`)."""
     files: dict[str, bytes] = {}
     label = input_name or "surface"
     if pictures:
@@ -66,7 +81,7 @@ def write_outputs(
     files["compare.md"] = markdown_report(
         surface, runs, input_name=input_name, command=command, settings=settings, pictures=pics
     ).encode()
-    return write_outputs({out / name: data for name, data in files.items()}, inputs=inputs)
+    return files
 
 
 def output_files(out_dir, *, pictures: bool = True, sweep: bool = False) -> list[Path]:
