@@ -7,7 +7,7 @@ STAMP   := $(VENV)/.installed
 JS       := tests/js
 JS_STAMP := $(JS)/node_modules/.installed
 
-.PHONY: demo test lint format bench clean sysdeps jsdeps
+.PHONY: demo test lint format bench clean sysdeps jsdeps cesiumdeps chromium terrain-picture
 
 # open3d needs libusb-1.0 at import time; fresh Debian machines lack it (we run as root there).
 sysdeps:
@@ -41,7 +41,27 @@ $(JS_STAMP): $(JS)/package.json $(JS)/package-lock.json
 
 jsdeps: $(JS_STAMP)
 
-test: $(STAMP) $(JS_STAMP)
+# CesiumJS itself (tests/cesium/package-lock.json) for the terrain tileset tests, and Debian's
+# chromium for the rendered screenshot (docs/img/terrain.png, `make terrain-picture`).
+CESIUM_STAMP := tests/cesium/node_modules/.installed
+$(CESIUM_STAMP): tests/cesium/package.json tests/cesium/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+	  cd tests/cesium && npm ci --no-audit --no-fund --loglevel=error && touch node_modules/.installed; \
+	else \
+	  echo "npm not found: the CesiumJS terrain tests (tests/test_terrain.py) will skip"; \
+	fi
+
+cesiumdeps: $(CESIUM_STAMP)
+
+chromium:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
+	  $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq chromium >/dev/null; }
+
+terrain-picture: $(STAMP) $(CESIUM_STAMP) chromium
+	$(PY) tests/cesium/render.py docs/img/terrain.png
+
+test: $(STAMP) $(JS_STAMP) $(CESIUM_STAMP)
 	$(VENV)/bin/pytest -q
 
 lint: $(STAMP)
@@ -56,4 +76,4 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) demo_out .pytest_cache $(JS)/node_modules
+	rm -rf $(VENV) demo_out .pytest_cache $(JS)/node_modules tests/cesium/node_modules

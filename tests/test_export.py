@@ -205,6 +205,9 @@ def test_terrain_decodes_to_the_report_vertices(utm_run):
     order = terrain_order(ply.faces, len(world))
     ll = np.c_[lon, lat, world[:, 2]][order].astype(np.float32).astype(float)
     lo, hi = ll.min(axis=0), ll.max(axis=0)
+    tt = json.loads((folder / "terrain.json").read_text())["terrain_tile"]
+    w, s, e, n = tt["rectangle"]  # u, v span the true tile's rectangle
+    lo[:2], hi[:2] = (w, s), (e, n)
     assert len(tile["uvh"]) == len(world) and tile["uvh"].min() >= 0 and tile["uvh"].max() <= 32767
     back = lo + tile["uvh"] / 32767 * (hi - lo)
     # the encoder truncates to 15 bits: within one quantization step of each coordinate
@@ -214,7 +217,8 @@ def test_terrain_decodes_to_the_report_vertices(utm_run):
     np.testing.assert_array_equal(tile["faces"], rank[ply.faces])
     assert tile["header"]["minimumHeight"] == pytest.approx(world[:, 2].min())
     assert len(tile["extensions"][1]) == 2 * len(world)  # oct-encoded normals, 2 bytes each
-    assert sum(len(e) for e in tile["edges"].values()) > 0
+    on_edge = ((tile["uvh"][:, :2] == 0) | (tile["uvh"][:, :2] == 32767)).any(axis=1).sum()
+    assert (sum(len(e) for e in tile["edges"].values()) > 0) == (on_edge > 0)  # a true tile
 
 
 def test_terrain_needs_a_crs(tmp_path, jacksboro_png):

@@ -22,6 +22,7 @@ RANK = {
     "export": 6,
     "tiles": 7,
     "plots": 7,
+    "terrain": 7,
     "workflows": 8,
     "cli": 9,
     "__init__": 10,

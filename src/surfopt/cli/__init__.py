@@ -77,6 +77,9 @@ def _attach():
     from .compare import compare  # methods against the baselines (issue 7)
 
     cli.add_command(compare)
+    from .terrain import terrain  # Cesium quantized-mesh tilesets
+
+    cli.add_command(terrain)
 
 
 _attach()

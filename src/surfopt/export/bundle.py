@@ -220,11 +220,13 @@ def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=No
     cuts = {"max_nodata": options.max_nodata, "max_depth_jump": options.max_depth_jump}
     mesh, printed = _shaped_mesh(surface, result, options, offset, texture, cuts)
     out = Bundle()
+    terrain_tile = None
     for p in paths:
         ext = p.suffix.lower()
         m = mesh
         if ext == ".terrain":
             m = _lonlat_mesh(surface, to_mesh(surface, result, **cuts), options)
+            terrain_tile = m.metadata["terrain_tile"]
         data = encode_mesh(m, ext, ascii=options.ascii, name=p.name, up=options.up)
         if isinstance(data, dict):
             out.files[p] = data.pop(p.name)
@@ -244,6 +246,8 @@ def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=No
         "vertices_exported": int(len(mesh.vertices)),
         "up": options.up,
     }
+    if terrain_tile is not None:  # the TMS tile (z/x/y, rectangle) a .terrain output is
+        out.report["terrain_tile"] = terrain_tile
     if mesh.metadata.get("metres_per_unit"):
         out.report["metres_per_unit"] = float(mesh.metadata["metres_per_unit"])
     if printed.get("solid_base") is not None:
@@ -312,6 +316,13 @@ def _lonlat_mesh(surface, mesh, options: ExportOptions):
             pyproj.CRS.from_wkt(surface.crs.wkt), "EPSG:4326", always_xy=True
         )
         lon, lat = tr.transform(v[:, 0], v[:, 1])
-    return trimesh.Trimesh(
+    out = trimesh.Trimesh(
         vertices=np.c_[lon, lat, v[:, 2]], faces=mesh.faces, process=False, validate=False
     )
+    from .tms import smallest_tile
+
+    level, x, y, rect = smallest_tile((lon.min(), lat.min(), lon.max(), lat.max()))
+    out.metadata["terrain_rectangle"] = rect
+    out.metadata["terrain_tile"] = {"z": level, "x": x, "y": y, "scheme": "tms",
+                                    "projection": "EPSG:4326", "rectangle": list(rect)}  # fmt: skip
+    return out

@@ -206,7 +206,10 @@ def terrain_bytes(mesh, *, ascii: bool = False, name=None) -> bytes:
     faces = rank[faces].astype(np.uint32)
     buf = io.BytesIO()
     ext = qme.VertexNormalsExtension(indices=faces, positions=positions)
-    qme.encode(buf, positions, faces, extensions=[ext])
+    # u, v over the rectangle of the true tile the mesh lies in (bundle sets it), so that
+    # Cesium places it where it is
+    rect = mesh.metadata.get("terrain_rectangle")
+    qme.encode(buf, positions, faces, bounds=None if rect is None else list(rect), extensions=[ext])
     return buf.getvalue()
 
 

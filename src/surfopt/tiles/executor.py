@@ -18,7 +18,10 @@ class TileError(SurfoptError):
 
 
 def describe(task) -> str:
-    """``tile (i, j) rows r0:r1 cols c0:c1`` of a task with ``plan`` and ``ij``."""
+    """``tile (i, j) rows r0:r1 cols c0:c1`` of a task with ``plan`` and ``ij`` (or the task's
+    own ``describe()``)."""
+    if hasattr(task, "describe"):
+        return task.describe()
     i, j = task.ij
     r0, r1, c0, c1 = task.plan.window(i, j)
     return f"tile ({i}, {j}) rows {r0}:{r1} cols {c0}:{c1}"
