@@ -7,7 +7,11 @@ DEBUG   := .debug-build
 # The engine's tests, run once more against the kernels compiled with bounds checks.
 DEBUG_TESTS ?= tests/test_engine.py tests/test_greedy.py tests/test_ddt.py tests/test_evaluation.py
 
-.PHONY: demo test test-debug lint format bench clean sysdeps
+JS       := tests/js
+JS_STAMP := $(JS)/node_modules/.installed
+
+.PHONY: demo test test-debug lint format bench clean sysdeps jsdeps cesiumdeps chromium \
+  terrain-picture
 
 # open3d needs libusb-1.0 at import time; fresh Debian machines lack it (we run as root there).
 sysdeps:
@@ -30,7 +34,38 @@ $(STAMP): pyproject.toml meson.build meson.options
 demo: $(STAMP)
 	$(VENV)/bin/surfopt demo -o demo_out
 
-test: $(STAMP)
+# The programs the export tests open our glTF in (three.js's GLTFLoader, the Khronos validator),
+# exactly as pinned in tests/js/package-lock.json. Without Node those tests skip.
+$(JS_STAMP): $(JS)/package.json $(JS)/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+	  cd $(JS) && npm ci --no-audit --no-fund --loglevel=error && touch node_modules/.installed; \
+	else \
+	  echo "npm not found: the glTF client tests (tests/test_export_clients.py) will skip"; \
+	fi
+
+jsdeps: $(JS_STAMP)
+
+# CesiumJS itself (tests/cesium/package-lock.json) for the terrain tileset tests, and Debian's
+# chromium for the rendered screenshot (docs/img/terrain.png, `make terrain-picture`).
+CESIUM_STAMP := tests/cesium/node_modules/.installed
+$(CESIUM_STAMP): tests/cesium/package.json tests/cesium/package-lock.json
+	@if command -v npm >/dev/null 2>&1; then \
+	  cd tests/cesium && npm ci --no-audit --no-fund --loglevel=error && touch node_modules/.installed; \
+	else \
+	  echo "npm not found: the CesiumJS terrain tests (tests/test_terrain.py) will skip"; \
+	fi
+
+cesiumdeps: $(CESIUM_STAMP)
+
+chromium:
+	@command -v chromium >/dev/null 2>&1 || { \
+	  if [ "$$(id -u)" = 0 ]; then SUDO=; else SUDO=sudo; fi; \
+	  $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq chromium >/dev/null; }
+
+terrain-picture: $(STAMP) $(CESIUM_STAMP) chromium
+	$(PY) tests/cesium/render.py docs/img/terrain.png
+
+test: $(STAMP) $(JS_STAMP) $(CESIUM_STAMP)
 	$(VENV)/bin/pytest -q
 	@$(MAKE) --no-print-directory test-debug
 
@@ -56,4 +91,5 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) $(DEBUG) build demo_out .pytest_cache
+	rm -rf $(VENV) $(DEBUG) build demo_out .pytest_cache $(JS)/node_modules \
+	  tests/cesium/node_modules

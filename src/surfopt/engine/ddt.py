@@ -13,7 +13,7 @@ set is exactly the one given: the mesh is a fold-free height field.
 
 State in flat arrays (:class:`Ddt`): ``tv`` (m, 3) vertex ids, counter-clockwise; ``tn`` (m, 3)
 the triangle across edge e (the edge opposite corner e), -1 on the hull; ``t_sse`` (m,) each
-triangle's SSE under the order-free ownership rule of :mod:`surfopt.engine.raster`, so that
+triangle's SSE under the order-free ownership rule of the rasteriser (`engine/_span.pxd`), so that
 re-rasterising the two triangles of a quad gives the exact change a flip makes: the points of
 the quad's outer edges keep their owner and their interpolated value, the points inside (the
 diagonal included) are each counted once before and once after.
