@@ -21,14 +21,19 @@ sysdeps:
 	  $$SUDO apt-get update -qq && $$SUDO apt-get install -y -qq libusb-1.0-0 >/dev/null; \
 	fi
 
+# The build tools are the venv's own; meson records cython's full path, so the rebuild an
+# import makes after an edit finds it without an activated venv.
+BUILD_ENV := PATH="$(CURDIR)/$(VENV)/bin:$$PATH" CYTHON="$(CURDIR)/$(VENV)/bin/cython"
+
 # An editable install: the package build compiles the Cython kernels once (build/), and an
 # import after an edit recompiles only the module that changed.
 $(STAMP): pyproject.toml meson.build meson.options
 	@$(MAKE) --no-print-directory sysdeps
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q --upgrade pip
-	$(PY) -m pip install -q "meson-python>=0.15" "meson>=1.1" ninja "Cython>=3.0.8" "numpy>=2.0"
-	$(PY) -m pip install -q --no-build-isolation -Cbuild-dir=build/release -e ".[test]"
+	$(PY) -m pip install -q "meson-python>=0.15" "meson>=1.1" ninja patchelf "Cython>=3.0.8" "numpy>=2.0"
+	$(BUILD_ENV) $(PY) -m pip install -q --no-build-isolation -Cbuild-dir=build/release \
+	  -e ".[test]"
 	@touch $@
 
 demo: $(STAMP)
@@ -73,7 +78,7 @@ test: $(STAMP) $(JS_STAMP) $(CESIUM_STAMP)
 # $(DEBUG)/ and imported from there instead of the editable build.
 test-debug: $(STAMP)
 	rm -rf $(DEBUG)
-	$(PY) -m pip install -q --no-deps --no-build-isolation --target $(DEBUG) \
+	$(BUILD_ENV) $(PY) -m pip install -q --no-deps --no-build-isolation --target $(DEBUG) \
 	  -Cbuild-dir=build/debug -Csetup-args=-Ddebug-checks=true .
 	MESONPY_EDITABLE_SKIP=$(CURDIR)/build/release PYTHONPATH=$(CURDIR)/$(DEBUG) \
 	  SURFOPT_EXPECT_DEBUG_BUILD=1 $(VENV)/bin/pytest -q -p no:cacheprovider \

@@ -11,9 +11,15 @@ py = import('python').find_installation(pure: false)
 fs = import('fs')
 
 # NumPy's headers, from the NumPy the build runs with (as SciPy and scikit-image do).
-incdir_numpy = run_command(
-  py, ['-c', 'import numpy; print(numpy.get_include())'], check: true,
-).stdout().strip()
+# A relative path when NumPy sits inside the source tree (a .venv in the checkout), which meson
+# would refuse as an absolute one.
+incdir_numpy = run_command(py, ['-c', '''import os
+import numpy as np
+try:
+    incdir = os.path.relpath(np.get_include())
+except ValueError:
+    incdir = np.get_include()
+print(incdir)'''], check: true).stdout().strip()
 np_dep = declare_dependency(include_directories: include_directories(incdir_numpy))
 
 # Directives are set here once: off for speed in a normal build, on in a debug build
@@ -27,7 +33,6 @@ else
   debug_define = []
 endif
 cython_args = [
-  '-3', '--fast-fail',
   '-X', directives + ',cdivision=False,language_level=3,embedsignature=True',
   '-I', meson.current_source_dir() / 'src',
 ]

@@ -29,6 +29,7 @@ import os
 import sys
 import threading
 import time
+from functools import partial
 
 import numpy as np
 
@@ -104,7 +105,7 @@ def main():
     idx = rng.integers(0, a.size, 1 << 22)
     ils_jobs(1, 100, 0)[0]()  # compile and polish once
     workloads = {
-        "spin": lambda k, rep: [lambda b=np.ones(1 << 15): spin(b) for _ in range(k)],
+        "spin": lambda k, rep: [partial(spin, np.ones(1 << 15)) for _ in range(k)],
         "random reads": lambda k, rep: [lambda: random_reads(a, idx)] * k,
         "ILS kernel": lambda k, rep: ils_jobs(k, args.trials, rep),
     }

@@ -3,8 +3,8 @@
 Run from the repository root::
 
     git worktree add ../surfopt-numba ec764e5      # the last numba commit
-    .venv/bin/pip install numba                    # for the baseline only
-    .venv/bin/python benchmarks/bench_vs_numba.py --numba-tree ../surfopt-numba [--repeat 5]
+    .venv/bin/python benchmarks/bench_vs_numba.py --numba-tree ../surfopt-numba \
+        --numba-python /path/to/a/venv/with/numba/bin/python [--repeat 5]
 
 The same probe (public API only: ``surfopt.sse``, ``surfopt.optimize``, greedy) runs in a child
 process per engine: this tree, then the numba tree (``PYTHONPATH=<tree>/src``, with the editable
@@ -27,8 +27,6 @@ import json
 import os
 import subprocess
 import sys
-
-import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -97,7 +95,7 @@ print("RESULT " + json.dumps(out))
 """
 
 
-def run(tree, repeat, warm, skip_editable):
+def run(tree, repeat, warm, skip_editable, python=sys.executable):
     env = dict(os.environ)
     if tree is not None:
         env["PYTHONPATH"] = os.path.join(os.path.abspath(tree), "src")
@@ -105,7 +103,7 @@ def run(tree, repeat, warm, skip_editable):
         env["MESONPY_EDITABLE_SKIP"] = skip_editable
     code = PROBE.replace("ROOT", repr(ROOT))
     p = subprocess.run(
-        [sys.executable, "-c", code, str(repeat), "warm" if warm else "measure"],
+        [python, "-c", code, str(repeat), "warm" if warm else "measure"],
         env=env, capture_output=True, text=True, cwd=ROOT,
     )  # fmt: skip
     if p.returncode != 0:
@@ -117,13 +115,18 @@ def run(tree, repeat, warm, skip_editable):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--numba-tree", required=True, help="a worktree of the last numba commit")
+    ap.add_argument(
+        "--numba-python",
+        default=sys.executable,
+        help="an interpreter with numba and the dependencies (default: this one)",
+    )
     ap.add_argument("--repeat", type=int, default=5)
     args = ap.parse_args()
     skip = os.path.join(ROOT, "build", "release")
     print(f"load average (1 min) {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores", flush=True)
-    run(args.numba_tree, 1, True, skip)  # compile or load numba's kernels, unmeasured
+    run(args.numba_tree, 1, True, skip, args.numba_python)  # numba compiles or loads, unmeasured
     new = run(None, args.repeat, False, skip)
-    old = run(args.numba_tree, args.repeat, False, skip)
+    old = run(args.numba_tree, args.repeat, False, skip, args.numba_python)
     print(f"{'probe':<52}{'compiled s':>11}{'numba s':>10}{'time':>7}{'SSE':>8}  same mesh")
     for key, (t_new, e_new, d_new, *_rest) in new.items():
         t_old, e_old, d_old, *_ = old[key]

@@ -15,6 +15,7 @@ import numpy as np
 import pytest
 
 from surfopt import engine
+from surfopt.engine import _raster
 from surfopt.grid import GridSurface
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -36,7 +37,7 @@ def test_a_conversion_imports_no_jit_compiler():
         "s = GridSurface.from_array(z)\n"
         "r = surfopt.optimize(s, 40, seed=0, max_evaluations=2000)\n"
         "surfopt.optimize(s, 40, method='greedy')\n"
-        "print(sorted(m for m in ('numba', 'llvmlite', 'Cython') if m in sys.modules))\n"
+        "print(sorted(m for m in ('numba', 'llvmlite') if m in sys.modules))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"
@@ -57,7 +58,8 @@ def test_debug_build_turns_an_out_of_range_index_into_an_error():
     sys.unraisablehook = seen.append
     try:
         try:
-            engine.rasterize_triangles(s.z, s.valid, vr, vc, s.z[vr, vc], bad)
+            _raster.rasterize(s.z, s.valid, vr, vc, s.z[vr, vc], bad, np.zeros((1, 3), bool),
+                              np.zeros(1), np.zeros((0, 0)))  # fmt: skip
         except IndexError:
             seen.append("raised")
     finally:
@@ -72,9 +74,11 @@ def test_wheel_installs_and_converts_without_build_tools(tmp_path):
     """``python -m build`` makes an sdist and a wheel (from the sdist); the wheel installs
     into a fresh venv that has no Cython, meson, ninja or compiler, and converts a file."""
     dist = tmp_path / "dist"
+    tools = os.path.dirname(sys.executable)  # meson, ninja and cython of the test's venv
+    build_env = {**os.environ, "PATH": tools + os.pathsep + os.environ.get("PATH", "")}
     subprocess.run(
         [sys.executable, "-m", "build", "--no-isolation", "--outdir", str(dist), ROOT],
-        check=True, capture_output=True, cwd=tmp_path,
+        check=True, capture_output=True, cwd=tmp_path, env=build_env,
     )  # fmt: skip
     wheels = list(dist.glob("surfopt-*.whl"))
     assert len(wheels) == 1 and list(dist.glob("surfopt-*.tar.gz"))

@@ -8,13 +8,10 @@
 
 from __future__ import annotations
 
-__version__ = "0.1.0"
+import sys
+import types
 
-from .evaluation.eq1 import Evaluation, evaluate, sse
-from .exceptions import InputError, ParameterError, SurfoptError
-from .export import export  # the subpackage's name would otherwise shadow the function
-from .grid import CylinderFrame, GridSurface, Intrinsics
-from .optimize import Result, optimize
+__version__ = "0.1.0"
 
 __all__ = [
     "CylinderFrame",
@@ -34,15 +31,50 @@ __all__ = [
     "to_mesh",
 ]
 
+#: Where each public name lives: loaded on first use, so that ``import surfopt`` (and
+#: ``surfopt --help``) does not pay for numpy, scipy, trimesh or the engine until they are needed.
+_LAZY = {
+    "CylinderFrame": "grid",
+    "Evaluation": "evaluation.eq1",
+    "GridSurface": "grid",
+    "InputError": "exceptions",
+    "Intrinsics": "grid",
+    "ParameterError": "exceptions",
+    "Result": "optimize",
+    "SurfoptError": "exceptions",
+    "evaluate": "evaluation.eq1",
+    "export": "export",
+    "optimize": "optimize",
+    "read_surface": "io",
+    "sse": "evaluation.eq1",
+    "to_mesh": "mesh",
+}
+
+
+class _Package(types.ModuleType):
+    """``surfopt`` itself: ``surfopt.export`` and ``surfopt.optimize`` are the functions, even
+    after their subpackages of the same names are imported (the import system then binds each
+    subpackage to its name here, which would shadow the function)."""
+
+    def __setattr__(self, name, value):
+        if name in ("export", "optimize") and isinstance(value, types.ModuleType):
+            return
+        super().__setattr__(name, value)
+
+
+sys.modules[__name__].__class__ = _Package
+
 
 def __getattr__(name):
-    # Heavy modules (trimesh, imageio, open3d) load only when used.
-    if name == "read_surface":
-        from .io import read_surface
+    where = _LAZY.get(name)
+    if where is None:
+        raise AttributeError(f"module 'surfopt' has no attribute {name!r}")
+    import importlib
 
-        return read_surface
-    if name == "to_mesh":
-        from .mesh import to_mesh
+    value = getattr(importlib.import_module(f".{where}", __name__), name)
+    globals()[name] = value
+    return value
 
-        return to_mesh
-    raise AttributeError(f"module 'surfopt' has no attribute {name!r}")
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import click
 
-from ..workflows.convert import convert as run_convert
 from .options import (
     budget_options,
     convert_options,
@@ -58,6 +57,8 @@ def convert(
     tiles = tile_kwargs(params)
     if output is None and tiles.tiles_out is None:
         raise click.UsageError("Missing option '-o' / '--output'.")
+    from ..workflows.convert import convert as run_convert
+
     options = convert_options(params, ascii=ascii, baselines=baselines)
     with progress_bar("optimizing", quiet) as progress:
         report = run_convert(

@@ -6,8 +6,6 @@ from pathlib import Path
 
 import click
 
-from ..workflows.convert import ConvertOptions
-from ..workflows.convert import convert as run_convert
 from .convert import summary_line
 from .options import output_options
 from .progress import progress_bar
@@ -31,6 +29,9 @@ def demo_input() -> Path:
 @output_options
 def demo(output_dir, n, method, time_limit, seed, quiet, debug):
     """Mesh the Jacksboro fault DEM: PLY, OBJ, JSON report and PNG picture in OUTPUT_DIR."""
+    from ..workflows.convert import ConvertOptions
+    from ..workflows.convert import convert as run_convert
+
     out = Path(output_dir)
     out.mkdir(parents=True, exist_ok=True)
     src = demo_input()

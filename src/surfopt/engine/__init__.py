@@ -129,9 +129,30 @@ from ._tin import (
 from .hull import convex_hull, hull_points
 from .tin import Tin, build, build_into, check_points, state_hull, state_triangles
 
+#: The compiled extension modules (meson.build beside this file).
+MODULES = tuple(
+    f"surfopt.engine.{m}"
+    for m in ("_tin", "_raster", "_fixed", "_mesh_kernels", "_ddt", "_model", "_periodic_raster")
+)
+
+
+def build_info() -> dict:
+    """How the kernels were built.
+
+    Returns
+    -------
+    dict
+        ``debug_checks``: whether every array index is checked (a debug build, ``meson
+        -Ddebug-checks=true``); ``modules``: the compiled extension modules.
+    """
+    from . import _tin
+
+    return {"debug_checks": bool(_tin.DEBUG_CHECKS), "modules": list(MODULES)}
+
+
 __all__ = [
-    "MODE_GEOM", "MODE_MAX_ERROR", "MODE_SSE", "Tin", "TinState", "add_vertices",
-    "apply_moves", "build", "build_into", "check_points", "convex_hull", "exchange_pass",
+    "MODE_GEOM", "MODE_MAX_ERROR", "MODE_SSE", "MODULES", "Tin", "TinState", "add_vertices",
+    "apply_moves", "build", "build_info", "build_into", "check_points", "convex_hull", "exchange_pass",
     "greedy_run", "heaps_off", "heaps_on", "hilbert_keys", "hull_points", "ils_batch",
     "ils_mixed", "init_fan", "insert_at", "insert_points", "legalize_all", "mark_owned",
     "move_vertex", "relocate_pass", "relocate_queue", "removal_cost", "removal_costs",

@@ -19,6 +19,19 @@ from surfopt.engine._predicates cimport _cell_weight, _incircle, _orient, incirc
 from surfopt.engine._span cimport (Corners, Spans, TriSum, span_next, span_start, tri_setup,
                                    tri_sum)
 
+cdef extern from *:
+    """
+    #ifndef SURFOPT_DEBUG_CHECKS
+    #define SURFOPT_DEBUG_CHECKS 0
+    #endif
+    """
+    int SURFOPT_DEBUG_CHECKS
+
+#: Whether this build checks every index (meson's ``-Ddebug-checks=true``): then an index out
+#: of range raises (in a ``noexcept`` kernel: reported through ``sys.unraisablehook``) instead
+#: of reading or writing past an array.
+DEBUG_CHECKS = bool(SURFOPT_DEBUG_CHECKS)
+
 #: Triangles a trial's journal holds (a one-cell move changes about 15).
 JOURNAL_CAP = 64
 # The modes as Python ints, under the C enum's names (_tin.pxd).

@@ -308,4 +308,3 @@ def model_search(surface, vertices_rc, triangles, vertices_z=None, *, positions=
         v = np.rint(v).astype(np.int64)
     h = mm.h.copy() if lsq else None
     return v, mm.triangles(), h, mm.sse(), stats
-

@@ -301,7 +301,6 @@ def _periodic_score(surface: GridSurface, result, error_map: bool) -> MeshScore:
     )
 
 
-
 def compare(
     surface: GridSurface,
     n: int,
