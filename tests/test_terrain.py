@@ -260,3 +260,18 @@ def test_terrain_refuses_a_dem_without_crs(tmp_path):
     rv = cli.main(["terrain", str(tmp_path / "a.npy"), "-o", str(tmp_path / "t")],
                   standalone_mode=False)  # fmt: skip
     assert rv == 1 and not (tmp_path / "t").exists()
+
+
+def test_terrain_refuses_an_unknown_method_before_any_tile(tmp_path, monkeypatch, capsys):
+    from surfopt.cli import cli
+    from surfopt.terrain import tileset
+
+    def no_plan(*a, **k):
+        raise AssertionError("the DEM was planned before the method was checked")
+
+    monkeypatch.setattr(tileset, "plan_tileset", no_plan)
+    (tmp_path / "dem.tif").write_bytes(b"")
+    rv = cli.main(["terrain", str(tmp_path / "dem.tif"), "-o", str(tmp_path / "t"),
+                   "--method", "nosuch"], standalone_mode=False)  # fmt: skip
+    assert rv == 1 and not (tmp_path / "t").exists()
+    assert "unknown method 'nosuch'" in capsys.readouterr().err

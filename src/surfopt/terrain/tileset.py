@@ -103,8 +103,10 @@ def build_tileset(
     dict
         The report: levels, tiles, bytes, per-level vertices / SSE against greedy's.
     """
+    from ..optimize import registry
     from ..tiles.executor import TileExecutor
 
+    registry.get(method)  # an unknown method is refused before any tile is made
     out = Path(os.fspath(out_dir))
     if out.exists() and not (
         out.is_dir() and (not any(out.iterdir()) or (out / "layer.json").exists())
