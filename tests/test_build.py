@@ -72,7 +72,8 @@ def test_debug_build_turns_an_out_of_range_index_into_an_error():
 @pytest.mark.skipif(DEBUG_RUN, reason="built once, in the main run")
 def test_wheel_installs_and_converts_without_build_tools(tmp_path):
     """``python -m build`` makes an sdist and a wheel (from the sdist); the wheel installs
-    into a fresh venv that has no Cython, meson, ninja or compiler, and converts a file."""
+    into a fresh venv that has no Cython, meson, ninja or compiler, and converts a file with
+    the kernels it carries."""
     dist = tmp_path / "dist"
     tools = os.path.dirname(sys.executable)  # meson, ninja and cython of the test's venv
     build_env = {**os.environ, "PATH": tools + os.pathsep + os.environ.get("PATH", "")}
@@ -85,8 +86,14 @@ def test_wheel_installs_and_converts_without_build_tools(tmp_path):
     env_dir = tmp_path / "venv"
     venv.EnvBuilder(with_pip=True).create(env_dir)
     py = env_dir / "bin" / "python"
-    # Dependencies come from the pip cache the main install filled; no build tools at all.
-    subprocess.run([py, "-m", "pip", "install", "-q", str(wheels[0])], check=True)
+    # The wheel alone, beside just the packages a .npy -> PLY conversion imports (the full
+    # dependency set, open3d and dask among them, would triple the test's time for nothing it
+    # checks); no build tools at all.
+    subprocess.run([py, "-m", "pip", "install", "-q", "--no-deps", str(wheels[0])], check=True)
+    subprocess.run(
+        [py, "-m", "pip", "install", "-q", "numpy", "scipy", "trimesh", "click"],
+        check=True, capture_output=True,
+    )  # fmt: skip
     tools = subprocess.run(
         [py, "-c", "import importlib.util as u; "
          "print([m for m in ('Cython', 'mesonpy', 'numba') if u.find_spec(m)])"],
