@@ -37,8 +37,8 @@ def _known_options(options: dict) -> list[str]:
 
 @register(
     "ega",
-    "EGA with the 2-D orthogonal crossover: greedy-seeded, incremental, anytime "
-    "(preset=paper: the paper's pure GA)",
+    "greedy seed + iterated local search on 2 workers, anytime (the default); OAX "
+    "generations of the EGA with population >= 2; preset=paper: the paper's pure GA",
     options=_known_options,
 )
 def ega(
