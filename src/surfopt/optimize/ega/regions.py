@@ -9,8 +9,8 @@ One *round* with ``K`` workers:
 2. Worker ``k`` gets a copy of the TIN in which every vertex outside stripe ``k`` is fixed
    and runs one ILS slice of the same number of trial moves on it
    (:func:`surfopt.engine.ils_mixed`, which runs without the GIL), with kicks drawn in
-   advance from the run's generator: the threads share no writable memory and their results do not depend on how the
-   operating system schedules them.
+   advance from the run's generator: the threads share no writable memory and their results
+   do not depend on how the operating system schedules them.
 3. The moves of every stripe are applied to worker 0's copy (:func:`surfopt.engine.apply_moves`;
    a move onto a cell another stripe's vertex took meanwhile is skipped), and the run keeps the
    best of the merged mesh and the workers' own meshes. Gains far from the stripe boundaries
