@@ -29,6 +29,7 @@ from libc.stdint cimport int64_t, uint8_t
 
 from surfopt.engine._flips cimport Quad, flip_edge, pop_edge, push_outer, quad
 from surfopt.engine._model_walk cimport Walk, orient_f, stats_of_w, tri_stats_w, walk
+from surfopt.engine._span cimport store_block
 
 
 cdef struct Eval:
@@ -58,18 +59,7 @@ cdef void _blocks(const double[:, ::1] z, const uint8_t[:, ::1] valid,
         # h: unused (only the moments are kept)
         s = walk(z, valid, bmap, x, y, x, tv[t, 0], tv[t, 1], tv[t, 2], tn[t, 0] < 0,
                  tn[t, 1] < 0, tn[t, 2] < 0, -1, False, True)
-        G[t, 0, 0] = s.g00
-        G[t, 0, 1] = s.g01
-        G[t, 0, 2] = s.g02
-        G[t, 1, 1] = s.g11
-        G[t, 1, 2] = s.g12
-        G[t, 2, 2] = s.g22
-        bvec[t, 0] = s.b0
-        bvec[t, 1] = s.b1
-        bvec[t, 2] = s.b2
-        G[t, 1, 0] = G[t, 0, 1]
-        G[t, 2, 0] = G[t, 0, 2]
-        G[t, 2, 1] = G[t, 1, 2]
+        store_block(s.mom, G, bvec, t)
 
 
 # ---------------------------------------------------------------------------- topology

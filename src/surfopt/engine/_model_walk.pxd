@@ -11,7 +11,8 @@
 from libc.math cimport ceil, floor
 from libc.stdint cimport int64_t, uint8_t
 
-from surfopt.engine._span cimport inside_edge_f, row_window_f
+from surfopt.engine._span cimport (Moments, add_moments, inside_edge_f, no_moments,
+                                   row_window_f)
 
 
 cdef struct Walk:
@@ -19,15 +20,7 @@ cdef struct Walk:
     double A
     double B
     int64_t cnt
-    double g00
-    double g01
-    double g02
-    double g11
-    double g12
-    double g22
-    double b0
-    double b1
-    double b2
+    Moments mom
 
 
 cdef inline double orient_f(double[::1] x, double[::1] y, int64_t a, int64_t b,
@@ -51,15 +44,7 @@ cdef inline Walk walk(const double[:, ::1] z, const uint8_t[:, ::1] valid,
     o.A = 0.0
     o.B = 0.0
     o.cnt = 0
-    o.g00 = 0.0
-    o.g01 = 0.0
-    o.g02 = 0.0
-    o.g11 = 0.0
-    o.g12 = 0.0
-    o.g22 = 0.0
-    o.b0 = 0.0
-    o.b1 = 0.0
-    o.b2 = 0.0
+    o.mom = no_moments()
     area = (xb - xa) * (yc - ya) - (xc - xa) * (yb - ya)
     if area <= 0.0:
         return o
@@ -95,15 +80,7 @@ cdef inline Walk walk(const double[:, ::1] z, const uint8_t[:, ::1] valid,
             wc = 1.0 - wa - wb
             zz = z[r, col]
             if moments:
-                o.g00 = o.g00 + wa * wa
-                o.g01 = o.g01 + wa * wb
-                o.g02 = o.g02 + wa * wc
-                o.g11 = o.g11 + wb * wb
-                o.g12 = o.g12 + wb * wc
-                o.g22 = o.g22 + wc * wc
-                o.b0 = o.b0 + wa * zz
-                o.b1 = o.b1 + wb * zz
-                o.b2 = o.b2 + wc * zz
+                o.mom = add_moments(o.mom, wa, wb, wc, zz)
             if sums:
                 res = zz - (wa * ha + wb * hb + wc * hc)
                 o.sse += res * res

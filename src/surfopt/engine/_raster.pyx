@@ -10,6 +10,7 @@ import numpy as np
 from libc.stdint cimport int64_t, uint8_t
 
 from surfopt.engine._span cimport (Corners, Moments, Spans, TriSum, add_moments, no_moments,
+                                   store_block,
                                    plane_i, span_next, span_start, tri_setup, tri_sum)
 
 #: Zero least-squares moments ``(g00, g01, g02, g11, g12, g22, b0, b1, b2)``.
@@ -172,18 +173,7 @@ cdef void _tri_blocks(const double[:, ::1] z, const uint8_t[:, ::1] valid, const
                 w1 = g1x * <double>(x - k.x0) + g1y * <double>(y - k.y0)
                 w2 = g2x * <double>(x - k.x0) + g2y * <double>(y - k.y0)
                 mom = add_moments(mom, 1.0 - w1 - w2, w1, w2, z[y, x])
-        G[t, 0, 0] = mom.g00
-        G[t, 1, 1] = mom.g11
-        G[t, 2, 2] = mom.g22
-        G[t, 0, 1] = mom.g01
-        G[t, 1, 0] = mom.g01
-        G[t, 0, 2] = mom.g02
-        G[t, 2, 0] = mom.g02
-        G[t, 1, 2] = mom.g12
-        G[t, 2, 1] = mom.g12
-        bvec[t, 0] = mom.b0
-        bvec[t, 1] = mom.b1
-        bvec[t, 2] = mom.b2
+        store_block(mom, G, bvec, t)
 
 
 def tri_blocks(z, valid, vr, vc, tris, hull, double[:, :, ::1] G, double[:, ::1] bvec):

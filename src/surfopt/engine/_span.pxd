@@ -58,6 +58,7 @@
 #       wr, wc; numba returned wc as a float64, the same value)
 #   tri_setup(const int64_t[::1] vr, vc, int64 a, b, c, bint h0, h1, h2) -> Corners
 #   no_moments() -> Moments;  add_moments(Moments mom, double w0, w1, w2, zp) -> Moments
+#   store_block(Moments mom, G (m, 3, 3), bvec (m, 3), t): triangle t's least-squares block
 #   tri_sse(z, valid, vr, vc, const double[::1] vz, int64 a, b, c, bint h0, h1, h2)
 #       -> (double sse, int64 npts)     (surfopt.engine.fixed's, without its unused vmap)
 #   tri_worst(same arguments) -> (double abs_error, int64 row, int64 col)
@@ -498,6 +499,23 @@ cdef inline Moments add_moments(Moments mom, double w0, double w1, double w2,
     mom.b1 = mom.b1 + w1 * zp
     mom.b2 = mom.b2 + w2 * zp
     return mom
+
+
+cdef inline void store_block(Moments mom, double[:, :, ::1] G, double[:, ::1] bvec,
+                             Py_ssize_t t) noexcept nogil:
+    # Triangle t's block of the least-squares normal equations: G[t] (symmetric) and bvec[t].
+    G[t, 0, 0] = mom.g00
+    G[t, 1, 1] = mom.g11
+    G[t, 2, 2] = mom.g22
+    G[t, 0, 1] = mom.g01
+    G[t, 1, 0] = mom.g01
+    G[t, 0, 2] = mom.g02
+    G[t, 2, 0] = mom.g02
+    G[t, 1, 2] = mom.g12
+    G[t, 2, 1] = mom.g12
+    bvec[t, 0] = mom.b0
+    bvec[t, 1] = mom.b1
+    bvec[t, 2] = mom.b2
 
 
 cdef inline (double, int64_t) tri_sse(const double[:, ::1] z, const uint8_t[:, ::1] valid,
