@@ -11,7 +11,7 @@ JS       := tests/js
 JS_STAMP := $(JS)/node_modules/.installed
 
 .PHONY: demo test test-debug lint format bench clean sysdeps jsdeps cesiumdeps chromium \
-  terrain-picture
+  terrain-picture docs pictures
 
 # open3d needs libusb-1.0 at import time; fresh Debian machines lack it (we run as root there).
 sysdeps:
@@ -73,6 +73,25 @@ terrain-picture: $(STAMP) $(CESIUM_STAMP) chromium
 test: $(STAMP) $(JS_STAMP) $(CESIUM_STAMP)
 	$(VENV)/bin/pytest -q
 	@$(MAKE) --no-print-directory test-debug
+	@$(MAKE) --no-print-directory docs
+
+# The manual (docs/): Sphinx with the markdown pages, the API from the numpydoc docstrings and
+# the CLI from click, into docs/_build/html. Warnings are errors; nothing is fetched while it
+# builds. The `docs` extra of pyproject.toml holds its packages.
+DOCS_STAMP := $(VENV)/.docs-installed
+$(DOCS_STAMP): $(STAMP) pyproject.toml
+	$(BUILD_ENV) $(PY) -m pip install -q --no-build-isolation -Cbuild-dir=build/release -e ".[test,docs]"
+	@touch $@
+
+docs: $(DOCS_STAMP)
+	rm -rf docs/_build
+	$(VENV)/bin/sphinx-build -W --keep-going -q -b html docs docs/_build/html
+	@echo "the manual: docs/_build/html/index.html"
+
+# The manual's and the README's pictures (docs/img/), rebuilt from the code; not part of
+# `make test` (a minute or two of meshing). The PNGs are committed.
+pictures: $(STAMP)
+	$(PY) docs/make_pictures.py docs/img
 
 # The same package built with boundscheck/wraparound/initializedcheck on, installed into
 # $(DEBUG)/ and imported from there instead of the editable build.
@@ -96,5 +115,5 @@ bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done
 
 clean:
-	rm -rf $(VENV) $(DEBUG) build demo_out .pytest_cache $(JS)/node_modules \
+	rm -rf $(VENV) $(DEBUG) build demo_out .pytest_cache docs/_build $(JS)/node_modules \
 	  tests/cesium/node_modules

@@ -60,7 +60,9 @@ def _escape_globs(app, ctx, lines):
     emphasis, so escape the ones inside quotes."""
     import re
 
-    lines[:] = [re.sub(r"'([^']*)'", lambda m: "'" + m[1].replace("*", r"\*") + "'", x) for x in lines]
+    lines[:] = [
+        re.sub(r"'([^']*)'", lambda m: "'" + m[1].replace("*", r"\*") + "'", x) for x in lines
+    ]
 
 
 def setup(app):

@@ -65,9 +65,9 @@ def _geotiff(path: Path, z: np.ndarray, transform, nodata=None, bands=1) -> None
 def write_all(out: Path) -> list[Path]:
     """Write every example input into ``out``; returns the paths written."""
     import imageio.v3 as iio
-
     from data_gen import geotiff_dem, render_depth
     from data_gen.head_mesh import head_mesh
+
     from surfopt.io.pfm import pfm_bytes
 
     out.mkdir(parents=True, exist_ok=True)
@@ -108,7 +108,7 @@ def write_all(out: Path) -> list[Path]:
     put("head.ply", lambda p: head.export(p))
     put("head.xyz", lambda p: np.savetxt(p, head.vertices, fmt="%.4f"))
 
-    for k, (name, arr) in enumerate((("a.png", j16[:60, :60]), ("b.png", j16[20:, 30:]))):
+    for name, arr in (("a.png", j16[:60, :60]), ("b.png", j16[20:, 30:])):
         put(f"scans/{name}", lambda p, arr=arr: iio.imwrite(p, arr))
     put("scans/site1/c.npy", lambda p: np.save(p, j[10:70, 10:70]))
     for k in range(2):
@@ -117,7 +117,9 @@ def write_all(out: Path) -> list[Path]:
         put(f"rgbd/frame{k}.png", lambda p, mm=mm: iio.imwrite(p, mm))
         c = np.dstack([(mm >> 4).astype(np.uint8)] * 3)
         put(f"rgbd/frame{k}_rgb.png", lambda p, c=c: iio.imwrite(p, c))
-    (out / "rgbd/camera.json").write_text(json.dumps({"fx": 75.0, "fy": 75.0, "cx": 39.5, "cy": 29.5}))
+    (out / "rgbd/camera.json").write_text(
+        json.dumps({"fx": 75.0, "fy": 75.0, "cx": 39.5, "cy": 29.5})
+    )
     return written
 
 

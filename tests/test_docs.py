@@ -18,6 +18,7 @@ import shlex
 import shutil
 import subprocess
 import sys
+import traceback
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -77,7 +78,8 @@ def example_inputs(tmp_path_factory):
 
     folder = tmp_path_factory.mktemp("example_inputs")
     write_all(folder)
-    (folder / "scan.png").write_bytes(b"this is not a PNG file")  # the bad-input example
+    # the bad-input example: a PNG cut short
+    (folder / "scan.png").write_bytes((folder / "dem.png").read_bytes()[:300])
     return folder
 
 
@@ -102,7 +104,10 @@ def run_line(line: str, cwd: Path) -> tuple[int, str]:
             res = CliRunner().invoke(cli, words[1:], prog_name="surfopt")
         finally:
             os.chdir(old)
-        return res.exit_code, res.output
+        out = res.output
+        if res.exception is not None and not isinstance(res.exception, SystemExit):
+            out += "".join(traceback.format_exception(res.exception))
+        return res.exit_code, out
     env = dict(os.environ, PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
     proc = subprocess.run(
         ["bash", "-euo", "pipefail", "-c", line],
@@ -184,6 +189,23 @@ def _subcommand_options(cmd: click.Command) -> set[str]:
     return names
 
 
+def _simple_commands(line: str):
+    """The simple commands of a shell line (split at ``&&``, ``;`` and ``|``), assignments
+    skipped."""
+    lex = shlex.shlex(line, posix=True, punctuation_chars=";&|")
+    lex.whitespace_split, lex.commenters = True, "#"
+    words: list[str] = []
+    for tok in [*lex, ";"]:
+        if tok in (";", "&&", "|", "||", "&"):
+            while words and re.match(r"^\w+=", words[0]):
+                words.pop(0)
+            if words:
+                yield words
+            words = []
+        else:
+            words.append(tok)
+
+
 def test_blocks_not_run_are_few_and_still_parse():
     """The marked blocks are few, and their surfopt commands use real commands and options."""
     from surfopt.cli import cli
@@ -195,10 +217,7 @@ def test_blocks_not_run_are_few_and_still_parse():
     for b in marked:
         assert b.lang in RUN_LANGS, f"{b}: only runnable blocks are marked"
         for line in commands(b.body):
-            for part in re.split(r"&&|;|\|", line):
-                words = shlex.split(part, comments=True)
-                if not words:
-                    continue
+            for words in _simple_commands(line):
                 if words[0] == "make":
                     for target in words[1:]:
                         assert re.search(rf"^{re.escape(target)}:", makefile, re.M), (
@@ -230,7 +249,7 @@ def _user_texts():
         yield str(page.relative_to(ROOT)), page.read_text()
     from surfopt.cli import cli
 
-    for name, cmd in cli.commands.items():
+    for name in cli.commands:
         yield f"surfopt {name} --help", CliRunner().invoke(cli, [name, "--help"]).output
     yield "surfopt methods", CliRunner().invoke(cli, ["methods"]).output
 
@@ -255,7 +274,9 @@ def test_methods_listing_says_what_the_default_does():
     from surfopt.cli import cli
 
     out = CliRunner().invoke(cli, ["methods"]).output
-    line = next(x for x in out.split("\n") if x.startswith("ega ") and "(default)" in x)
+    entry = re.search(r"^ega \(default\).*?(?=^\S)", out, re.M | re.S)
+    assert entry, out
+    line = " ".join(entry[0].split())
     assert "greedy" in line and "local search" in line
     assert "population >= 2" in line or "population 2" in line
     assert "2-D orthogonal crossover" not in out

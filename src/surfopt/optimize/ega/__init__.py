@@ -37,8 +37,9 @@ def _known_options(options: dict) -> list[str]:
 
 @register(
     "ega",
-    "greedy seed + iterated local search on 2 workers, anytime (the default); OAX "
-    "generations of the EGA with population >= 2; preset=paper: the paper's pure GA",
+    "greedy seeds, then iterated local search in 2 threads (--workers), anytime; no OAX "
+    "generation unless population >= 2 (then the EGA's OAX recombines the population); "
+    "preset=paper: the paper's GA, OAX every generation from random starts",
     options=_known_options,
 )
 def ega(
