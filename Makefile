@@ -33,7 +33,7 @@ $(STAMP): pyproject.toml meson.build meson.options
 	$(PY) -m pip install -q --upgrade pip
 	$(PY) -m pip install -q "meson-python>=0.15" "meson>=1.1" ninja patchelf "Cython>=3.0.8" "numpy>=2.0"
 	$(BUILD_ENV) $(PY) -m pip install -q --no-build-isolation -Cbuild-dir=build/release \
-	  -e ".[test]"
+	  -e ".[test,docs]"
 	@touch $@
 
 demo: $(STAMP)
@@ -77,13 +77,8 @@ test: $(STAMP) $(JS_STAMP) $(CESIUM_STAMP)
 
 # The manual (docs/): Sphinx with the markdown pages, the API from the numpydoc docstrings and
 # the CLI from click, into docs/_build/html. Warnings are errors; nothing is fetched while it
-# builds. The `docs` extra of pyproject.toml holds its packages.
-DOCS_STAMP := $(VENV)/.docs-installed
-$(DOCS_STAMP): $(STAMP) pyproject.toml
-	$(BUILD_ENV) $(PY) -m pip install -q --no-build-isolation -Cbuild-dir=build/release -e ".[test,docs]"
-	@touch $@
-
-docs: $(DOCS_STAMP)
+# builds. The `docs` extra of pyproject.toml holds its packages (installed with the rest).
+docs: $(STAMP)
 	rm -rf docs/_build
 	$(VENV)/bin/sphinx-build -W --keep-going -q -b html docs docs/_build/html
 	@echo "the manual: docs/_build/html/index.html"
@@ -104,12 +99,12 @@ test-debug: $(STAMP)
 	  -W error::pytest.PytestUnraisableExceptionWarning tests/test_build.py $(DEBUG_TESTS)
 
 lint: $(STAMP)
-	$(VENV)/bin/ruff check src tests data_gen benchmarks
-	$(VENV)/bin/ruff format --check src tests data_gen benchmarks
+	$(VENV)/bin/ruff check src tests data_gen benchmarks docs/*.py
+	$(VENV)/bin/ruff format --check src tests data_gen benchmarks docs/*.py
 
 format: $(STAMP)
-	$(VENV)/bin/ruff check --fix src tests data_gen benchmarks
-	$(VENV)/bin/ruff format src tests data_gen benchmarks
+	$(VENV)/bin/ruff check --fix src tests data_gen benchmarks docs/*.py
+	$(VENV)/bin/ruff format src tests data_gen benchmarks docs/*.py
 
 bench: $(STAMP)
 	for b in benchmarks/bench_*.py; do $(PY) $$b || exit 1; done

@@ -280,3 +280,27 @@ def test_methods_listing_says_what_the_default_does():
     assert "greedy" in line and "local search" in line
     assert "population >= 2" in line or "population 2" in line
     assert "2-D orthogonal crossover" not in out
+
+
+def test_api_reference_names_exist_and_cite_no_tracker():
+    """Every object the API page documents imports, and its docstring speaks to users."""
+    import importlib
+    import inspect
+
+    module = None
+    api = (DOCS / "manual" / "api.md").read_text()
+    found = 0
+    for line in api.split("\n"):
+        m = re.match(r"\.\. (currentmodule|autofunction|autoclass|autoexception):: (\S+)", line)
+        if not m:
+            continue
+        if m[1] == "currentmodule":
+            module = importlib.import_module(m[2])
+            continue
+        obj = getattr(module, m[2])
+        doc = inspect.getdoc(obj) or ""
+        assert doc, f"{m[2]} has no docstring to render"
+        hit = TRACKER.search(doc)
+        assert hit is None, f"{module.__name__}.{m[2]}: {hit[0]!r} cites the tracker"
+        found += 1
+    assert found >= 10
