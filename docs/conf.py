@@ -53,6 +53,8 @@ html_theme_options = {
     "footer_end": [],
 }
 html_show_sourcelink = False
+# Command lines are quoted in help texts: "--report" must not become an en dash.
+smartquotes = False
 
 
 def _escape_globs(app, ctx, lines):

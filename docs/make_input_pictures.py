@@ -1,4 +1,4 @@
-"""Regenerate the pictures of docs/inputs.md (run from the repository root; ~1 minute).
+"""Regenerate the input pictures of the range-image and cylinder pages (docs/img; ~1 minute).
 
 .venv/bin/python docs/make_input_pictures.py
 """
