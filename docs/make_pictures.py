@@ -105,7 +105,7 @@ def main(argv=None):
         error_panel(fig, axes[1], ev, surface)
         axes[1].set_title(f"signed error (RMSE {ev.rmse:.3g}, max {ev.max_error:.3g})")
         fig.suptitle(title)
-        fig.savefig(args.out / f"{stem}.png", dpi=110)
+        fig.savefig(args.out / f"{stem}.png", dpi=90)
         plt.close(fig)
         curves.append((title.split(" (")[0], np.asarray(result.history), greedy.sse, t_greedy))
         print(f"{stem}: n = {n}, SSE {ev.sse:.4g}, greedy {greedy.sse:.4g}", flush=True)
@@ -121,7 +121,7 @@ def main(argv=None):
         ax.grid(True, which="both", alpha=0.3)
     axes[0].set_ylabel("SSE / greedy insertion's")
     axes[0].legend()
-    fig.savefig(args.out / "render_time_to_quality.png", dpi=110)
+    fig.savefig(args.out / "render_time_to_quality.png", dpi=90)
     plt.close(fig)
 
 
