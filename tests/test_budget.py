@@ -242,26 +242,29 @@ def test_ega_cut_short_while_seeding_still_returns_n_valid_points():
 
 def test_a_conversions_time_limit_covers_its_reading_and_writing():
     """The optimizer gets the conversion's limit (or ega's default cap) less the time the
-    conversion has spent and the encoding's reserve; other budgets are left alone."""
+    conversion has spent and the encoding's reserve; other budgets set no clock."""
     from surfopt.optimize.ega.workers import default_search_limit
-    from surfopt.workflows.convert import _conversion_budget, encode_reserve
+    from surfopt.workflows.convert import ConvertOptions
+    from surfopt.workflows.deadline import conversion_deadline, encode_reserve
 
     s = GridSurface.from_array(np.zeros((30, 40)))
     keep = encode_reserve(s.z.size, 50)
     assert keep == pytest.approx(0.05 + 4e-8 * 1200 + 2e-6 * 50)
     t0 = time.perf_counter() - 1.0  # a second spent reading
-    base = {"method": "ega", "time_limit": None, "max_evaluations": None}
-    run = dict(base, time_limit=3.0)
-    _conversion_budget(run, s, 50, t0)
+
+    def keywords(**options):
+        return conversion_deadline(
+            ConvertOptions(n=50, **options), s.z.size, t0
+        ).optimizer_keywords(keep)
+
+    run = keywords(method="ega", time_limit=3.0)
+    assert set(run) == {"time_limit"}
     assert 3.0 - 1.5 - keep < run["time_limit"] <= 3.0 - 1.0 - keep
-    run = dict(base)
-    _conversion_budget(run, s, 50, t0)
+    run = keywords(method="ega")
     limit = default_search_limit(s.z.size)
+    assert set(run) == {"default_time_limit"}
     assert limit - 1.5 - keep < run["default_time_limit"] <= limit - 1.0 - keep
-    for other in (dict(base, max_evaluations=100), dict(base, method="greedy")):
-        before = dict(other)
-        _conversion_budget(other, s, 50, t0)
-        assert other == before
-    run = dict(base, time_limit=0.5)  # nothing left: the smallest positive limit, not < 0
-    _conversion_budget(run, s, 50, t0)
+    assert keywords(method="ega", max_evaluations=100) == {}
+    assert keywords(method="greedy") == {}
+    run = keywords(method="ega", time_limit=0.5)  # nothing left: the smallest positive limit
     assert run["time_limit"] == 1e-3

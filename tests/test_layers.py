@@ -10,6 +10,7 @@ ROOT = Path(surfopt.__file__).parent
 RANK = {
     "exceptions": 0,
     "limits": 0,
+    "version": 0,
     "processes": 0,
     "grid": 1,
     "engine": 2,
@@ -33,6 +34,8 @@ RANK = {
 
 def _layer(dotted: str) -> str:
     parts = dotted.split(".")
+    if len(parts) > 1 and parts[1] not in RANK:  # a name of the package root itself
+        return "__init__"
     return parts[1] if len(parts) > 1 else "__init__"
 
 
@@ -68,6 +71,53 @@ def test_no_layer_imports_one_above_it():
     assert upward_imports() == []
 
 
+#: Applications of the workflows layer: none imports another, except that batch converts (what
+#: two of them share, e.g. ``scoring``, is a module of the layer that is no application).
+APPS = ("convert", "tiled", "outputs", "batch", "compare", "paper")
+
+
+def cross_app_imports():
+    """``(file, line, to_module)`` of every import from one workflow app into another."""
+    out = []
+    wf = ROOT / "workflows"
+    for f in sorted(wf.rglob("*.py")):
+        rel = f.relative_to(wf).with_suffix("").parts
+        me = rel[0]
+        if me not in APPS or me in ("tiled", "outputs"):
+            continue  # convert's own helpers
+        for node in ast.walk(ast.parse(f.read_text())):
+            if not (isinstance(node, ast.ImportFrom) and node.level):
+                continue
+            pkg = ["workflows", *rel[:-1]]
+            base = pkg[: len(pkg) - node.level + 1] if node.level > 1 else pkg
+            target = base + (node.module.split(".") if node.module else [])
+            names = [target] if node.module else [[*target, a.name] for a in node.names]
+            for t in names:
+                if len(t) > 1 and t[0] == "workflows" and t[1] in APPS:
+                    other = t[1]
+                    shared = me == "convert" and other in ("tiled", "outputs")
+                    users = me in ("batch", "compare", "paper") and other in ("convert", "outputs")
+                    if other != me and not shared and not users:
+                        out.append((f.relative_to(ROOT), node.lineno, ".".join(t)))
+    return out
+
+
+def test_convert_does_not_import_the_comparison_app():
+    assert cross_app_imports() == []
+
+
+def test_the_checker_sees_an_import_from_the_package_root(tmp_path, monkeypatch):
+    fake = tmp_path / "surfopt" / "export"
+    fake.mkdir(parents=True)
+    (tmp_path / "surfopt" / "__init__.py").write_text("")
+    (fake / "__init__.py").write_text("")
+    (fake / "bad.py").write_text("from .. import __version__\n")
+    monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path / "surfopt")
+    assert [(str(f), m) for f, _, _, m in upward_imports()] == [
+        ("export/bad.py", "surfopt.__version__")
+    ]
+
+
 def test_the_checker_sees_an_upward_import(tmp_path, monkeypatch):
     # the rule can fail: a fake engine module importing a workflow is reported
     fake = tmp_path / "surfopt" / "engine"
@@ -79,3 +129,40 @@ def test_the_checker_sees_an_upward_import(tmp_path, monkeypatch):
     assert [(str(f), m) for f, _, _, m in upward_imports()] == [
         ("engine/bad.py", "surfopt.workflows")
     ]
+
+
+#: Strings that decide how long a method runs: only the workflows (which make the conversion's
+#: one Deadline) and the optimizers themselves may spell them.
+CLOCK_WORDS = {"practical", "paper", "default_time_limit"}
+
+
+def clock_words(root=None):
+    """``(file, line, word)`` of every string constant (docstrings aside) in the tiles, the
+    mesh and the exporters that is one of :data:`CLOCK_WORDS`."""
+    root = ROOT if root is None else root
+    files = [*sorted((root / "tiles").rglob("*.py")), *sorted((root / "export").rglob("*.py"))]
+    files += [root / "mesh.py"]
+    out = []
+    for f in files:
+        if not f.exists():
+            continue
+        tree = ast.parse(f.read_text())
+        docs = {
+            id(n.body[0].value)
+            for n in ast.walk(tree)
+            if isinstance(n, (ast.Module, ast.FunctionDef, ast.ClassDef)) and n.body
+            and isinstance(n.body[0], ast.Expr) and isinstance(n.body[0].value, ast.Constant)
+        }  # fmt: skip
+        for node in ast.walk(tree):
+            if isinstance(node, ast.Constant) and id(node) not in docs:
+                if isinstance(node.value, str) and node.value in CLOCK_WORDS:
+                    out.append((f.relative_to(root), node.lineno, node.value))
+    return out
+
+
+def test_nothing_below_the_workflows_decides_a_clock_by_a_preset_or_its_keyword(tmp_path):
+    assert clock_words() == []
+    fake = tmp_path / "tiles"
+    fake.mkdir()
+    (fake / "bad.py").write_text('"""Doc: practical."""\nstall = preset == "practical"\n')
+    assert clock_words(tmp_path) == [(Path("tiles/bad.py"), 2, "practical")]

@@ -25,14 +25,14 @@ def test_bounded_aspect():
 def test_overview_and_compare_pictures_are_bounded(shape):
     from surfopt.plots.compare import errors_png, meshes_png
     from surfopt.plots.overview import overview_png
-    from surfopt.workflows.compare import run_method
+    from surfopt.workflows.compare import score_method
 
     s = GridSurface.from_array(np.random.default_rng(0).normal(size=shape).cumsum(0))
     res = optimize(s, 30, method="uniform")
     ev = evaluate(s, res.vertices_rc, res.triangles, error_map=True)
     W, H = _size(overview_png(s, res, ev))
     assert W <= 2000 and H <= 2000
-    runs = [run_method(s, "uniform", 30, error_map=True)]
+    runs = [score_method(s, "uniform", 30, error_map=True)]
     for png in (meshes_png(s, runs), errors_png(s, runs)):
         W, H = _size(png)
         assert W <= 2000 and H <= 2000

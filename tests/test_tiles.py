@@ -212,8 +212,8 @@ def test_npy_and_geotiff_windows_match_the_array(tmp_path):
         got, valid = src.read(win)
         assert src.nodata == -9999 and (~valid).sum() == 1
         assert np.array_equal(got[valid], want[valid])
-        x, y = src.world_xy([0], [0])  # pixel centre of (0, 0)
-        assert (x[0], y[0]) == (1001.0, 1998.5)
+        x, y = src.frame.world([0], [0], [0])[0, :2]  # pixel centre of (0, 0)
+        assert (x, y) == (1001.0, 1998.5)
 
 
 # ---- convert, CLI ---------------------------------------------------------------------------

@@ -1,4 +1,4 @@
-"""The tiled path's time budget (issues 12/13): one cap for the whole conversion, shared out
+"""The tiled path's time budget: one cap for the whole conversion, shared out
 across tiles as they start; an evaluation budget keeps the mesh a function of the seed."""
 
 from __future__ import annotations
@@ -105,11 +105,16 @@ def test_default_budget_bounds_the_whole_tiled_run(monkeypatch):
 
     monkeypatch.setattr(budget, "DEFAULT_CAP_MIN", 2.0)
     monkeypatch.setattr(budget, "DEFAULT_CAP_PER_MPOINT", 0.0)
+    from surfopt.workflows.convert import ConvertOptions
+    from surfopt.workflows.deadline import conversion_deadline
+
     z = terrain.fbm(129, 129, seed=3)
     t0 = time.perf_counter()
-    tm = mesh_tiled(array_source(z), 700, tile_size=32, method="ega", seed=1)
+    deadline = conversion_deadline(ConvertOptions(n=700, method="ega"), z.size, t0, tiled=True)
+    assert deadline.keeps_stall and deadline.default
+    tm = mesh_tiled(array_source(z), 700, tile_size=32, method="ega", seed=1, deadline=deadline)
     wall = time.perf_counter() - t0
-    b = tm.budget
+    b = tm.time_budget
     assert b["default"] and b["total_seconds"] == 2.0 and b["slots"] == 1
     assert b["tile_limit_seconds"]["max"] <= 2.0
     assert wall < 2.0 + 1.5  # the per-tile evaluation and stitching are outside the limits
@@ -121,10 +126,10 @@ def test_evaluation_budget_alone_sets_no_clock():
     z = terrain.fbm(65, 65, seed=4)
     a = mesh_tiled(array_source(z), 120, tile_size=32, method="ega", max_evaluations=400)
     b = mesh_tiled(array_source(z), 120, tile_size=32, method="ega", max_evaluations=400)
-    assert a.budget is None
+    assert a.time_budget is None
     assert np.array_equal(a.vertices_rc, b.vertices_rc)
     assert np.array_equal(a.triangles, b.triangles)
-    assert mesh_tiled(array_source(z), 120, tile_size=32, method="greedy").budget is None
+    assert mesh_tiled(array_source(z), 120, tile_size=32, method="greedy").time_budget is None
 
 
 def test_cli_time_limit_bounds_the_conversion_and_is_reported(tmp_path):
@@ -142,12 +147,12 @@ def _ega(path, out, **tiles):
     import hashlib
     from pathlib import Path
 
-    from surfopt.workflows.convert import ConvertOptions
-    from surfopt.workflows.tiled import TileOptions, convert_tiled
+    from surfopt.workflows.convert import ConvertOptions, convert
+    from surfopt.workflows.tiled import TileOptions
 
     budget = {k: tiles.pop(k) for k in ("max_evaluations", "time_limit") if k in tiles}
     opts = ConvertOptions(n=300, method="ega", seed=3, **budget)
-    rep = convert_tiled(path, [Path(out)], opts, TileOptions(mode="on", tile_size=40, **tiles))
+    rep = convert(path, Path(out), opts, tiles=TileOptions(mode="on", tile_size=40, **tiles))
     return hashlib.sha256(Path(out).read_bytes()).hexdigest(), rep
 
 

@@ -12,8 +12,8 @@ import pytest
 from conftest import load_data_gen
 from surfopt.tiles import TileExecutor, mesh_tiled, open_source
 from surfopt.tiles.pipeline import heap_bound
-from surfopt.workflows.convert import ConvertOptions
-from surfopt.workflows.tiled import TileOptions, convert_tiled
+from surfopt.workflows.convert import ConvertOptions, convert
+from surfopt.workflows.tiled import TileOptions
 
 terrain = load_data_gen("synthetic_terrain")
 
@@ -22,7 +22,7 @@ def _convert(path, out, **tiles):
     from pathlib import Path
 
     opts = ConvertOptions(n=400, method="greedy", seed=3)
-    rep = convert_tiled(path, [Path(out)], opts, TileOptions(mode="on", tile_size=40, **tiles))
+    rep = convert(path, Path(out), opts, tiles=TileOptions(mode="on", tile_size=40, **tiles))
     return hashlib.sha256(Path(out).read_bytes()).hexdigest(), rep
 
 

@@ -4,6 +4,7 @@
 >>> surface = surfopt.read_surface("dem.png")                      # doctest: +SKIP
 >>> result = surfopt.optimize(surface, 1000)                       # doctest: +SKIP
 >>> surfopt.export(surfopt.to_mesh(surface, result), "dem.ply")    # doctest: +SKIP
+>>> surfopt.convert("dem.png", "dem.ply", n=1000, report="dem.json")  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ from __future__ import annotations
 import sys
 import types
 
-__version__ = "0.1.0"
+from .version import __version__
 
 __all__ = [
     "CylinderFrame",
@@ -23,6 +24,7 @@ __all__ = [
     "Result",
     "SurfoptError",
     "__version__",
+    "convert",
     "evaluate",
     "export",
     "optimize",
@@ -42,6 +44,7 @@ _LAZY = {
     "ParameterError": "exceptions",
     "Result": "optimize",
     "SurfoptError": "exceptions",
+    "convert": "workflows.api",
     "evaluate": "evaluation.eq1",
     "export": "export",
     "optimize": "optimize",

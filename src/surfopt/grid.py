@@ -101,6 +101,128 @@ class CRSInfo:
             raise ParameterError("crs: the WKT text must be a non-empty string")
 
 
+#: ``mesh.metadata["frame"]`` of each kind's mesh (:mod:`surfopt.export.orient`): height fields
+#: are Z-up, range images in the OpenCV camera frame, scans in their own coordinates.
+MESH_FRAMES = {"height": "z_up", "range": "camera", "cylinder": "scan"}
+
+
+@dataclass(frozen=True)
+class SurfaceFrame:
+    """Where a grid of a given kind sits in the world, without its pixels.
+
+    Everything an exporter needs to place grid points: the world mapping
+    (:meth:`world`), the winding that makes normals point up, towards the camera or outwards
+    (:attr:`flips_winding`), the up direction of a solid's base (:attr:`up`) and the mesh
+    frame the writers turn from (:attr:`mesh_frame`). A :class:`GridSurface` has one
+    (:attr:`GridSurface.frame`), and so has a raster read by windows
+    (:attr:`surfopt.tiles.source.RasterSource.frame`), so that the tiled and untiled
+    conversions map, wind and report alike.
+
+    Parameters
+    ----------
+    kind : {"height", "range", "cylinder"}
+    shape : (int, int)
+        (H, W) grid points.
+    spacing, origin, intrinsics, cylinder, transform, crs, z_units :
+        As for :class:`GridSurface`.
+    """
+
+    kind: str
+    shape: tuple[int, int]
+    spacing: tuple[float, float] = (1.0, 1.0)
+    origin: tuple[float, float] = (0.0, 0.0)
+    intrinsics: Intrinsics | None = None
+    cylinder: CylinderFrame | None = None
+    transform: tuple[float, ...] | None = None
+    crs: CRSInfo | None = None
+    z_units: str | None = None
+
+    @property
+    def frame(self) -> SurfaceFrame:
+        """Itself (a frame stands where a surface's frame is asked for)."""
+        return self
+
+    @property
+    def periodic(self) -> bool:
+        """True when the columns wrap around (a full-turn cylindrical scan)."""
+        return self.cylinder is not None and self.cylinder.full_turn
+
+    @property
+    def georeferenced(self) -> bool:
+        """True when an affine transform places the grid in a world frame."""
+        return self.transform is not None
+
+    @property
+    def mesh_frame(self) -> str:
+        """The mesh's frame for the writers (:data:`MESH_FRAMES`)."""
+        return MESH_FRAMES[self.kind]
+
+    @property
+    def up(self) -> float:
+        """+1 when the heights grow towards the viewer (height fields), -1 when they grow away
+        from it (range images: depth); the side a print solid's base goes on."""
+        return -1.0 if self.kind == "range" else 1.0
+
+    @property
+    def flips_winding(self) -> bool:
+        """Whether faces counter-clockwise in (col, row) must be reversed for outward normals.
+
+        Their normal is d(col) x d(row) mapped to the world: down for height fields (rows run
+        against world y) unless the transform mirrors them, away from the camera for range
+        images, and along dθ·dζ for cylinders (outwards when positive).
+        """
+        if self.transform is not None:
+            a, b, _, d, e, _ = self.transform
+            return a * e - b * d < 0
+        if self.kind == "cylinder":
+            f = self.cylinder
+            return f is not None and f.dtheta * f.dzeta < 0
+        return True
+
+    def world(self, rows, cols, z) -> np.ndarray:
+        """Map grid points with heights to world coordinates.
+
+        Parameters
+        ----------
+        rows, cols : ndarray of shape (k,)
+            Grid coordinates (may be fractional).
+        z : ndarray of shape (k,)
+            Heights in the surface's units (depth for range images, radius for cylinders).
+
+        Returns
+        -------
+        ndarray of shape (k, 3), float64
+            height: ``(x0 + c*sx, y0 - r*sy, z)``;
+            range with intrinsics: OpenCV camera coordinates ``((c-cx) z/fx, (r-cy) z/fy, z)``;
+            range without intrinsics: pixel coordinates ``(c, r, z)``;
+            cylinder: ``center + R @ (ρ sin θ, ζ, ρ cos θ)``;
+            georeferenced height: the pixel centre ``transform * (c + 0.5, r + 0.5)``.
+        """
+        r = np.asarray(rows, dtype=np.float64)
+        c = np.asarray(cols, dtype=np.float64)
+        z = np.asarray(z, dtype=np.float64)
+        if self.kind == "range":
+            k = self.intrinsics
+            if k is None:
+                return np.c_[c, r, z]
+            return np.c_[(c - k.cx) * z / k.fx, (r - k.cy) * z / k.fy, z]
+        if self.kind == "cylinder":
+            f = self.cylinder
+            if f is None:
+                raise ValueError("a cylinder surface needs its CylinderFrame")
+            theta = f.theta0 + c * f.dtheta
+            zeta = f.zeta0 + r * f.dzeta
+            local = np.c_[z * np.sin(theta), zeta, z * np.cos(theta)]
+            return np.asarray(f.center) + local @ np.asarray(f.rotation).T
+        if self.transform is not None:
+            a, b, tc, d, e, tf = self.transform
+            u, w = c + 0.5, r + 0.5
+            return np.c_[a * u + b * w + tc, d * u + e * w + tf, z]
+        sy, sx = self.spacing
+        y0, x0 = self.origin
+        return np.c_[x0 + c * sx, y0 - r * sy, z]
+
+
 def _check_transform(transform) -> tuple[float, ...]:
     try:
         t = tuple(float(v) for v in transform)
@@ -297,6 +419,21 @@ class GridSurface:
     def georeferenced(self) -> bool:
         """True when an affine transform places the grid in a world frame."""
         return self.transform is not None
+
+    @property
+    def frame(self) -> SurfaceFrame:
+        """The surface's :class:`SurfaceFrame`: its kind and world mapping, without pixels."""
+        return SurfaceFrame(
+            self.kind,
+            (int(self.z.shape[0]), int(self.z.shape[1])),
+            self.spacing,
+            self.origin,
+            self.intrinsics,
+            self.cylinder,
+            self.transform,
+            self.crs,
+            self.z_units,
+        )
 
     def with_z(self, z: np.ndarray) -> GridSurface:
         """A copy with other heights on the same grid (NaN where invalid)."""

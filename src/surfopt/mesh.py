@@ -39,9 +39,6 @@ from .grid import GridSurface
 DEFAULT_MAX_NODATA = 0.1
 #: Relative depth change per pixel above which a range-image edge crosses a discontinuity.
 DEFAULT_MAX_DEPTH_JUMP = 0.1
-#: ``mesh.metadata["frame"]`` of each kind's mesh (:mod:`surfopt.export.orient`): height fields
-#: are Z-up, range images in the OpenCV camera frame, scans in their own coordinates.
-MESH_FRAMES = {"height": "z_up", "range": "camera", "cylinder": "scan"}
 
 
 def mesh_options(max_nodata=None, max_depth_jump=None) -> dict:
@@ -68,61 +65,34 @@ def mesh_options(max_nodata=None, max_depth_jump=None) -> dict:
     return out
 
 
-def world_coordinates(surface: GridSurface, rows, cols, z) -> np.ndarray:
-    """Map grid points with heights to world coordinates.
+def world_coordinates(surface, rows, cols, z) -> np.ndarray:
+    """Map grid points with heights to world coordinates: ``surface.frame.world`` (see
+    :meth:`surfopt.grid.SurfaceFrame.world`).
 
     Parameters
     ----------
-    surface : GridSurface
+    surface : GridSurface or SurfaceFrame
     rows, cols : ndarray of shape (k,)
         Grid coordinates (may be fractional).
     z : ndarray of shape (k,)
-        Heights in the surface's units (depth for range images, radius for cylinders).
 
     Returns
     -------
     ndarray of shape (k, 3), float64
-        height: ``(x0 + c*sx, y0 - r*sy, z)``;
-        range with intrinsics: OpenCV camera coordinates ``((c-cx) z/fx, (r-cy) z/fy, z)``;
-        range without intrinsics: pixel coordinates ``(c, r, z)``;
-        cylinder: ``center + R @ (ρ sin θ, ζ, ρ cos θ)``;
-        georeferenced height: the pixel centre ``transform * (c + 0.5, r + 0.5)``.
     """
-    r = np.asarray(rows, dtype=np.float64)
-    c = np.asarray(cols, dtype=np.float64)
-    z = np.asarray(z, dtype=np.float64)
-    if surface.kind == "range":
-        k = surface.intrinsics
-        if k is None:
-            return np.c_[c, r, z]
-        return np.c_[(c - k.cx) * z / k.fx, (r - k.cy) * z / k.fy, z]
-    if surface.kind == "cylinder":
-        f = surface.cylinder
-        if f is None:
-            raise ValueError("a cylinder surface needs its CylinderFrame")
-        theta = f.theta0 + c * f.dtheta
-        zeta = f.zeta0 + r * f.dzeta
-        local = np.c_[z * np.sin(theta), zeta, z * np.cos(theta)]
-        return np.asarray(f.center) + local @ np.asarray(f.rotation).T
-    if surface.transform is not None:
-        a, b, tc, d, e, tf = surface.transform
-        u, w = c + 0.5, r + 0.5
-        return np.c_[a * u + b * w + tc, d * u + e * w + tf, z]
-    sy, sx = surface.spacing
-    y0, x0 = surface.origin
-    return np.c_[x0 + c * sx, y0 - r * sy, z]
+    return surface.frame.world(rows, cols, z)
 
 
 #: ``--origin`` choices: subtract a point near the data, or write world coordinates as they are.
 ORIGIN_MODES = ("auto", "none")
 
 
-def world_offset(surface: GridSurface, vertices: np.ndarray, mode: str | None = None):
+def world_offset(surface, vertices: np.ndarray, mode: str | None = None):
     """The world offset subtracted from exported vertices (exported + offset = world).
 
     Parameters
     ----------
-    surface : GridSurface
+    surface : GridSurface or SurfaceFrame
     vertices : ndarray of shape (n, 3), float64
         World coordinates.
     mode : {"auto", "none"} or None
@@ -240,10 +210,11 @@ def faces_to_keep(
 
 
 def to_mesh(
-    surface: GridSurface,
+    surface,
     result,
     *,
     keep=None,
+    heights=None,
     max_nodata: float | None = None,
     max_depth_jump: float | None = None,
     offset=None,
@@ -254,11 +225,16 @@ def to_mesh(
 
     Parameters
     ----------
-    surface : GridSurface
+    surface : GridSurface or SurfaceFrame
+        A frame (no pixels: a tiled raster) needs ``keep`` and the heights (``heights`` or
+        ``result.vertices_z``).
     result : Result
         Needs ``vertices_rc``, ``triangles`` and optionally ``vertices_z``.
     keep : ndarray of shape (m,), bool, optional
         Faces to export (default: :func:`faces_to_keep`).
+    heights : ndarray of shape (n,), optional
+        The vertices' grid heights, when ``result.vertices_z`` is None (default: read from
+        ``surface.z``).
     max_nodata, max_depth_jump : optional
         Passed to :func:`faces_to_keep`.
     offset : array_like of shape (3,), optional
@@ -273,7 +249,7 @@ def to_mesh(
     Returns
     -------
     trimesh.Trimesh
-        ``metadata``: ``frame`` (:data:`MESH_FRAMES`) and ``solid`` (bool). Vertex k < n is
+        ``metadata``: ``frame`` (:data:`surfopt.grid.MESH_FRAMES`) and ``solid`` (bool). Vertex k < n is
         ``result.vertices_rc[k]``; faces wind so that normals point up (height
         fields), towards the camera (range images) or outwards (cylinders). Closed full-turn
         cylinders get their two caps (faces only: still n vertices). Solids append the n base vertices
@@ -282,48 +258,36 @@ def to_mesh(
     rc = np.asarray(result.vertices_rc, dtype=np.float64).reshape(-1, 2)
     v = np.rint(rc).astype(np.int64)
     tris = np.asarray(result.triangles, dtype=np.int64).reshape(-1, 3)
-    vz = result.vertices_z
-    if vz is None:
-        vz = surface.z[v[:, 0], v[:, 1]]
-    verts = world_coordinates(surface, rc[:, 0], rc[:, 1], vz)
+    frame = surface.frame
+    vz = vertex_heights(surface, result, heights)
+    verts = frame.world(rc[:, 0], rc[:, 1], vz)
     if offset is not None:
         verts = verts - np.asarray(offset, dtype=np.float64).reshape(3)
     opts = {"max_nodata": max_nodata, "max_depth_jump": max_depth_jump}
     if keep is None:
         keep = faces_to_keep(surface, v, tris, **opts)
     faces = tris[np.asarray(keep, dtype=bool)]
-    # Triangles are counter-clockwise in the (col, row) plane, whose normal is d(col) x d(row)
-    # mapped to the world: down for height fields (rows run against world y) unless the
-    # transform mirrors them, away from the camera for range images, and along dθ·dζ for
-    # cylinders (outwards when positive).
-    flip = surface.kind in ("height", "range")
-    if surface.transform is not None:
-        a, b, _, d, e, _ = surface.transform
-        flip = a * e - b * d < 0
-    if surface.kind == "cylinder" and surface.cylinder is not None:
-        flip = surface.cylinder.dtheta * surface.cylinder.dzeta < 0
-    if flip:
+    if frame.flips_winding:
         faces = faces[:, [0, 2, 1]]
-    if surface.periodic and surface.cylinder.closed and solid is None:
+    if frame.periodic and frame.cylinder.closed and solid is None:
         from .caps import cap_faces
 
-        faces = np.concatenate([faces, cap_faces(verts, faces, surface.cylinder.rotation)])
+        faces = np.concatenate([faces, cap_faces(verts, faces, frame.cylinder.rotation)])
     source = np.arange(len(verts))
     if solid is not None:
-        if surface.kind == "cylinder":
+        if frame.kind == "cylinder":
             raise ParameterError("--solid applies to height and range images, not to scans")
-        up = -1.0 if surface.kind == "range" else 1.0
-        verts, faces, source = close_solid(verts, faces, solid, up=up)
+        verts, faces, source = close_solid(verts, faces, solid, up=frame.up)
     mesh = trimesh.Trimesh(vertices=verts, faces=faces, process=False, validate=False)
     # the exporters turn each file's axes from this (surfopt.export.orient)
-    mesh.metadata.update(frame=MESH_FRAMES[surface.kind], solid=solid is not None)
+    mesh.metadata.update(frame=frame.mesh_frame, solid=solid is not None)
     if texture is not None:
-        mesh.visual = _texture_visuals(surface, texture, rc[source])
+        mesh.visual = _texture_visuals(frame, texture, rc[source])
     _ = mesh.vertex_normals  # computed now, so exporters write them
     return mesh
 
 
-def _texture_visuals(surface: GridSurface, texture: np.ndarray, rc: np.ndarray):
+def _texture_visuals(surface, texture: np.ndarray, rc: np.ndarray):
     from PIL import Image
 
     img = np.ascontiguousarray(texture, dtype=np.uint8)
@@ -334,6 +298,22 @@ def _texture_visuals(surface: GridSurface, texture: np.ndarray, rc: np.ndarray):
     uv = texture_coordinates(surface.shape, rc[:, 0], rc[:, 1])
     material = trimesh.visual.material.SimpleMaterial(image=Image.fromarray(img))
     return trimesh.visual.TextureVisuals(uv=uv, material=material)
+
+
+def vertex_heights(surface, result, heights=None) -> np.ndarray:
+    """The heights of ``result``'s vertices: ``result.vertices_z`` (least squares, free
+    positions), else ``heights``, else the grid's at the (rounded) vertices.
+
+    Returns
+    -------
+    ndarray of shape (n,), float64
+    """
+    if result.vertices_z is not None:
+        return result.vertices_z
+    if heights is not None:
+        return heights
+    v = np.rint(np.asarray(result.vertices_rc, dtype=np.float64)).astype(np.int64).reshape(-1, 2)
+    return surface.z[v[:, 0], v[:, 1]]
 
 
 def close_solid(vertices: np.ndarray, faces: np.ndarray, base: float, *, up: float = 1.0):

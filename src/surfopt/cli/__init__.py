@@ -71,10 +71,10 @@ def _attach():
 
     for command in (convert, demo, methods, batch):
         cli.add_command(command)
-    from .paper import paper  # the paper's experiments (issue 4)
+    from .paper import paper  # the paper's experiments
 
     cli.add_command(paper)
-    from .compare import compare  # methods against the baselines (issue 7)
+    from .compare import compare  # methods against the baselines
 
     cli.add_command(compare)
     from .terrain import terrain  # Cesium quantized-mesh tilesets

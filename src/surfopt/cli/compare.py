@@ -93,7 +93,7 @@ def compare(
         resolve_z_scale(z_scale)  # rejects 0, negatives, inf before any work
     from ..export import check_not_inputs
     from ..workflows.compare import output_files
-    from ..workflows.convert import checked_budget, input_files
+    from ..workflows.convert import checked_vertex_count, input_files
 
     prepare_output_dir(output_dir)
     importer = importer_kwargs(params)
@@ -107,7 +107,7 @@ def compare(
         output_files(output_dir, pictures=not no_pictures, sweep=bool(fractions)), inputs
     )
     surface = read_surface(input_path, kind=kind, **importer)
-    budget = checked_budget(input_path, surface, budget_options)
+    budget = checked_vertex_count(input_path, surface, budget_options)
 
     def log(message):
         if not quiet:

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import click
 
+from ..workflows.presets import BEST_TIME_LIMIT
+
 
 def _compose(*decorators):
     def deco(fn):
@@ -45,11 +47,6 @@ def budget_options(fn):
     )(fn)
 
 
-#: ``--quality best`` without a budget: the whole run's time limit (the method gets
-#: :data:`surfopt.optimize.refine.METHOD_SHARE` of it, the model search the rest).
-BEST_TIME_LIMIT = 10.0
-
-
 def workers_option(fn):
     """--workers for the optimizer's threads (convert; batch's --workers is its process pool)."""
     return click.option(
@@ -73,7 +70,7 @@ def model_options(fn):
             show_default=True,
             help="best: the lowest-error combination measured (benchmarks/bench_vs_cgal.py): "
             "--positions free (vertices off the grid, ddt, lsq, a search under that model), "
-            f"--time-limit {BEST_TIME_LIMIT:g} unless a budget is given.",
+            f"--time-limit {BEST_TIME_LIMIT:g} unless a budget is given.",  # presets.py
         ),
         click.option(
             "--triangulation",
@@ -307,7 +304,7 @@ def export_options(fn):
 
 
 def tile_options(fn):
-    """--tiles, --tile-size, --tiles-out, --scheduler (large rasters, issue 13); the tiles run on
+    """--tiles, --tile-size, --tiles-out, --scheduler (large rasters); the tiles run on
     --workers processes (:func:`workers_option`)."""
     return _compose(
         click.option(
@@ -364,7 +361,6 @@ def convert_options(params: dict, **extra):
     Pops the budget and importer options out of ``params``; ``extra`` sets the remaining fields
     (``ascii``, ``baselines``, ...).
     """
-    from ..exceptions import ParameterError
     from ..export.bundle import ExportOptions
     from ..workflows.convert import ConvertOptions
 
@@ -373,22 +369,6 @@ def convert_options(params: dict, **extra):
         ascii=bool(extra.get("ascii", False)),
         **{k: params.pop(k) for k in EXPORT_OPTION_NAMES if k in params},
     )
-    method_options = {}
-    if params.pop("quality", "default") == "best":
-        # --positions free implies ddt, lsq and the loop; an explicit budget is kept.
-        if params.get("positions") in (None, "grid"):
-            params["positions"] = "free"
-        if params.get("time_limit") is None and params.get("max_evaluations") is None:
-            params["time_limit"] = BEST_TIME_LIMIT
-    preset = params.pop("preset", None)
-    if preset is not None:
-        if (params.get("method") or "ega") != "ega":
-            raise ParameterError("--preset applies to --method ega only")
-        method_options["preset"] = preset
-    workers = params.pop("workers", None)
-    if workers is not None and (params.get("method") or "ega") == "ega":
-        # the optimizer's threads; the tiled path runs its tiles on that many processes instead
-        method_options["workers"] = workers
     return ConvertOptions(
         n=params.pop("n"),
         fraction=params.pop("fraction"),
@@ -404,7 +384,9 @@ def convert_options(params: dict, **extra):
         positions=params.pop("positions", "grid") or "grid",
         target_rmse=params.pop("target_rmse", None),
         target_max_error=params.pop("target_max_error", None),
-        method_options=method_options,
+        quality=params.pop("quality", "default"),
+        preset=params.pop("preset", None),
+        workers=params.pop("workers", None),
         export=export,
         **extra,
     )

@@ -18,6 +18,10 @@ from ..exceptions import ParameterError
 from .mesh import MESH_WRITERS, encode_mesh
 from .raster import ERROR_MAP_EXTENSIONS, error_map_bytes, prj_bytes
 
+#: Field metadata of an export option a raster meshed by tiles cannot take: it needs the whole
+#: grid (a solid's walls and base, the colour image, the error map).
+UNTILED = {"tiles": False}
+
 
 @dataclass(frozen=True)
 class ExportOptions:
@@ -51,14 +55,14 @@ class ExportOptions:
 
     ascii: bool = False
     origin: str | None = None
-    solid: float | None = None
-    color: str | None = None
-    error_map: str | None = None
+    solid: float | None = field(default=None, metadata=UNTILED)
+    color: str | None = field(default=None, metadata=UNTILED)
+    error_map: str | None = field(default=None, metadata=UNTILED)
     max_nodata: float | None = None
     max_depth_jump: float | None = None
     up: str = "z"
-    print_size: float | None = None
-    print_base: float | None = None
+    print_size: float | None = field(default=None, metadata=UNTILED)
+    print_base: float | None = field(default=None, metadata=UNTILED)
 
     def __post_init__(self):
         from ..mesh import ORIGIN_MODES, mesh_options
@@ -128,8 +132,9 @@ def companion_paths(surface, mesh_paths, options: ExportOptions) -> list[Path]:
     ------
     ParameterError, InputError
     """
+    from ..grid import GridSurface
     from ..mesh import world_coordinates, world_offset
-    from .mesh import FLOAT32_FORMATS, needs_float64
+    from .mesh import FLOAT32_FORMATS
 
     paths = [Path(os.fspath(q)) for q in mesh_paths]
     exts = {p.suffix.lower() for p in paths}
@@ -141,29 +146,38 @@ def companion_paths(surface, mesh_paths, options: ExportOptions) -> list[Path]:
         from ..io.color import read_color
 
         read_color(options.color, surface)
-    if exts & set(FLOAT32_FORMATS) and options.print_size is None:  # a print is in mm from 0
+    pixels = isinstance(surface, GridSurface)  # a frame (tiled raster): checked by bundle
+    if pixels and exts & set(FLOAT32_FORMATS) and options.print_size is None:  # a print: mm
         # A sample of the valid points (every one up to 10^5) stands for the mesh's extent.
         flat = np.flatnonzero(surface.valid)
         flat = flat[:: max(1, len(flat) // 100_000)]
         rr, cc = np.divmod(flat, surface.shape[1])
         world = world_coordinates(surface, rr, cc, surface.z[rr, cc])
-        if needs_float64(world - world_offset(surface, world, options.origin)):
-            fmt = sorted(exts & set(FLOAT32_FORMATS))[0]
-            raise ParameterError(
-                f"{fmt} stores float32 coordinates, which would round these world coordinates; "
-                "subtract a world offset (--origin auto) or write PLY"
-            )
+        _check_float32(exts, world - world_offset(surface, world, options.origin))
     out: list[Path] = []
     for p in paths:
         out.append(p)
         ext = p.suffix.lower()
         if surface.crs is not None and ext != ".terrain":
             out.append(p.with_suffix(".prj"))
-        if (options.color is not None or surface.color is not None) and ext == ".obj":
+        coloured = options.color is not None or (pixels and surface.color is not None)
+        if coloured and ext == ".obj":
             out += [p.with_suffix(".mtl"), p.with_suffix(".png")]
     if options.error_map is not None:
         out.append(Path(os.fspath(options.error_map)))
     return out
+
+
+def _check_float32(exts, vertices) -> None:
+    """Refuse float32 formats (STL, glTF) for coordinates float32 would round."""
+    from .mesh import FLOAT32_FORMATS, needs_float64
+
+    if set(exts) & set(FLOAT32_FORMATS) and needs_float64(vertices):
+        fmt = sorted(set(exts) & set(FLOAT32_FORMATS))[0]
+        raise ParameterError(
+            f"{fmt} stores float32 coordinates, which would round these world coordinates; "
+            "subtract a world offset (--origin auto) or write PLY"
+        )
 
 
 def _check_terrain(surface, options: ExportOptions) -> None:
@@ -176,18 +190,32 @@ def _check_terrain(surface, options: ExportOptions) -> None:
         )
 
 
-def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=None) -> Bundle:
+def bundle(
+    surface,
+    result,
+    mesh_paths,
+    options: ExportOptions,
+    *,
+    evaluation=None,
+    keep=None,
+    heights=None,
+) -> Bundle:
     """Encode the mesh of ``result`` for every output path, with its companion files.
 
     Parameters
     ----------
-    surface : GridSurface
+    surface : GridSurface or SurfaceFrame
+        A frame (a raster meshed by tiles, no pixels) needs ``keep`` and ``heights``.
     result : Result
     mesh_paths : list of path
         The writer of each is chosen by its extension (:data:`MESH_WRITERS`).
     options : ExportOptions
     evaluation : Evaluation, optional
         With an ``error_map``; needed when ``options.error_map`` is set.
+    keep : ndarray of shape (m,), bool, optional
+        Faces to export (default: :func:`surfopt.mesh.faces_to_keep` with the options' cuts).
+    heights : ndarray of shape (n,), optional
+        Vertex heights when ``result.vertices_z`` is None (default: the grid's).
 
     Returns
     -------
@@ -196,7 +224,8 @@ def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=No
         surface's CRS is known (it describes world coordinates: add ``world_offset``). A
         ``.terrain`` output gets WGS 84 longitude/latitude and no offset.
     """
-    from ..mesh import to_mesh, world_coordinates, world_offset
+    from ..grid import GridSurface
+    from ..mesh import faces_to_keep, to_mesh, vertex_heights, world_offset
 
     paths = [Path(os.fspath(p)) for p in mesh_paths]
     for p in paths:
@@ -205,27 +234,31 @@ def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=No
                 f"{p}: unsupported output type {p.suffix or '(none)'!r}; use "
                 f"{' '.join(MESH_WRITERS)}"
             )
-    texture = surface.color  # a coloured scan's own colours, unless --color gives others
+    # a coloured scan's own colours, unless --color gives others
+    texture = surface.color if isinstance(surface, GridSurface) else None
     if options.color is not None:
         from ..io.color import read_color
 
         texture = read_color(options.color, surface)
     rc = np.asarray(result.vertices_rc, dtype=np.float64).reshape(-1, 2)
-    vz = result.vertices_z
-    if vz is None:
-        v = np.rint(rc).astype(np.int64)
-        vz = surface.z[v[:, 0], v[:, 1]]
-    world = world_coordinates(surface, rc[:, 0], rc[:, 1], vz)
+    heights = vertex_heights(surface, result, heights)
+    world = surface.frame.world(rc[:, 0], rc[:, 1], heights)
     offset = world_offset(surface, world, options.origin)
-    cuts = {"max_nodata": options.max_nodata, "max_depth_jump": options.max_depth_jump}
-    mesh, printed = _shaped_mesh(surface, result, options, offset, texture, cuts)
+    if keep is None:
+        keep = faces_to_keep(
+            surface, np.rint(rc).astype(np.int64), result.triangles,
+            max_nodata=options.max_nodata, max_depth_jump=options.max_depth_jump,
+        )  # fmt: skip
+    placed = {"keep": keep, "heights": heights}
+    mesh, printed = _shaped_mesh(surface, result, options, offset, texture, placed)
+    _check_float32({p.suffix.lower() for p in paths}, mesh.vertices)
     out = Bundle()
     terrain_tile = None
     for p in paths:
         ext = p.suffix.lower()
         m = mesh
         if ext == ".terrain":
-            m = _lonlat_mesh(surface, to_mesh(surface, result, **cuts), options)
+            m = _lonlat_mesh(surface, to_mesh(surface, result, **placed), options)
             terrain_tile = m.metadata["terrain_tile"]
         data = encode_mesh(m, ext, ascii=options.ascii, name=p.name, up=options.up)
         if isinstance(data, dict):
@@ -261,9 +294,12 @@ def bundle(surface, result, mesh_paths, options: ExportOptions, *, evaluation=No
     return out
 
 
-def _shaped_mesh(surface, result, options: ExportOptions, offset, texture, cuts):
+def _shaped_mesh(surface, result, options: ExportOptions, offset, texture, placed):
     """The mesh every output of :func:`bundle` is encoded from: the surface (or solid) less the
     world offset, with its units, or, with ``print_size``, the solid scaled for a slicer.
+
+    ``placed`` holds the faces kept and the vertex heights (``keep``, ``heights`` of
+    :func:`surfopt.mesh.to_mesh`).
 
     Returns
     -------
@@ -273,25 +309,23 @@ def _shaped_mesh(surface, result, options: ExportOptions, offset, texture, cuts)
         ``base_mm``, ``scale`` in mm per world unit) and the ``world_offset`` that makes
         ``world = R^T exported / scale + world_offset`` (R: :func:`orient.print_frame`).
     """
-    from ..mesh import faces_to_keep, to_mesh
+    from ..mesh import to_mesh
     from .orient import frame_of, metres_per_unit, print_scale, to_print
 
     solid = options.solid
-    kw = {"offset": offset, **cuts}
+    kw = {"offset": offset, **placed}
     if options.print_size is None:
         mesh = to_mesh(surface, result, texture=texture, solid=solid, **kw)
         units = metres_per_unit(surface.crs)
         if units is not None:  # glTF is in metres
             mesh.metadata["metres_per_unit"] = units
         return mesh, {"solid_base": None if solid is None else float(solid)}
-    rc = np.rint(np.asarray(result.vertices_rc, dtype=np.float64)).astype(np.int64)
-    keep = faces_to_keep(surface, rc.reshape(-1, 2), result.triangles, **cuts)
-    top = to_mesh(surface, result, keep=keep, **kw)
+    top = to_mesh(surface, result, **kw)
     used = np.unique(np.asarray(top.faces, dtype=np.int64))
     scale = print_scale(top.vertices[used], frame_of(top), options.print_size)
     if options.print_base is not None:
         solid = float(options.print_base) / scale  # millimetres of the print, in world units
-    mesh = to_mesh(surface, result, keep=keep, texture=texture, solid=solid, **kw)
+    mesh = to_mesh(surface, result, texture=texture, solid=solid, **kw)
     mesh, rot, corner = to_print(mesh, scale)
     info = {"size_mm": float(options.print_size), "base_mm": float(solid) * scale}
     info["scale"] = scale

@@ -6,27 +6,36 @@ import json
 
 import numpy as np
 
-from .. import __version__
+from ..version import __version__
 
 
-def build_report(surface, result, evaluation, *, input_path=None, extra=None) -> dict:
+def build_report(
+    surface, result, evaluation, *, input_path=None, extra=None, error_stats=None
+) -> dict:
     """The report of ``../shared/INTERFACE.md`` as a JSON-ready dict.
 
     Parameters
     ----------
-    surface : GridSurface
+    surface : GridSurface or SurfaceFrame
+        Only its frame is read (kind, shape, spacing, origin, georeferencing).
     result : Result
     evaluation : Evaluation
-        Of ``result`` on ``surface`` (from :func:`surfopt.evaluation.eq1.evaluate`).
+        Of ``result`` on ``surface`` (from :func:`surfopt.evaluation.eq1.evaluate`), or any
+        object with its ``sse``, ``rmse``, ``max_error``, ``valid_points``, ``uncovered`` and
+        ``error_map`` (None when the map was never held whole: a tiled raster).
     input_path : str, optional
     extra : dict, optional
         Merged in last (for example ``baselines``).
+    error_stats : dict, optional
+        :func:`error_statistics`' fields when they were gathered without a whole error map
+        (default: computed from ``evaluation.error_map`` when there is one).
     """
+    frame = surface.frame
     rep = {
         "surfopt_version": __version__,
         "input": None if input_path is None else str(input_path),
-        "kind": surface.kind,
-        "grid_shape": [int(surface.shape[0]), int(surface.shape[1])],
+        "kind": frame.kind,
+        "grid_shape": [int(frame.shape[0]), int(frame.shape[1])],
         "valid_points": int(evaluation.valid_points),
         "method": result.method,
         "seed": result.seed,
@@ -38,15 +47,17 @@ def build_report(surface, result, evaluation, *, input_path=None, extra=None) ->
         "seconds": float(result.seconds),
         "evaluations": int(result.evaluations),
         "stopped_by": result.info.get("stopped_by"),
-        "spacing": [float(s) for s in surface.spacing],
-        "origin": [float(o) for o in surface.origin],
+        "spacing": [float(s) for s in frame.spacing],
+        "origin": [float(o) for o in frame.origin],
         "vertices_rc": _rc_list(result.vertices_rc),
         "triangles": np.asarray(result.triangles, dtype=int).tolist(),
         "history": [[int(e), float(s), float(b)] for e, s, b in result.history],
     }
-    if evaluation.error_map is not None:
-        rep.update(error_statistics(evaluation.error_map))
-    rep.update(georeferencing(surface))
+    if error_stats is None and evaluation.error_map is not None:
+        error_stats = error_statistics(evaluation.error_map)
+    if error_stats is not None:
+        rep.update(error_stats)
+    rep.update(georeferencing(frame))
     if result.vertices_z is not None:
         rep["vertices_z"] = np.asarray(result.vertices_z, dtype=float).tolist()
     if result.info:
@@ -82,7 +93,7 @@ def error_statistics(error_map: np.ndarray) -> dict:
 
 def georeferencing(surface) -> dict:
     """``crs`` (wkt, epsg, name, units, geographic), ``transform`` [a, b, c, d, e, f] and
-    ``z_units`` of a georeferenced surface; nothing for the others."""
+    ``z_units`` of a georeferenced surface (or frame); nothing for the others."""
     out: dict = {}
     if surface.transform is not None:
         out["transform"] = [float(t) for t in surface.transform]

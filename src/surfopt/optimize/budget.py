@@ -33,7 +33,14 @@ import numpy as np
 
 from ..exceptions import ParameterError
 
-__all__ = ["STOP_REASONS", "Stall", "Termination", "default_time_cap", "final_reserve"]
+__all__ = [
+    "STOP_REASONS",
+    "Deadline",
+    "Stall",
+    "Termination",
+    "default_time_cap",
+    "final_reserve",
+]
 
 #: Seconds a searching method's run without a budget takes at most, untiled or tiled:
 #: ``DEFAULT_CAP_PER_MPOINT`` per million grid points, within [``DEFAULT_CAP_MIN``,
@@ -289,3 +296,63 @@ class Termination:
             if getattr(self, k) is not None
         ]
         return f"Termination({', '.join(parts)})"
+
+
+@dataclass(frozen=True)
+class Deadline:
+    """One conversion's clock, made once by the workflow; every stage takes its share of it.
+
+    Reading has already spent its share when a stage asks (the clock runs from ``start``);
+    the optimizer gets what is left less what the stages after it keep (:meth:`left`), and a
+    tiled run shares that among its tiles (:class:`surfopt.tiles.pipeline.TimeShares`).
+
+    Parameters
+    ----------
+    start : float
+        ``time.perf_counter()`` when the conversion started.
+    seconds : float or None
+        The whole conversion's seconds; None: no clock (evaluation budgets only).
+    default : bool
+        The seconds are the size-scaled default cap, not a limit the user gave.
+    keeps_stall : bool
+        The optimizer keeps its stall rule under this clock (it takes the limit as
+        ``default_time_limit``, a cap, rather than ``time_limit``, a budget to spend).
+
+    Examples
+    --------
+    >>> d = Deadline(time.perf_counter(), 10.0)
+    >>> 9.0 < d.left(reserve=0.5) <= 9.5
+    True
+    >>> sorted(Deadline(0.0, None).optimizer_keywords())
+    []
+    """
+
+    start: float
+    seconds: float | None = None
+    default: bool = False
+    keeps_stall: bool = False
+
+    #: The least limit a stage is given, however late it starts (0 would mean "no search").
+    FLOOR = 1e-3
+
+    @property
+    def end(self) -> float | None:
+        """``time.perf_counter()`` by which everything should be done (None: no clock)."""
+        return None if self.seconds is None else self.start + self.seconds
+
+    @property
+    def optimizer_key(self) -> str:
+        """The optimizer keyword that takes this clock's limit."""
+        return "default_time_limit" if self.keeps_stall else "time_limit"
+
+    def left(self, reserve: float = 0.0) -> float | None:
+        """Seconds left now, less ``reserve`` for what follows (at least :attr:`FLOOR`)."""
+        if self.seconds is None:
+            return None
+        return max(self.end - time.perf_counter() - float(reserve), self.FLOOR)
+
+    def optimizer_keywords(self, reserve: float = 0.0) -> dict:
+        """``{optimizer_key: left(reserve)}``, or nothing without a clock."""
+        if self.seconds is None:
+            return {}
+        return {self.optimizer_key: self.left(reserve)}

@@ -114,6 +114,12 @@ class Result:
     def n_vertices(self) -> int:
         return len(self.vertices_rc)
 
+    @property
+    def free_positions(self) -> bool:
+        """Whether the vertices may sit between grid points (``--positions free``): their
+        ``vertices_rc`` are then fractional (float) and ``vertices_z`` holds their heights."""
+        return np.asarray(self.vertices_rc).dtype.kind == "f"
+
 
 def non_negative(value, name):
     """``value`` as a non-negative finite float (None stays None); ParameterError naming

@@ -19,8 +19,10 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from ..exceptions import ParameterError
-from ..optimize.budget import default_time_cap
+from ..optimize.budget import Deadline
 from . import borders
+from .errors import ErrorSample
+from .errors import merge as merge_errors
 from .executor import TileExecutor
 from .plan import TilePlan, allocate, auto_tile_size
 from .source import RasterSource
@@ -29,18 +31,15 @@ from .work import MeshTask, SurveyTask, mesh_tile, survey_tile
 #: Border vertices per border grid point, times sqrt(n / valid points): about the rate at which
 #: an untiled mesh's edges cross a line (its typical edge length is sqrt(valid / n)).
 LINE_DENSITY = 1.0
-#: Bytes a worker needs per tile grid point (window, masks, the TIN's vertex map, evaluation).
-TILE_BYTES_PER_POINT = 40
+#: Bytes a worker needs per tile grid point (window, masks, the TIN's vertex map, evaluation
+#: with its error map, whose |error| sample the report's percentiles come from).
+TILE_BYTES_PER_POINT = 64
 #: Bytes the parent needs per output vertex (vertices, ~2 triangles each, keys, the mesh file).
 N_BYTES_PER_VERTEX = 400
 #: Bytes the parent needs per grid point of the shared border lines (heights, masks, scratch).
 LINE_BYTES_PER_POINT = 24
 #: Bytes of the parent's record of one tile (survey curve, hull, fixed points, task).
 TILE_RECORD_BYTES = 4096
-# A whole tiled conversion by a searching method (not greedy) without a budget (the survey,
-# the borders, every tile's greedy seed and search, stitching) takes at most
-# surfopt.optimize.budget.default_time_cap seconds, as an untiled run does.
-
 #: Seconds kept from the cap for stitching, writing and the last tiles' evaluation:
 #: ``RESERVE_SECONDS + RESERVE_FRACTION * cap + RESERVE_PER_VERTEX * n``, at most a quarter of
 #: the cap (8192², n = 67 109, a 60-s cap: 6.7 s; measured ~1.2 s for the writing, the rest is
@@ -105,7 +104,7 @@ def heap_bound(shape, tile_size: int, n: int) -> int:
     Examples
     --------
     >>> heap_bound((16384, 16384), 2048, 134218) / 1e6  # MB
-    227.390408
+    328.152032
     """
     plan = TilePlan(tuple(shape), int(tile_size))
     H, W = plan.shape
@@ -158,7 +157,12 @@ class TiledMesh:
     border_sse: float = 0.0
     evaluations: int = 0
     seconds: float = 0.0
-    budget: dict | None = None
+    #: How the deadline was shared (the report's ``time_budget``), None without one.
+    time_budget: dict | None = None
+    #: ``mean_abs_error``, ``abs_error_p95``, ``abs_error_p99`` (:mod:`surfopt.tiles.errors`).
+    error_stats: dict = field(default_factory=dict)
+    #: Each tile's reason to stop (its optimizer's ``stopped_by``), in tile order.
+    stopped_by: list = field(default_factory=list)
 
 
 def read_segment_profiles(source: RasterSource, plan: TilePlan):
@@ -196,8 +200,8 @@ def mesh_tiled(
     seed: int | None = 0,
     executor: TileExecutor | None = None,
     progress=None,
-    max_nodata: float | None = None,
-    start: float | None = None,
+    cuts: dict | None = None,
+    deadline: Deadline | None = None,
     **run,
 ) -> TiledMesh:
     """Mesh ``source`` tile by tile into one triangulation of exactly ``n`` vertices.
@@ -212,28 +216,27 @@ def mesh_tiled(
         Cells per tile side (default: :func:`~surfopt.tiles.plan.auto_tile_size`).
     method, seed, **run
         As for :func:`surfopt.optimize.optimize`, per tile (each tile's seed is derived from
-        ``seed`` and its index). A ``time_limit`` bounds the whole run, counted from ``start``:
-        each tile gets a share of what is left when it starts (:class:`TimeShares`). A method
-        other than greedy given neither ``time_limit`` nor ``max_evaluations`` gets
-        :func:`~surfopt.optimize.budget.default_time_cap` seconds in all (ega keeps its stall
-        rule in each tile). With only ``max_evaluations`` every tile runs to it: the mesh is a
-        function of the seed.
+        ``seed`` and its index). Without a ``deadline`` every tile runs to its own budget (only
+        ``max_evaluations``: the mesh is a function of the seed).
     executor : TileExecutor, optional
         Default: this process only.
     progress : callable, optional
         ``progress(fraction, message)``; messages say how many tiles.
-    max_nodata : float, optional
-        Export option (:func:`surfopt.mesh.faces_to_keep`).
-    start : float, optional
-        ``time.perf_counter()`` when the conversion started (default: this call).
+    cuts : dict, optional
+        Face cuts, the keywords ``max_nodata`` and ``max_depth_jump`` of
+        :func:`surfopt.mesh.faces_to_keep` (each tile cuts its own faces: ``keep``).
+    deadline : Deadline, optional
+        The conversion's clock (:func:`surfopt.workflows.deadline.conversion_deadline`): the
+        tiles share what is left of it, less a reserve for stitching and writing, each getting
+        its share when it starts (:class:`TimeShares`), under the keyword the deadline names.
 
     Returns
     -------
     TiledMesh
     """
     t0 = time.perf_counter()
-    budget_of = n if callable(n) else None
-    n = int(budget_of(source.n_points)) if budget_of is not None else int(n)  # a first guess
+    count_of = n if callable(n) else None
+    n = int(count_of(source.n_points)) if count_of is not None else int(n)  # a first guess
     if tile_size is None:
         tile_size = auto_tile_size(n, source.n_points)
     plan = TilePlan(tuple(source.shape), int(tile_size))
@@ -266,20 +269,21 @@ def mesh_tiled(
         profiles, line_valid = read_segment_profiles(source, plan)
     del pending  # its tasks (crops of an in-memory raster) are no longer needed
     valid_points = int(sum(s.free_valid for s in surveys)) + line_valid
-    if budget_of is not None:
-        n = int(budget_of(valid_points))
+    if count_of is not None:
+        n = int(count_of(valid_points))
     if n < 3 or n > valid_points:
         raise ParameterError(f"n = {n} must be in [3, {valid_points}] (the valid points)")
     segs = plan.segments()
     line_len = sum(len(z) for z, _ in profiles)
-    budget = int(round(LINE_DENSITY * line_len * np.sqrt(n / valid_points)))
-    seg_verts = borders.choose(profiles, budget)
+    border_count = int(round(LINE_DENSITY * line_len * np.sqrt(n / valid_points)))
+    seg_verts = borders.choose(profiles, border_count)
     border_sse = 0.0
     border_max = 0.0
     for (z, v), vt in zip(profiles, seg_verts, strict=True):
         e, m = borders.profile_error(z, v, vt)
         border_sse += e
         border_max = max(border_max, m)
+    line_errors = _line_errors(plan, profiles, seg_verts)
     seg_index = {s: k for k, s in enumerate(segs)}
     W = plan.shape[1]
     fixed, caps = [], []
@@ -312,26 +316,23 @@ def mesh_tiled(
         [caps[t] for t in live],
     )
     run = dict(run)
-    prepare, budget = None, None
-    given = run.get("time_limit")
-    if method != "greedy" and (given is not None or run.get("max_evaluations") is None):
+    prepare, shared = None, None
+    if deadline is not None and deadline.seconds is not None:
         # one clock for the whole conversion: what the survey and borders took is spent
-        total = float(given) if given is not None else default_time_cap(source.n_points)
-        begin = t0 if start is None else float(start)
+        total = deadline.seconds
         reserve = RESERVE_SECONDS + RESERVE_FRACTION * total + RESERVE_PER_VERTEX * n
         reserve = min(0.25 * total, reserve)
-        stall = given is None and method == "ega" and run.get("preset", "practical") == "practical"
         prepare = TimeShares(
-            begin + total - reserve,
+            deadline.end - reserve,
             [extra[t] + len(fixed[t]) for t in live],
             ex.slots,
-            "default_time_limit" if stall else "time_limit",
+            deadline.optimizer_key,
         )
-        budget = {
+        shared = {
             "total_seconds": total,
-            "default": given is None,
+            "default": deadline.default,
             "reserve_seconds": reserve,
-            "before_meshing_seconds": time.perf_counter() - begin,
+            "before_meshing_seconds": time.perf_counter() - deadline.start,
             "slots": ex.slots,
         }
         run.pop("time_limit", None)
@@ -347,15 +348,15 @@ def mesh_tiled(
                 method,
                 seed,
                 dict(run),
-                max_nodata,
+                dict(cuts or {}),
             )
         )
     meshes = ex.map(
         mesh_tile, tasks, progress=_sub(progress, 0.15, 1.0), label="meshing", prepare=prepare
     )
-    if budget is not None:
+    if shared is not None:
         lim = np.asarray(prepare.limits)
-        budget["tile_limit_seconds"] = {
+        shared["tile_limit_seconds"] = {
             "min": float(lim.min()),
             "median": float(np.median(lim)),
             "max": float(lim.max()),
@@ -371,7 +372,8 @@ def mesh_tiled(
         border_vertices=int(np.isin(all_fixed, _keys(segs, seg_verts, W)).sum()),
         t0=t0,
     )
-    tm.budget = budget
+    tm.error_stats = merge_errors([line_errors, *(m.errors for m in meshes)])
+    tm.time_budget = shared
     return tm
 
 
@@ -410,7 +412,7 @@ def stitch(
         }
         for m in meshes
     ]
-    return TiledMesh(
+    tm = TiledMesh(
         np.c_[uniq // W, uniq % W].astype(np.int64),
         zs[first],
         tris,
@@ -427,6 +429,29 @@ def stitch(
         int(sum(m.evaluations for m in meshes)),
         time.perf_counter() - t0,
     )
+    tm.stopped_by = [m.stopped_by for m in meshes]
+    return tm
+
+
+def _line_errors(plan, profiles, seg_verts) -> ErrorSample:
+    """|error| of every valid point of the shared lines against their polylines, each point
+    once: a segment's first point is its previous segment's last on the same line, and a
+    vertical line's points on a horizontal line are that line's."""
+    cut_rows = np.asarray(plan.rcuts[1:-1], dtype=np.int64)
+    parts = []
+    for s, (z, v), vt in zip(plan.segments(), profiles, seg_verts, strict=True):
+        if len(vt) == 0:
+            continue
+        own = v.copy()
+        offsets = np.arange(len(v)) + s.lo
+        if s.lo > 0:
+            own[0] = False
+        if not s.horizontal:
+            own &= ~np.isin(offsets, cut_rows)
+        p = np.flatnonzero(own)
+        zi = np.interp(p.astype(np.float64), vt.astype(np.float64), z[vt])
+        parts.append(np.abs(z[p] - zi))
+    return ErrorSample.of(np.concatenate(parts) if parts else np.zeros(0))
 
 
 def _keys(segs, seg_verts, W) -> np.ndarray:

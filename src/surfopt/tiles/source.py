@@ -15,7 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from ..exceptions import InputError, ParameterError
-from ..grid import CRSInfo
+from ..grid import CRSInfo, SurfaceFrame
 
 #: Suffixes read by window; every other format is read whole by :func:`surfopt.io.read_surface`.
 NPY_SUFFIXES = (".npy",)
@@ -66,13 +66,26 @@ class RasterSource:
     #: Global (row, col) of ``array[0, 0]`` (a crop made by :meth:`for_window`).
     offset: tuple[int, int] = (0, 0)
     z_units: str | None = None
+    #: World (y, x) of grid point (0, 0), as :attr:`surfopt.grid.GridSurface.origin`.
+    origin: tuple[float, float] = (0.0, 0.0)
 
     @property
-    def georeferenced(self) -> bool:
-        """As :attr:`surfopt.grid.GridSurface.georeferenced`: a transform places the grid in a
-        world frame (so :func:`surfopt.mesh.world_offset` and
-        :func:`surfopt.export.report.georeferencing` take a source as they take a surface)."""
-        return self.transform is not None
+    def frame(self) -> SurfaceFrame:
+        """Where the raster sits in the world (the frame its :class:`GridSurface` would have):
+        the tiled conversion maps, winds and reports its mesh through it."""
+        origin = self.origin
+        if self.transform is not None:  # the pixel centre of (0, 0), as the importer puts it
+            a, b, c, d, e, f = self.transform
+            origin = (d * 0.5 + e * 0.5 + f, a * 0.5 + b * 0.5 + c)
+        return SurfaceFrame(
+            self.kind,
+            (int(self.shape[0]), int(self.shape[1])),
+            tuple(float(v) for v in self.spacing),
+            tuple(float(v) for v in origin),
+            transform=self.transform,
+            crs=self.crs,
+            z_units=self.z_units,
+        )
 
     def for_window(self, window) -> RasterSource:
         """What a task reading only ``window`` needs: the file's source itself, or, for an
@@ -128,19 +141,6 @@ class RasterSource:
         z *= self.z_scale
         z[~valid] = np.nan
         return z, valid
-
-    def world_xy(self, rows, cols) -> tuple[np.ndarray, np.ndarray]:
-        """World (x, y) of grid points (the io rule: ``x = c sx, y = -r sy``, or pixel centres
-        through the transform)."""
-        rows = np.asarray(rows, dtype=np.float64)
-        cols = np.asarray(cols, dtype=np.float64)
-        if self.transform is None:
-            sy, sx = self.spacing
-            return cols * sx, -rows * sy
-        a, b, c, d, e, f = self.transform
-        x = a * (cols + 0.5) + b * (rows + 0.5) + c
-        y = d * (cols + 0.5) + e * (rows + 0.5) + f
-        return x, y
 
 
 def _read_tiff_window(path, r0, r1, c0, c1) -> np.ndarray:
@@ -221,6 +221,7 @@ def open_source(path, *, kind="auto", invalid_value=None, z_scale=None, spacing=
         s.crs,
         array=s.z.copy(),
         z_units=s.z_units,
+        origin=tuple(s.origin),
     )
 
 

@@ -13,6 +13,7 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from ..grid import GridSurface
+from .errors import ErrorSample
 from .plan import TilePlan
 from .source import RasterSource
 
@@ -95,7 +96,8 @@ class MeshTask:
     method: str = "greedy"
     seed: int | None = 0
     run: dict = field(default_factory=dict)  # other optimize() keywords
-    max_nodata: float | None = None
+    #: Face cuts (:func:`surfopt.mesh.faces_to_keep`'s ``max_nodata`` and ``max_depth_jump``).
+    cuts: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -112,6 +114,8 @@ class TileMesh:
     uncovered: int
     seconds: float
     evaluations: int
+    errors: ErrorSample  # |error| of the tile's valid points off its shared sides
+    stopped_by: str | None = None
 
 
 def tile_seed(seed, ij) -> int | None:
@@ -155,6 +159,8 @@ def mesh_tile(task: MeshTask) -> TileMesh:
         v, tris = tin.vertices_rc(), tin.triangles()
         sse, max_error, uncovered = tin.sse(), tin.max_error(), 0
         evaluations = tin.n_vertices - len(fixed)
+        error_map = evaluate(surface, v, tris, error_map=True).error_map
+        stopped_by = "completed"  # what greedy's Result says
     else:
         result = optimize(
             surface,
@@ -173,15 +179,20 @@ def mesh_tile(task: MeshTask) -> TileMesh:
             )
         # collinear fixed points along the sides: the engine's TIN keeps them all as vertices
         v, tris = tin_triangulation(surface, v)
-        ev = evaluate(surface, v, tris)
+        ev = evaluate(surface, v, tris, error_map=True)
         sse, max_error, uncovered = ev.sse, ev.max_error, ev.uncovered
-        evaluations = result.evaluations
-    if valid.all():
-        keep = np.ones(len(tris), dtype=bool)
+        evaluations, error_map = result.evaluations, ev.error_map
+        stopped_by = result.info.get("stopped_by")
+    err = error_map[~task.plan.line_mask(i, j)]
+    del error_map
+    errors = ErrorSample.of(np.abs(err[np.isfinite(err)], out=None))
+    del err
+    if valid.all() and task.cuts.get("max_depth_jump") is None:
+        keep = np.ones(len(tris), dtype=bool)  # a height tile: nothing to cut
     else:
         from ..mesh import faces_to_keep  # trimesh: only tiles with no data need it
 
-        keep = faces_to_keep(GridSurface(z, valid), v, tris, max_nodata=task.max_nodata)
+        keep = faces_to_keep(GridSurface(z, valid), v, tris, **task.cuts)
     return TileMesh(
         task.ij,
         v + [r0, c0],
@@ -193,6 +204,8 @@ def mesh_tile(task: MeshTask) -> TileMesh:
         int(uncovered),
         time.perf_counter() - t0,
         int(evaluations),
+        errors,
+        stopped_by,
     )
 
 

@@ -1,13 +1,20 @@
-"""``convert`` for rasters of any size: read by windows, mesh tile by tile, write one mesh.
+"""``convert`` for rasters of any size: read by windows, mesh tile by tile.
 
-:func:`maybe_convert_tiled` is the one call :func:`surfopt.workflows.convert.convert_files` makes
-(so ``convert`` and ``batch`` both tile): it returns None when the input is to be converted whole
-(small, or ``--tiles off``), else runs the whole conversion and returns its report and files,
-which the caller commits all at once.
+Tiling only chooses the mesh. :func:`mesh_by_tiles` returns what an optimizer returns for a
+whole surface (a :class:`~surfopt.optimize.problem.Result`), with its evaluation, the faces to
+keep and the vertices' heights, and the raster's :class:`~surfopt.grid.SurfaceFrame` standing
+for the surface it never holds; :func:`surfopt.workflows.convert.convert_files` then encodes,
+reports and writes it by the same code as an untiled conversion.
+
+Which options tiling takes is declared where each option is defined: a field of
+:class:`~surfopt.workflows.convert.ConvertOptions` or of one of its parts whose metadata says
+``tiles=False`` (or names the values it allows) is refused by :func:`untiled_only` when it is
+set, so a new option is tiled or refused by what its definition says.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +26,8 @@ from ..exceptions import ParameterError, SurfoptError
 #: Tiling starts by itself above this many grid points (larger than 4096 x 4096).
 AUTO_POINTS = 4096 * 4096
 TILE_MODES = ("auto", "on", "off")
+#: Output types tiling cannot write (a ``.terrain`` tile is one quantized-mesh tile on the globe).
+UNTILED_FORMATS = (".terrain",)
 
 
 @dataclass
@@ -54,153 +63,170 @@ class TileOptions:
             raise ParameterError(f"--tile-size must be at least 1, got {self.tile_size}")
 
 
-def _unsupported(options, picture_path) -> list[str]:
+def untiled_only(options, picture_path=None, mesh_paths=()) -> list[str]:
+    """The options (flags) set in ``options`` that tiling cannot honour.
+
+    A dataclass field refuses tiling through its metadata: ``tiles=False`` when it may not
+    differ from its default, ``tiles=(values...)`` for the values it may take; ``flag`` names
+    it in the message. Fields that are dataclasses themselves (the export part) are walked too.
+    """
     why = []
-    if options.has_target:
-        why.append("--target-rmse / --target-max-error")
-    if options.triangulation != "delaunay":
-        why.append("--triangulation ddt")
-    if options.heights != "grid":
-        why.append("--heights lsq")
-    if options.in_loop:
-        why.append("--in-loop")
-    if getattr(options, "positions", "grid") != "grid":
-        why.append("--positions free")
-    if options.baselines:
-        why.append("--baselines")
+
+    def walk(obj):
+        for f in dataclasses.fields(obj):
+            value = getattr(obj, f.name)
+            if dataclasses.is_dataclass(value):
+                walk(value)
+                continue
+            rule = f.metadata.get("tiles", True)
+            flag = f.metadata.get("flag", "--" + f.name.replace("_", "-"))
+            if rule is False and value != _default(f):
+                why.append(f"{flag} {value}" if isinstance(value, str) else flag)
+            elif isinstance(rule, tuple) and value not in rule:
+                why.append(f"{flag} {value}")
+
+    walk(options)
     if picture_path is not None:
         why.append("--picture")
-    if options.kind not in ("auto", "height"):
-        why.append(f"--kind {options.kind}")
-    export = options.export
-    shaped = (("--solid", export.solid), ("--print-size", export.print_size))
-    for flag, value in (*shaped, ("--color", export.color)):
-        if value is not None:
-            why.append(flag)
-    if export.error_map is not None:
-        why.append("--error-map")
-    return why
+    for p in mesh_paths:
+        if Path(p).suffix.lower() in UNTILED_FORMATS:
+            why.append(f"{Path(p).suffix.lower()} output")
+    return list(dict.fromkeys(why))
 
 
-def wants_tiles(input_path, options, tiles: TileOptions, picture_path=None) -> bool:
+def _default(f):
+    if f.default is not dataclasses.MISSING:
+        return f.default
+    if f.default_factory is not dataclasses.MISSING:
+        return f.default_factory()
+    return None
+
+
+def wants_tiles(input_path, options, tiles: TileOptions, picture_path=None, mesh_paths=()):
     """Whether ``convert`` should take the tiled path (raises if ``--tiles on`` cannot)."""
     if tiles.mode == "off":
         if tiles.tiles_out is not None:
             raise ParameterError("--tiles-out needs tiling; not with --tiles off")
         return False
-    why = _unsupported(options, picture_path)
+    why = untiled_only(options, picture_path, mesh_paths)
     if tiles.mode == "on":
         if why:
             raise ParameterError(f"--tiles on does not work with {', '.join(why)}")
         return True
     if why:
+        if tiles.tiles_out is not None:
+            raise ParameterError(f"--tiles-out does not work with {', '.join(why)}")
         return False
     from ..tiles.source import NPY_SUFFIXES, TIFF_SUFFIXES, open_source
 
     if not str(input_path).lower().endswith(NPY_SUFFIXES + TIFF_SUFFIXES):
         return tiles.tiles_out is not None
     try:
-        src = open_source(input_path, **_source_kwargs(options)[0])
+        src = open_source(input_path, kind=options.kind, **options.importer)
     except SurfoptError:  # the untiled importer gives the input's own error
         return tiles.tiles_out is not None
     return src.n_points > AUTO_POINTS or tiles.tiles_out is not None
 
 
-def _source_kwargs(options):
-    imp = dict(options.importer)
-    mesh_opts = {k: imp.pop(k) for k in ("max_nodata", "max_depth_jump") if k in imp}
-    return dict(kind=options.kind, **imp), mesh_opts
+def check_tiles_out(tiles: TileOptions) -> Path | None:
+    """The ``--tiles-out`` folder, checked before the work (None when not asked for)."""
+    if tiles.tiles_out is None:
+        return None
+    folder = Path(tiles.tiles_out)
+    if folder.exists() and not folder.is_dir():
+        raise ParameterError(f"--tiles-out {folder}: exists and is not a folder")
+    if not (folder if folder.exists() else folder.parent or Path(".")).is_dir():
+        raise ParameterError(f"--tiles-out {folder}: its parent folder does not exist")
+    return folder
 
 
-def maybe_convert_tiled(
-    input_path, outs, options, tiles, *, report_path=None, picture_path=None, progress=None
-):
-    """The tiled conversion's ``(report, files)``, or None when the input goes the untiled way.
+@dataclass
+class TiledEvaluation:
+    """A tiled mesh's error figures, as :class:`surfopt.evaluation.eq1.Evaluation` names them
+    (no whole error map: the tiles' |error| statistics are in ``error_stats``)."""
+
+    sse: float
+    rmse: float
+    max_error: float
+    valid_points: int
+    uncovered: int
+    error_stats: dict
+    error_map: None = None
+
+
+@dataclass
+class TiledMeshing:
+    """What :func:`mesh_by_tiles` hands to the conversion's shared encoding.
+
+    Attributes
+    ----------
+    frame : SurfaceFrame
+        The raster's frame (stands for the surface in :func:`surfopt.export.bundle.bundle`
+        and :func:`surfopt.export.report.build_report`).
+    result : Result
+        The stitched selection and triangulation, as an optimizer's Result.
+    evaluation : TiledEvaluation
+    keep : ndarray of shape (m,), bool
+        Faces to export (each tile cut its own with the export's ``max_nodata`` and
+        ``max_depth_jump``).
+    heights : ndarray of shape (n,), float64
+        The vertices' grid heights.
+    section : dict
+        The report's own tiled fields: ``tiles`` (and ``time_budget`` when there was one).
+    mesh : TiledMesh
+        The stitched mesh with its tile of each face (for ``--tiles-out``).
+    """
+
+    frame: object
+    result: object
+    evaluation: TiledEvaluation
+    keep: np.ndarray
+    heights: np.ndarray
+    section: dict
+    mesh: object
+
+
+def mesh_by_tiles(source, options, tiles: TileOptions, *, progress=None, start=None):
+    """Read ``source`` by windows and mesh it tile by tile on the chosen executor.
 
     Parameters
     ----------
-    input_path : str or Path
-    outs : list of Path
-        Mesh outputs (checked writable); may be empty with ``tiles.tiles_out``.
+    source : surfopt.tiles.source.RasterSource
+        From :func:`surfopt.tiles.source.open_source`.
     options : surfopt.workflows.convert.ConvertOptions
-    tiles : TileOptions or None
-        None (Python callers, batch): ``auto`` in this process only.
-    """
-    if tiles is None:
-        tiles = TileOptions(workers=1)
-    if not wants_tiles(input_path, options, tiles, picture_path):
-        return None
-    return tiled_files(input_path, outs, options, tiles, report_path=report_path, progress=progress)
-
-
-def convert_tiled(
-    input_path, outs, options, tiles: TileOptions, *, report_path=None, progress=None
-):
-    """Read by windows, mesh tiles on the chosen executor, write every output or none.
+    tiles : TileOptions
+    progress : callable, optional
+    start : float, optional
+        ``time.perf_counter()`` when the conversion started.
 
     Returns
     -------
-    dict
-        The report (``tiles`` section: count, grid, tile size, per-tile n and SSE).
+    TiledMeshing
     """
-    from ..export import write_outputs
-
-    report, files = tiled_files(
-        input_path, outs, options, tiles, report_path=report_path, progress=progress
-    )
-    write_outputs(files, inputs=[input_path])
-    return report
-
-
-def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=None, progress=None):
-    """:func:`convert_tiled` up to the commit.
-
-    Returns
-    -------
-    report : dict
-    files : dict
-        ``{Path: bytes}``: the mesh(es), the per-tile meshes and reports, the report.
-    """
-    from ..export import check_writable
-    from ..tiles import TileExecutor
-
-    t0 = time.perf_counter()
-    if not outs and tiles.tiles_out is None:
-        raise ParameterError("give -o OUT or --tiles-out DIR")
-    if report_path is not None:
-        check_writable(report_path, (".json",))
-    tiles_dir = None
-    if tiles.tiles_out is not None:
-        tiles_dir = Path(tiles.tiles_out)
-        if tiles_dir.exists() and not tiles_dir.is_dir():
-            raise ParameterError(f"--tiles-out {tiles_dir}: exists and is not a folder")
-        if not (tiles_dir if tiles_dir.exists() else tiles_dir.parent or Path(".")).is_dir():
-            raise ParameterError(f"--tiles-out {tiles_dir}: its parent folder does not exist")
-    for p in outs:
-        if p.suffix.lower() == ".terrain":
-            raise ParameterError(
-                f"{p}: .terrain (a quantized-mesh tile on the globe) is not written by the tiled "
-                "path; use --tiles off"
-            )
-    src_kwargs, mesh_opts = _source_kwargs(options)
-    from ..export import report_bytes
-    from ..export.mesh import encode_mesh
-    from ..export.raster import prj_bytes
-    from ..mesh import world_offset
     from ..optimize import DEFAULT_METHOD
-    from ..tiles import mesh_tiled, open_source
+    from ..optimize.problem import Result
+    from ..tiles import TileExecutor, mesh_tiled
+    from .deadline import conversion_deadline
 
+    t0 = time.perf_counter() if start is None else start
     method = options.method or DEFAULT_METHOD
     run = dict(time_limit=options.time_limit, max_evaluations=options.max_evaluations)
     # one process per tile: the optimizer inside it runs single-threaded
     run.update({k: v for k, v in options.method_options.items() if k != "workers"})
+    cuts = {
+        "max_nodata": options.export.max_nodata,
+        "max_depth_jump": options.export.max_depth_jump,
+    }
     with TileExecutor(tiles.workers, tiles.scheduler) as ex:
         ex.warm_up()  # the pool's processes start while this one reads the header and borders
         import trimesh  # noqa: F401  (the writer's import, done while the workers start)
 
-        source = open_source(input_path, **src_kwargs)
         # a fraction of the valid points: the survey counts them
-        n = options.budget(source.n_points) if options.fraction is None else options.budget
+        n = (
+            options.vertex_count(source.n_points)
+            if options.fraction is None
+            else options.vertex_count
+        )
         tm = mesh_tiled(
             source,
             n,
@@ -209,85 +235,35 @@ def tiled_files(input_path, outs, options, tiles: TileOptions, *, report_path=No
             seed=options.seed,
             executor=ex,
             progress=progress,
-            max_nodata=mesh_opts.get("max_nodata"),
-            start=t0,
+            cuts=cuts,
+            deadline=conversion_deadline(options, source.n_points, t0, tiled=True),
             **run,
         )
         executor_kind = ex.kind
-    x, y = source.world_xy(tm.vertices_rc[:, 0], tm.vertices_rc[:, 1])
-    world = np.c_[x, y, tm.vertices_z]
-    # the untiled export's rules (surfopt.export.bundle): exported + world_offset = world
-    offset = world_offset(source, world, options.export.origin)
-    world = world - offset
-    prj = prj_bytes(source.crs) if source.crs is not None else None
-    files = []
-    for p in outs:
-        _check_float32(p.suffix.lower(), world)
-        mesh = _trimesh(world, tm.triangles[tm.keep], _flip(source))
-        data = encode_mesh(mesh, p.suffix.lower(), ascii=options.ascii, up=options.export.up)
-        files.append((p, data))
-        if prj is not None:
-            files.append((p.with_suffix(".prj"), prj))
-    report = _report(input_path, source, tm, method, options.seed, executor_kind)
-    report["world_offset"] = [float(v) for v in offset]
-    if tiles_dir is not None:
-        ext = outs[0].suffix.lower() if outs else ".ply"
-        _check_float32(ext, world)
-        files += _tile_files(tiles_dir, ext, world, tm, options, report, _flip(source), prj)
-    report["seconds_total"] = time.perf_counter() - t0
-    report["output"] = str(outs[0]) if len(outs) == 1 else [str(p) for p in outs]
-    report["faces_exported"] = int(tm.keep.sum())
-    if report_path is not None:
-        files.append((Path(report_path), report_bytes(report)))
-    if tiles_dir is not None:
-        tiles_dir.mkdir(exist_ok=True)
-    return report, dict(files)
-
-
-def _trimesh(world, faces, flip=True):
-    import trimesh
-
-    # counter-clockwise in (col, row) is clockwise seen from above when rows run against world
-    # y (the usual north-up raster): then flip, so that normals point up
-    faces = faces[:, [0, 2, 1]] if flip else faces
-    mesh = trimesh.Trimesh(vertices=world, faces=faces, process=False, validate=False)
-    _ = mesh.vertex_normals
-    return mesh
-
-
-def _check_float32(ext, world) -> None:
-    """The untiled rule: float32 formats may not round the exported coordinates."""
-    from ..export.mesh import FLOAT32_FORMATS, needs_float64
-
-    if ext in FLOAT32_FORMATS and needs_float64(world):
-        raise ParameterError(
-            f"{ext} stores float32 coordinates, which would round these world coordinates; "
-            "subtract a world offset (--origin auto) or write PLY"
-        )
-
-
-def _report(input_path, source, tm, method, seed, executor_kind) -> dict:
-    from .. import __version__
-    from ..export.report import georeferencing
-
-    x0, y0 = source.world_xy(np.array([0.0]), np.array([0.0]))
-    return {
-        "surfopt_version": __version__,
-        "input": str(input_path),
-        "kind": "height",
-        "grid_shape": [int(source.shape[0]), int(source.shape[1])],
-        "valid_points": int(tm.valid_points),
-        "method": method,
-        "seed": seed,
-        "n_vertices": int(len(tm.vertices_rc)),
-        "sse": float(tm.sse),
-        "rmse": float(np.sqrt(tm.sse / max(1, tm.valid_points))),
-        "max_error": float(tm.max_error),
-        "uncovered_points": int(tm.uncovered),
-        "seconds": float(tm.seconds),
-        "evaluations": int(tm.evaluations),
-        "spacing": [float(s) for s in source.spacing],
-        "origin": [float(y0[0]), float(x0[0])],
+    reasons = [r for r in tm.stopped_by if r is not None]
+    counts = {r: reasons.count(r) for r in dict.fromkeys(reasons)}
+    info = {"stopped_by": next(iter(counts)) if len(counts) == 1 else ("mixed" if counts else None)}
+    info["tiles_stopped_by"] = counts
+    result = Result(
+        tm.vertices_rc,
+        tm.triangles,
+        float(tm.sse),
+        history=[[int(tm.evaluations), float(tm.seconds), float(tm.sse)]],
+        method=method,
+        seed=options.seed,
+        evaluations=int(tm.evaluations),
+        seconds=float(tm.seconds),
+        info=info,
+    )
+    evaluation = TiledEvaluation(
+        float(tm.sse),
+        float(np.sqrt(tm.sse / max(1, tm.valid_points))),
+        float(tm.max_error),
+        int(tm.valid_points),
+        int(tm.uncovered),
+        dict(tm.error_stats),
+    )
+    section = {
         "tiles": {
             "count": len(tm.tiles),
             "grid": list(tm.plan.grid),
@@ -296,42 +272,46 @@ def _report(input_path, source, tm, method, seed, executor_kind) -> dict:
             "border_vertices": int(tm.border_vertices),
             "border_sse": float(tm.border_sse),
             "per_tile": tm.tiles,
-        },
-        **({"time_budget": tm.budget} if tm.budget is not None else {}),
-        "vertices_rc": tm.vertices_rc.tolist(),
-        "triangles": tm.triangles.tolist(),
-        "history": [[int(tm.evaluations), float(tm.seconds), float(tm.sse)]],
-        **georeferencing(source),  # crs, transform, z_units as the untiled report has them
+        }
     }
+    if tm.time_budget is not None:
+        section["time_budget"] = tm.time_budget
+    return TiledMeshing(source.frame, result, evaluation, tm.keep, tm.vertices_z, section, tm)
 
 
-def _flip(source) -> bool:
-    """Whether the (col, row) -> world (x, y) map reverses orientation (it does north-up)."""
-    if source.transform is None:
-        return True
-    a, b, _, d, e, _ = source.transform
-    return a * e - b * d < 0
+def tile_files(folder: Path, ext: str, tiled: TiledMeshing, options, report: dict) -> dict:
+    """``--tiles-out``: one mesh (with its ``.prj`` when the CRS is known) and one report per
+    tile, in the whole mesh's exported coordinates (its ``world_offset``); the union of their
+    faces is the whole mesh. Each is built by :func:`surfopt.mesh.to_mesh` as the whole is.
 
-
-def _tile_files(folder, ext, world, tm, options, report, flip, prj=None):
-    """One mesh (with its ``.prj`` when the CRS is known) and one report per tile; the union of
-    their faces is the whole mesh, in the same exported coordinates (``world_offset``)."""
+    Returns
+    -------
+    dict of {Path: bytes}
+    """
     from ..export import report_bytes
     from ..export.mesh import encode_mesh
+    from ..export.raster import prj_bytes
+    from ..mesh import to_mesh
+    from ..optimize.problem import Result
 
-    files = []
+    frame, tm = tiled.frame, tiled.mesh
+    offset = np.asarray(report["world_offset"], dtype=np.float64)
+    prj = prj_bytes(frame.crs) if frame.crs is not None else None
+    order = {tuple(ij): k for k, ij in enumerate(tm.plan.tiles())}
+    files: dict = {}
     for info in tm.tiles:
         i, j = info["tile"]
-        sel = np.flatnonzero(tm.tile_of == tm.plan.tiles().index((i, j)))
-        tris = tm.triangles[sel]
-        used, local = np.unique(tris, return_inverse=True)
+        sel = np.flatnonzero(tm.tile_of == order[(i, j)])
+        used, local = np.unique(tm.triangles[sel], return_inverse=True)
         local = local.reshape(-1, 3)
         name = f"tile_{i:03d}_{j:03d}"
-        mesh = _trimesh(world[used], local[tm.keep[sel]], flip)
-        data = encode_mesh(mesh, ext, ascii=options.ascii, up=options.export.up)
-        files.append((folder / f"{name}{ext}", data))
+        part = Result(tm.vertices_rc[used], local, info["sse"])
+        mesh = to_mesh(frame, part, keep=tm.keep[sel], heights=tiled.heights[used], offset=offset)
+        files[folder / f"{name}{ext}"] = encode_mesh(
+            mesh, ext, ascii=options.export.ascii, up=options.export.up
+        )
         if prj is not None:
-            files.append((folder / f"{name}.prj", prj))
+            files[folder / f"{name}.prj"] = prj
         rep = {
             "surfopt_version": report["surfopt_version"],
             "input": report["input"],
@@ -347,5 +327,5 @@ def _tile_files(folder, ext, world, tm, options, report, flip, prj=None):
             "world_offset": report["world_offset"],
             **{k: report[k] for k in ("crs", "transform", "z_units") if k in report},
         }
-        files.append((folder / f"{name}.json", report_bytes(rep)))
+        files[folder / f"{name}.json"] = report_bytes(rep)
     return files

@@ -200,7 +200,7 @@ def run_local(tasks, workers: int, on_result, fn=convert_task) -> None:
 
 def _worker_check(in_dir: str, out_dir: str) -> dict:
     """Run on each Dask worker: can it see the batch's folders, and which surfopt is it?"""
-    from ... import __version__
+    from ...version import __version__
 
     return {
         "in_dir": os.path.isdir(in_dir),
@@ -219,7 +219,7 @@ def run_dask(tasks, client, on_result, *, in_dir, out_dir, warn=None, fn=convert
     """
     from distributed import as_completed
 
-    from ... import __version__
+    from ...version import __version__
 
     tasks = list(tasks)
     if not tasks:

@@ -41,7 +41,7 @@ def options_record(
     from ...optimize import DEFAULT_METHOD
 
     conv = dataclasses.asdict(options)
-    conv["method"] = options.method or DEFAULT_METHOD
+    conv["budget"]["method"] = options.method or DEFAULT_METHOD
     record = {"convert": conv, "format": fmt, "pictures": bool(pictures)}
     if color_pattern is not None:
         record["color_pattern"] = color_pattern
@@ -156,8 +156,8 @@ class Manifest:
         self._write()
 
     def _write(self) -> None:
-        from ... import __version__
         from ...export.files import write_atomic
+        from ...version import __version__
 
         used = {e.get("options_sha256") for e in self.entries.values()}
         data = {

@@ -341,7 +341,7 @@ def _check_options(options: ConvertOptions) -> None:
             "batch: --error-map names one file for every input; give --error-maps "
             "(NAME.error.tif beside each mesh)"
         )
-    options.budget(10**9)
+    options.vertex_count(10**9)
     if options.n is not None and options.n < 3:
         raise ParameterError(f"-n must be at least 3, got {options.n}")
     registry.get(options.method or DEFAULT_METHOD)

@@ -19,7 +19,7 @@ from .runs import (
     describe,
     parse_fractions,
     parse_methods,
-    run_method,
+    score_method,
     sweep,
 )
 from .tables import SCORING_NOTE, csv_text, markdown_report, markdown_table, table_rows
@@ -43,7 +43,7 @@ __all__ = [
     "parse_fractions",
     "parse_methods",
     "prepare_output_dir",
-    "run_method",
+    "score_method",
     "sweep",
     "sweep_png",
     "table_rows",
