@@ -201,3 +201,31 @@ def test_methods_lists_the_registry():
     res = run("methods")
     assert res.exit_code == 0
     assert "uniform" in res.output and "random" in res.output and "(default)" in res.output
+
+
+def test_tiles_out_alone_writes_only_the_tiles(tmp_path):
+    """``--tiles-out`` without ``-o``: the tiles are the conversion's only output."""
+    z = np.add.outer(np.sin(np.arange(120) / 9.0), np.cos(np.arange(130) / 7.0))
+    np.save(tmp_path / "d.npy", z)
+    res = run("convert", tmp_path / "d.npy", "--tiles-out", tmp_path / "t", "-n", 200,
+              "--method", "greedy", "--tiles", "on", "--tile-size", 64, "-q")  # fmt: skip
+    assert res.exit_code == 0, res.output
+    plys = sorted((tmp_path / "t").glob("*.ply"))
+    assert len(plys) >= 2  # tiles share borders: more than the 2 × 2 a naive split gives
+    assert all(len(trimesh.load(p, process=False).faces) > 0 for p in plys)
+
+
+def test_a_png_that_is_not_an_image_says_why(tmp_path):
+    bad = tmp_path / "bad.png"
+    bad.write_text("not an image")
+    res = run("convert", bad, "-o", tmp_path / "o.ply", "-n", 50)
+    assert_fails_cleanly(res, "bad.png: cannot be read as a PNG file (cannot identify image file)",
+                         tmp_path, tmp_path / "o.ply")  # fmt: skip
+
+
+def test_workers_with_the_paper_preset_is_refused_by_name(tmp_path):
+    np.save(tmp_path / "d.npy", np.add.outer(np.arange(30.0), np.arange(30.0) ** 1.5))
+    res = run("convert", tmp_path / "d.npy", "-o", tmp_path / "o.ply", "-n", 40,
+              "--preset", "paper", "--workers", 2, "--max-evaluations", 500)  # fmt: skip
+    assert_fails_cleanly(res, "--workers applies to the default search", tmp_path,
+                         tmp_path / "o.ply")  # fmt: skip

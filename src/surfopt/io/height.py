@@ -61,7 +61,10 @@ def load_array(path: Path, key: str | None = None) -> np.ndarray:
         elif ext == ".png":
             import imageio.v3 as iio
 
-            arr = iio.imread(path, plugin="pillow")
+            try:
+                arr = iio.imread(path, plugin="pillow")
+            except Exception as exc:
+                raise _pillow_reason(path, exc) from exc
         else:
             raise InputError(path, f"not a height image ({ext}); use .png .tif .tiff .npy .npz")
     except InputError:
@@ -117,6 +120,22 @@ def load_band(path: Path, **options) -> Band:
         return Band(arr, valid, None, None, None, None)
     _to_2d(path, band.data, image=False)
     return band
+
+
+def _pillow_reason(path: Path, exc: Exception) -> Exception:
+    """Pillow's own reason for refusing an image ("cannot identify image file"), where
+    imageio's wrapper says only that no plugin could handle it."""
+    if "can not handle the given uri" not in str(exc):
+        return exc
+    from PIL import Image
+
+    try:
+        with Image.open(path) as img:
+            img.load()
+    except Exception as reason:  # Pillow raises its own types for damaged files
+        text = str(reason).split(" '")[0]  # without the path, which the message already names
+        return ValueError(text)
+    return exc
 
 
 def _short(exc: Exception) -> str:

@@ -40,7 +40,12 @@ def output_paths(output_path, *, report_path=None, picture_path=None, error_map=
     from ..export import MESH_WRITERS, check_writable
     from ..export.raster import ERROR_MAP_EXTENSIONS
 
-    outs = [output_path] if isinstance(output_path, (str, os.PathLike)) else list(output_path)
+    if output_path is None:  # a conversion that writes only tiles (--tiles-out)
+        outs = []
+    elif isinstance(output_path, (str, os.PathLike)):
+        outs = [output_path]
+    else:
+        outs = list(output_path)
     return {
         "mesh": [check_writable(p, tuple(MESH_WRITERS)) for p in outs if p is not None],
         "report": None if report_path is None else check_writable(report_path, (".json",)),

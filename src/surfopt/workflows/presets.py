@@ -37,8 +37,9 @@ def method_keywords(method, *, preset=None, workers=None) -> dict:
     """The optimizer keywords ``--preset`` and ``--workers`` give for ``method``.
 
     ``preset`` (practical or paper) applies to ega only and is refused for any other method;
-    ``workers`` is ega's thread count (the mesh depends on it) and means nothing to the
-    other methods (the tiled path runs its tiles on that many processes instead).
+    ``workers`` is the default search's thread count (the mesh depends on it), refused with
+    ``preset="paper"`` and meaning nothing to the other methods (the tiled path runs its tiles
+    on that many processes instead).
     """
     from ..optimize import DEFAULT_METHOD
 
@@ -49,5 +50,10 @@ def method_keywords(method, *, preset=None, workers=None) -> dict:
             raise ParameterError("--preset applies to --method ega only")
         out["preset"] = preset
     if workers is not None and is_ega:
+        if preset == "paper":  # the paper's generational EGA is one sequential loop
+            raise ParameterError(
+                "--workers applies to the default search; --preset paper runs the paper's "
+                "EGA in one thread"
+            )
         out["workers"] = workers
     return out
