@@ -117,7 +117,7 @@ class TileExecutor:
         return self._local_pool().submit(fn, tasks[k])
 
     def warm_up(self) -> None:
-        """Start the local pool's processes now (they load numba's cache while this process
+        """Start the local pool's processes now (they import the engine while this process
         reads); no-op for the other executors."""
         if self.kind == "local":
             pool = self._local_pool()
@@ -130,7 +130,7 @@ class TileExecutor:
             from concurrent.futures import ProcessPoolExecutor
 
             n = self.workers or available_cores()
-            # numba's threads and OpenBLAS are not fork-safe: start workers fresh
+            # OpenBLAS's threads and the engine's worker threads are not fork-safe: start workers fresh
             ctx = multiprocessing.get_context("spawn")
             self._pool = ProcessPoolExecutor(
                 max_workers=n, mp_context=ctx, initializer=die_with_parent, initargs=(os.getpid(),)

@@ -6,7 +6,7 @@ bytes for tile size ``t``; the parent holds the shared border lines (``2 H W / t
 MB even at 16384²), a small record per tile and the results (O(n)). :func:`heap_bound` is that
 sum for a serial run; with ``w`` workers the peak RSS is about ``P0 * (w + 1) + w *
 TILE_BYTES_PER_POINT * (t + 1)**2 + N_BYTES_PER_VERTEX * n``, ``P0`` being one Python process
-with numpy and numba loaded (~0.15-0.25 GB). Nothing in it grows with ``H W`` except the border
+with numpy and the compiled engine loaded (~0.15-0.25 GB). Nothing in it grows with ``H W`` except the border
 lines, which shrink as the tiles grow.
 """
 

@@ -141,7 +141,7 @@ def run_local(tasks, workers: int, on_result, fn=convert_task) -> None:
     if not pending:
         return
     workers = max(1, min(int(workers), len(pending)))
-    # numba's threads and OpenBLAS are not fork-safe: start workers fresh.
+    # OpenBLAS's threads and the engine's worker threads are not fork-safe: start workers fresh.
     ctx = multiprocessing.get_context("spawn")
     suspects: deque = deque()
 
