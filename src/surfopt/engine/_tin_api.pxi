@@ -352,3 +352,44 @@ def incircle(int64_t ax, int64_t ay, int64_t bx, int64_t by, int64_t cx, int64_t
 def cell_weight(int64_t r, int64_t c):
     """The fixed pseudo-random 20-bit tie-breaking weight of grid cell (r, c)."""
     return _cell_weight(r, c)
+
+
+def ils_ruin(TinState s, const int64_t[::1] seeds, const int64_t[::1] sizes, int64_t rule,
+             const int64_t[::1] dr, const int64_t[::1] dc, double tol_rel, double slack,
+             int64_t max_trials,
+             int64_t[::1] queue, uint8_t[::1] inq, int64_t[::1] qh, int64_t[::1] nb,
+             int64_t[:, ::1] log, int64_t[::1] logn, int64_t[::1] rv, int64_t[:, ::1] old,
+             int64_t[::1] tl, uint8_t[::1] mark, double[::1] kstat):
+    """Iterated local search by ruin-and-recreate kicks (``_tin_ruin.pxi``); runs without the GIL.
+
+    Iteration b removes the ``sizes[b]`` movable vertices nearest vertex ``seeds[b]`` in the
+    edge graph, inserts them again one by one at the worst point of the largest-SSE (``rule``
+    0) or largest-error (1) triangle of the hole, repairs by queue relocation (offsets dr, dc;
+    ``queue, inq, qh, nb, log, logn`` as :func:`ils_mixed`), and keeps the result only if the
+    total dropped by more than ``tol_rel`` of it, or rose by less than ``slack`` (an absolute
+    SSE; 0: descent only), otherwise undoes it exactly.
+
+    Parameters
+    ----------
+    seeds, sizes : ndarray of shape (B,), int64
+    rv : ndarray of shape (kmax,), int64
+        Scratch; ``kmax`` bounds ``sizes``.
+    old : ndarray of shape (kmax, 3), int64
+        Scratch: the ruined vertices and their cells.
+    tl : ndarray of shape (L,), int64
+        Scratch: the region's triangles (L >= 64 kmax is ample).
+    mark : ndarray of shape (vcap,), uint8
+        Scratch, all 0.
+    kstat : ndarray of shape (3,) or (0,), float64
+        Accumulates iterations, trials and the SSE gained.
+
+    Returns
+    -------
+    (iterations, improved, trials, delta)
+    """
+    cdef int64_t it, imp, tr
+    cdef double d
+    with nogil:
+        it, imp, tr, d = _ils_ruin(s, seeds, sizes, rule, dr, dc, tol_rel, slack, max_trials, queue,
+                                   inq, qh, nb, log, logn, rv, old, tl, mark, kstat)
+    return it, imp, tr, d

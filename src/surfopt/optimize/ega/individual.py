@@ -15,6 +15,9 @@ LOG_ROWS = 4096
 NO_LOG = np.zeros((0, 3), np.int64)
 
 _Queue = namedtuple("_Queue", "queue inq qh nb kv log logn")
+_Ruin = namedtuple("_Ruin", "rv old tl mark")
+#: Most vertices one ruin-and-recreate kick removes.
+RUIN_MAX = 64
 
 
 def load_queue(q, order) -> None:
@@ -68,6 +71,16 @@ class Individual:
                 np.zeros((LOG_ROWS, 3), np.int64), np.zeros(1, np.int64),
             )  # fmt: skip
         return self._queue
+
+    @property
+    def ruin(self):
+        """Scratch arrays of :func:`surfopt.engine._tin.ils_ruin` (made on first use)."""
+        if getattr(self, "_ruin", None) is None:
+            self._ruin = _Ruin(
+                np.zeros(RUIN_MAX, np.int64), np.zeros((RUIN_MAX, 3), np.int64),
+                np.zeros(64 * RUIN_MAX, np.int64), np.zeros(self.tin.capacity, np.uint8),
+            )  # fmt: skip
+        return self._ruin
 
     def mask(self) -> np.ndarray:
         """Flat (H * W,) bool mask of the selected cells, row-major."""

@@ -261,32 +261,37 @@ class RegionSearch:
         out = np.unique(tv[cross])
         return out[lab[out] >= 0]
 
-    def slice(self, ind: Individual, target: int) -> tuple[int, int, int]:
+    def slice(self, ind: Individual, target: int, ruin: bool = False) -> tuple[int, int, int]:
         """One round of ILS, ``target`` trial moves per worker, on ``ind`` (in place; never
-        worse). Returns (iterations, improved, trials), summed over the workers.
+        worse): kicks of :func:`surfopt.engine.ils_mixed`, or with ``ruin`` the
+        ruin-and-recreate kicks of :func:`surfopt.engine._tin.ils_ruin`. Returns
+        (iterations, improved, trials), summed over the workers.
 
         Each worker gets twice the kicks it is expected to need and stops at its ``target``
         trials, so the threads end together (with equal kick counts they ended up to 2x
         apart, and the first waited: 18 % of the ILS's wall time on Jacksboro); the expected
-        count (``ils_batch``) follows the trials a kick took."""
+        count (``ils_batch``, ``ruin_batch``) follows the trials a kick took."""
         S = self.search
-        B = S.ils_batch
+        B = S.ruin_batch if ruin else S.ils_batch
         jobs = self._split(ind)
-        kicks = [S.kicks(mine, 2 * B) if len(mine) else None for _, mine in jobs]
-        kstats = np.zeros((self.workers, 2, 3))
+        draw = S.ruin_kicks if ruin else S.kicks
+        kicks = [draw(mine, 2 * B) if len(mine) else None for _, mine in jobs]
+        kstats = np.zeros((self.workers, 3, 3))
         limit = max(min(target, S.budget.left_evaluations() // self.workers), 1)
 
         def work(k):
             w, _ = jobs[k]
             if kicks[k] is None:
                 return 0, 0, 0, 0.0
+            if ruin:
+                return S._ruin_call(w, *kicks[k], limit, kstats[k, 2])
             kv, kr, kc, xv, xu = kicks[k]
             q = w.queue
             q.inq[:] = 0
             q.qh[:] = 0
             return _tin.ils_mixed(
                 w.tin.state, kv, kr, kc, xv, xu, S.near[0], S.near[1], TOL_REL, limit, q.queue, q.inq,
-                q.qh, q.nb, q.kv, q.log, q.logn, kstats[k],
+                q.qh, q.nb, q.kv, q.log, q.logn, kstats[k, :2],
             )  # fmt: skip
 
         out = self._run(ind, jobs, work)
@@ -295,5 +300,11 @@ class RegionSearch:
         imp = sum(int(o[1]) for o in out)
         tr = sum(int(o[2]) for o in out)
         if tr > 0 and it > 0:  # kicks a worker needs for ``target`` trials, as measured
-            S.ils_batch = int(np.clip(it * target / tr, 16, 1 << 16))
+            if ruin:
+                S.ruin_batch = int(np.clip(it * target / tr, 4, 1 << 14))
+            else:
+                S.ils_batch = int(np.clip(it * target / tr, 16, 1 << 16))
+        if ruin:
+            S.stats["ruin_iterations"] += it
+            S.stats["ruin_improved"] += imp
         return it, imp, tr

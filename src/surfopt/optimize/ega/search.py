@@ -50,10 +50,16 @@ class LocalSearch:
         self.kick_size, self.kick_radius, self.ils_batch = 3, 3, 64
         self.exchange_share, self.exchange_candidates = 0.8, 32
         self.adaptive = True
+        # Ruin-and-recreate slices (surfopt.engine._tin.ils_ruin): their share of the ILS
+        # slices (adapted like the exchange share), the largest region, the slack of the
+        # acceptance (a fraction of the SSE) and the kicks a slice starts with.
+        self.ruin_share, self.ruin_max, self.ruin_slack, self.ruin_batch = 0.25, 3, 3e-5, 32
         self.parallel_relocation = True
-        self.kstat = np.zeros((2, 3))  # decayed [iterations, trials, gain] of local / exchange
+        # decayed [iterations, trials, gain] of local / exchange kicks / ruin-and-recreate
+        self.kstat = np.zeros((3, 3))
         self.stats = {"relocated": 0, "exchanged": 0, "oax": 0, "oax_children_kept": 0,
-                      "ils_iterations": 0, "ils_improved": 0}  # fmt: skip
+                      "ils_iterations": 0, "ils_improved": 0, "ruin_iterations": 0,
+                      "ruin_improved": 0}  # fmt: skip
         self.regions = RegionSearch(self, workers) if workers > 1 else None
 
     def _note(self, sse: float):
@@ -169,16 +175,70 @@ class LocalSearch:
         the two kicks go as the square of their SSE gain per trial (decayed sums; a count,
         not a time), each kept within [SHARE_MIN, 1 - SHARE_MIN] so that both stay measured."""
         self.kstat *= STAT_DECAY
-        self.kstat += kstat
+        self.kstat[: len(kstat)] += kstat
         if not self.adaptive:
             return
-        t = self.kstat[:, 1]
-        if t.min() <= 0:
-            return
-        rate = self.kstat[:, 2] / t
-        w = rate**2
-        if w.sum() > 0:
-            self.exchange_share = float(np.clip(w[1] / w.sum(), SHARE_MIN, 1 - SHARE_MIN))
+        t = self.kstat[:2, 1]
+        if t.min() > 0:
+            w = (self.kstat[:2, 2] / t) ** 2
+            if w.sum() > 0:
+                self.exchange_share = float(np.clip(w[1] / w.sum(), SHARE_MIN, 1 - SHARE_MIN))
+        if self.ruin_share > 0 and self.kstat[2, 1] > 0 and t.sum() > 0:
+            # ruin-and-recreate slices against the mixed ones, by SSE gained per trial
+            w = np.array([self.kstat[:2, 2].sum() / t.sum(), self.kstat[2, 2] / self.kstat[2, 1]])
+            w = w**2
+            if w.sum() > 0:
+                self.ruin_share = float(np.clip(w[1] / w.sum(), SHARE_MIN, 1 - SHARE_MIN))
+
+    def ruin_kicks(self, movable, B):
+        """The random part of ``B`` ruin-and-recreate iterations on vertices ``movable``:
+        (seeds, sizes) of :func:`surfopt.engine._tin.ils_ruin`."""
+        seeds = self.rng.choice(movable, size=B)
+        sizes = self.rng.integers(1, self.ruin_max + 1, size=B)
+        return seeds, sizes
+
+    def _ruin_call(self, ind: Individual, seeds, sizes, limit, kstat):
+        """One :func:`surfopt.engine._tin.ils_ruin` call on ``ind``'s TIN (no GIL held)."""
+        q, w = ind.queue, ind.ruin
+        q.inq[:] = 0
+        q.qh[:] = 0
+        return _tin._tin.ils_ruin(
+            ind.tin.state, seeds, sizes, 0, self.near[0], self.near[1], TOL_REL,
+            self.ruin_slack * ind.sse, limit, q.queue, q.inq, q.qh, q.nb, q.log, q.logn, w.rv,
+            w.old, w.tl, w.mark, kstat,
+        )  # fmt: skip
+
+    def _ruin_slice(self, ind: Individual) -> Individual:
+        """A slice of ruin-and-recreate kicks on one thread; never makes ``ind`` worse (with
+        a slack, a slice that ends above its start is undone)."""
+        target = self._slice_target()
+        left = min(4 * target if target >= SLICE_TRIALS else target, self.budget.left_evaluations())
+        B = self.ruin_batch
+        seeds, sizes = self.ruin_kicks(ind.movable, B)
+        before = ind.sse
+        if self.ruin_slack > 0:
+            snap = getattr(ind, "_snapshot", None)
+            if snap is None:
+                snap = ind._snapshot = ind.tin.copy()
+            else:
+                snap.copy_from(ind.tin)
+        kstat = np.zeros(3)
+        t0 = time.perf_counter()
+        it, imp, tr, _ = self._ruin_call(ind, seeds, sizes, left, kstat)
+        self._rate(tr, time.perf_counter() - t0)
+        ind.refresh()
+        if ind.sse > before:
+            ind.tin.copy_from(snap)
+            ind.refresh()
+        self._adapt(np.vstack([np.zeros((2, 3)), kstat]))
+        if it == B and tr > 0:
+            self.ruin_batch = int(np.clip(B * target / tr, 4, 1 << 14))
+        self.budget.spend(tr)
+        for key in ("ils", "ruin"):
+            self.stats[f"{key}_iterations"] += it
+            self.stats[f"{key}_improved"] += imp
+        self._note(ind.sse)
+        return ind
 
     def ils(self, ind: Individual) -> Individual:
         """A slice of iterated local search on a converged individual: kick (a vertex and two
@@ -205,18 +265,21 @@ class LocalSearch:
             self.budget.spend(left_ev)
             return ind
         K = 0 if self.regions is None else self.regions.workers
+        ruin = self.ruin_share > 0 and self.rng.random() < self.ruin_share
         if K and len(ind.movable) >= 4 * K and left_ev >= need * K:
             t0 = time.perf_counter()
             target = self._slice_target()
             if target < SLICE_TRIALS:  # the last slice: as if the threads shared one core
                 target = max(target // K, 100)
-            it, imp, tr = self.regions.slice(ind, target)
+            it, imp, tr = self.regions.slice(ind, target, ruin)
             self._rate(tr, time.perf_counter() - t0)
             self.budget.spend(tr)
             self.stats["ils_iterations"] += it
             self.stats["ils_improved"] += imp
             self._note(ind.sse)
             return ind
+        if ruin:
+            return self._ruin_slice(ind)
         q = ind.queue
         st = ind.tin.state
         B = self.ils_batch

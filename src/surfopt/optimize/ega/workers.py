@@ -117,6 +117,7 @@ def solve(
     stall_window=STALL_PER_VERTEX,
     workers=None,
     exchange_kicks=True,
+    ruin_kicks=True,
 ):
     """The default ``ega`` (``preset="practical"``); see :mod:`surfopt.optimize.ega.practical`.
 
@@ -128,7 +129,8 @@ def solve(
     ``workers`` (default: :data:`DEFAULT_WORKERS`, a fixed 2 whatever the machine):
     threads of the region-parallel iterated local search; ``exchange_kicks`` (True):
     the ILS also kicks by exchanges (:func:`surfopt.engine.ils_mixed`; False: local
-    kicks only, as before issue 14's search work).
+    kicks only); ``ruin_kicks`` (True): a share of the ILS slices are ruin-and-recreate
+    kicks (:func:`surfopt.engine._tin.ils_ruin`; False: none).
     """
     population = _whole("population", population, 1)
     radius = _whole("radius", radius, 1)
@@ -150,6 +152,8 @@ def solve(
                     crossover=bool(crossover), block=block, workers=workers)  # fmt: skip
     if not exchange_kicks:
         opt.exchange_share, opt.adaptive = 0.0, False
+    if not ruin_kicks:
+        opt.ruin_share = 0.0
     best, generations = opt.run(progress)
     v, t, e, origin = best.tin.vertices_rc(), best.tin.triangles(), best.sse, best.origin
     gv, gt, gsse = opt.greedy_best
