@@ -24,9 +24,8 @@ import sys
 import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
-from bench_vs_cgal import CGAL, surfaces  # noqa: E402
-
 import surfopt  # noqa: E402
+from bench_vs_cgal import CGAL, surfaces  # noqa: E402
 
 
 def sse_at(history, seconds):

@@ -1,6 +1,8 @@
 """Our SSE against CGAL's Lindstrom-Turk edge collapse, at equal n, on one evaluator.
 
-Run: ``.venv/bin/python benchmarks/bench_vs_cgal.py [--time 9] [--only jacksboro,moon]``.
+Run: ``.venv/bin/python benchmarks/bench_vs_cgal.py [--time 9] [--seeds 0,1,2]
+[--only jacksboro,moon] [--variants ega]``; ``--time 0`` runs each variant without a budget
+(the default: its 5-s cap and stall rule).
 
 The CGAL figures are CONSTANTS quoted from issue 14 (CGAL's Surface_mesh_simplification with
 the Lindstrom-Turk cost and placement, measured by the issue's author on the same evaluator:
@@ -18,6 +20,10 @@ DDT + least squares): the exchanges that re-fit the whole model per trial
 (:func:`surfopt.optimize.exchange.exchange_loop`, the ``--in-loop`` of before) against the
 local-update search (:func:`surfopt.optimize.model_search.model_search`), S seconds each:
 trial moves per second and the SSE reached.
+
+Per variant and surface it prints the median over the seeds of the SSE ratio to CGAL, the
+wall seconds and the optimizer seconds at which the run's best SSE first reached CGAL's
+(read off ``Result.history``; ``-`` when it never did).
 """
 
 from __future__ import annotations
@@ -101,6 +107,7 @@ def main():
     ap.add_argument("--only", default=None, help="comma-separated surface names")
     ap.add_argument("--variants", default="ega,ega+ddt+lsq,ega+ddt+lsq+loop,ega+free")
     ap.add_argument("--moves", type=float, default=None, metavar="S")
+    ap.add_argument("--seeds", default="0", help="comma-separated seeds (medians over them)")
     args = ap.parse_args()
     if args.moves:
         return moves(args.moves)
@@ -109,22 +116,34 @@ def main():
     print("CGAL Lindstrom-Turk figures: constants quoted from issue 14, not run here.")
     print(f"time limit {args.time:g} s per run, 2-core machine shared with other jobs\n")
     only = None if args.only is None else set(args.only.split(","))
+    seeds = [int(x) for x in args.seeds.split(",")]
+    limit = args.time if args.time > 0 else None
     rows = []
     for name, s, n in surfaces():
         if only and name not in only:
             continue
-        print(f"{name}: {s.shape[0]}x{s.shape[1]}, {s.n_valid} valid points, n = {n}")
+        print(f"{name}: {s.shape[0]}x{s.shape[1]}, {s.n_valid} valid points, n = {n}, "
+              f"seeds {args.seeds}")  # fmt: skip
         print(f"  {'variant':<20}{'SSE':>12}{'/ CGAL':>9}{'vertices':>9}{'gaps':>6}"
-              f"{'folds':>6}{'seconds':>9}")  # fmt: skip
+              f"{'folds':>6}{'seconds':>9}{'to CGAL':>9}")  # fmt: skip
         for label in args.variants.split(","):
-            t0 = time.perf_counter()
-            r = optimize(s, n, "ega", time_limit=args.time, **VARIANTS[label])
-            t = time.perf_counter() - t0
-            sc = score(s, r)
-            ratio = sc.sse / CGAL[name]
+            got = []
+            for seed in seeds:
+                t0 = time.perf_counter()
+                r = optimize(s, n, "ega", seed=seed, time_limit=limit, **VARIANTS[label])
+                t = time.perf_counter() - t0
+                sc = score(s, r)
+                reach = [h[1] for h in r.history if h[2] <= CGAL[name]]
+                got.append((sc.sse, t, reach[0] if reach else np.inf, sc))
+            sse = float(np.median([g[0] for g in got]))
+            t = float(np.median([g[1] for g in got]))
+            tc = float(np.median([g[2] for g in got]))
+            sc = max((g[3] for g in got), key=lambda c: (c.gaps, c.folds))
+            ratio = sse / CGAL[name]
             rows.append((name, label, ratio))
-            print(f"  {label:<20}{sc.sse:>12.4g}{ratio:>9.3f}{sc.n_vertices:>9}{sc.gaps:>6}"
-                  f"{sc.folds:>6}{t:>9.2f}")  # fmt: skip
+            tcs = f"{tc:9.2f}" if np.isfinite(tc) else f"{'-':>9}"
+            print(f"  {label:<20}{sse:>12.4g}{ratio:>9.3f}{sc.n_vertices:>9}{sc.gaps:>6}"
+                  f"{sc.folds:>6}{t:>9.2f}{tcs}", flush=True)  # fmt: skip
         print()
     for label in args.variants.split(","):
         rs = [r for _, lab, r in rows if lab == label]

@@ -19,7 +19,13 @@ incremental engine (:class:`surfopt.engine.Tin`) instead of from random starts:
    32 random vertices the one cheapest to remove jumps to the worst point of a triangle drawn
    by SSE); the queue relocation repairs the region, and the result is kept only if better,
    otherwise undone exactly. The share of exchange kicks adapts to the SSE each kind gained
-   per trial (:meth:`~surfopt.optimize.ega.search.LocalSearch._adapt`).
+   per trial (:meth:`~surfopt.optimize.ega.search.LocalSearch._adapt`). A share of the ILS
+   slices (adapted the same way, against the two kicks together) are *ruin-and-recreate*
+   kicks (:func:`surfopt.engine._tin.ils_ruin`): the 1-3 movable vertices nearest a random
+   one in the mesh are removed together and inserted again, one by one, at the worst point
+   of the largest-SSE triangle of the hole, then repaired by the same relocation; such a
+   kick is kept if the SSE rose by less than a slack (``ruin_slack`` of it), and a slice
+   that ends above its start is undone, so the individual never gets worse.
 3. **Crossover = OAX** (:mod:`surfopt.optimize.oax`) of the best individual with another:
    the parents are cut into segments with equal point counts, each OA experiment is built
    from parent 1's TIN by moving only the points of the segments it takes from parent 2
@@ -27,35 +33,12 @@ incremental engine (:class:`surfopt.engine.Tin`) instead of from random starts:
    children D1 and D2, which are mutated (local search) and compete with the parents for
    the two slots.
 
-What gives the best SSE in the time, measured with ``benchmarks/bench_quality.py`` (7
-surfaces, 10 s, shared 2-core machine at load 1.0-1.5; SSE / pydelatin's, median and worst):
-
-=================================================  ======  =====
-configuration                                      median  worst
-=================================================  ======  =====
-population 4, OAX, local search + kicks (no ILS)   0.408   0.433
-same with the relocation work queue                0.400   0.424
-population 2 + ILS (default until issue 12)        0.400   0.427
-population 1 + ILS                                 0.380   0.415
-=================================================  ======  =====
-
-With several individuals most of the budget goes into polishing the extra seeds, and OAX
-children of two polished parents rarely beat a longer iterated local search of the best one.
-
-Since issue 14's search work the ILS also kicks by **exchanges**, which move vertex density
-across the surface (local kicks only diffuse it), and the radius-2 relocation pass is off by
-default (``radius=1``). At a fixed 600,000 trial moves, one worker, two seeds (median):
-exchange kicks alone gave 0.90x the SSE of local kicks alone on Jacksboro, 0.77x on the
-motorcycle map, 0.96x on moon, 0.98x on fbm, but 1.06x on the paper's function (where local
-kicks still pay: hence the adaptive mix, 0.87-0.90x there); the larger-SSE of two drawn
-triangles as the target 0.96-0.99x a single draw; no radius-2 pass 0.93x on the motorcycle map
-(where it took 1.5 s), 0.99-1.01x elsewhere. Kick sizes (1-4 vertices, 2-3 cells) were level
-within 1 %.
-Since issue 12 the default is **population 1** (pure iterated local search, on every core:
-:mod:`~surfopt.optimize.ega.regions`): in the first seconds it is far ahead, e.g. on
-Jacksboro (n = 1386) 4.55e7 at 3 s against population 2's 4.75e7 (which reaches 4.53e7 only at
-20 s), measured with ``benchmarks/bench_time_to_quality.py`` on the loaded 2-core machine.
-``population=2`` (or more) gives the OAX generations of the EGA.
+The default is ``population=1``: one greedy seed, polished once, then iterated local search
+on every core (:mod:`~surfopt.optimize.ega.regions`); with several individuals most of the
+budget goes into polishing the extra seeds, and OAX children of two polished parents rarely
+beat a longer iterated local search of the best one. ``population=2`` (or more) gives the
+OAX generations of the EGA. What each choice measured is on the benchmarks page of the
+manual, with the commands that reproduce it.
 
 The run is anytime: it stops at the budget (:class:`~surfopt.optimize.budget.Termination`)
 and returns the best individual so far, never worse than the best greedy seed (the seeds are

@@ -17,7 +17,7 @@ from .individual import NO_LOG, TOL_REL, Individual, load_queue, offsets
 from .regions import RegionSearch
 
 #: Trial moves an ILS slice aims at: 0.05-0.1 s on one core of the development machine (4-9 us
-#: a trial since the in-place moves, the journal and the heap-free TINs). The slice size
+#: a trial). The slice size
 #: adapts to the trials an iteration took, never to the clock, so a run bounded by
 #: evaluations is a function of its seed.
 SLICE_TRIALS = 12_000

@@ -13,16 +13,11 @@ the final evaluation that follows the search (:func:`surfopt.optimize.budget.fin
 0.12 s at 1 M points, 4.2 s at 8192²; an explicit time limit keeps the same).
 ``Result.info["stopped_by"]`` says which rule ended it.
 
-Why a 5-s cap (issue 12, ``benchmarks/bench_time_to_quality.py``, shared 2-core machine at
-load 4-6): the iterated local search keeps finding gains of about 1 % a second at 5 s on every
-input we measured, so no relative-gain window fires there, and windows short enough to fire
-(50-400 evaluations per vertex, rtol 1e-3 .. 1e-2, replayed on recorded histories) also fire
-on the plateaus of the first seconds (the paper's function at 0.1-0.7 s, 1.1-1.4x the SSE of
-a 20-s run). With population 1 and one polish round the 5-s default ends at 0.985-1.030x the
-SSE the old default (population 2, one core) reached in 20 s (median 1.005x over Jacksboro, the
-motorcycle map, the paper's function, moon and an fbm terrain). Small problems still stop
-earlier by the stall rule. With the exchange kicks of the ILS (issue 14's search work) the
-large inputs still gain at 5 s, now from a far lower SSE (README, "Time to quality").
+Why a cap and not only the stall rule: the iterated local search still finds gains of
+about 1 % a second at 5 s on the inputs of ``benchmarks/bench_time_to_quality.py``, so no
+relative-gain window fires there, and windows short enough to fire also fire on the plateaus
+of the first seconds. Small problems still stop earlier by the stall rule. The measurements
+behind the cap are on the manual's benchmarks page.
 
 Workers
 -------
@@ -49,10 +44,8 @@ from .practical import Practical
 
 #: Relative gain of the best SSE that counts as progress for the stall rule.
 STALL_RTOL = 1e-3
-#: Stall window, in evaluations per vertex of the budget n. 4000 since trials got about 1.9x
-#: cheaper (in-place moves, the trial journal, heap-free TINs), about the seconds 2000 were:
-#: on the paper's function (10 seeds, same process) 2000 stopped at 1.1-4.9 s (median 3.6 s)
-#: at a median 1.032x the old default's 20-s SSE, 4000 at 4.1-4.9 s at 1.020x.
+#: Stall window, in evaluations per vertex of the budget n: on the paper's function it stops
+#: a run late enough that it is within about 2 % of a 20-s run's SSE.
 STALL_PER_VERTEX = 4000
 
 
@@ -176,7 +169,7 @@ def solve(
         info["origin"] = "greedy (seed kept)"
     searched = info["relocated"] + info["exchanged"] + info["ils_iterations"] + info["oax"]
     if info["stopped_by"] == "time_limit" and (searched == 0 or "topped up" in origin):
-        # Say so instead of silently handing back the seed (issue 12).
+        # Say so instead of silently handing back the seed.
         info["note"] = (
             "the time limit ended during set-up or seeding, before any search: the mesh is "
             "the greedy seed; give a larger --time-limit for an optimized one"
