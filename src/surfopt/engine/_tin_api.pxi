@@ -393,3 +393,33 @@ def ils_ruin(TinState s, const int64_t[::1] seeds, const int64_t[::1] sizes, int
         it, imp, tr, d = _ils_ruin(s, seeds, sizes, rule, dr, dc, tol_rel, slack, max_trials, queue,
                                    inq, qh, nb, log, logn, rv, old, tl, mark, kstat)
     return it, imp, tr, d
+
+
+def decimate(TinState s, int64_t n_target):
+    """Remove the vertex whose removal raises the total least, again and again, until
+    ``n_target`` are left (each removal re-measures its neighbours' costs exactly); fixed
+    vertices and strict hull corners stay. Needs a canonical state; the removed ids are left
+    detached, so the state is only for reading its vertices afterwards.
+
+    Returns
+    -------
+    points : ndarray of shape (k, 2), int64
+        (row, col) of the vertices left (k = ``n_target`` unless fewer could go).
+    evaluations : int
+        Removal costs measured.
+    """
+    cdef int64_t cap = s.nv * 16 + 64
+    hk = np.zeros(cap, np.float64)
+    hv = np.zeros(cap, np.int64)
+    hs = np.zeros(cap, np.int64)
+    stamp = np.zeros(s.nv, np.int64)
+    nb = np.zeros(s.ring.shape[0], np.int64)
+    cdef double[::1] hk_ = hk
+    cdef int64_t[::1] hv_ = hv, hs_ = hs, st_ = stamp, nb_ = nb
+    cdef int64_t live, ev
+    with nogil:
+        live, ev = _decimate(s, n_target, hk_, hv_, hs_, st_, nb_)
+    nv = s.nv
+    attached = np.asarray(s.v_edge)[:nv] >= 0
+    pts = np.c_[np.asarray(s.vr)[:nv][attached], np.asarray(s.vc)[:nv][attached]]
+    return pts, ev

@@ -220,3 +220,101 @@ cdef (int64_t, int64_t, int64_t, double) _ils_ruin(
             if kept and d < 0:
                 kstat[2] -= d
     return it, improved, trials, total
+
+
+# Decimation by exact removal cost: a seed for the search. From a mesh of more vertices than
+# wanted, the vertex whose removal raises the total least goes, until n_target are left; its
+# neighbours' costs are measured again (a lazy min-heap: an entry whose stamp is not its
+# vertex's current one is stale).
+
+
+cdef inline void _dh_push(double[::1] hk, int64_t[::1] hv, int64_t[::1] hs, int64_t* n,
+                          double k, int64_t v, int64_t st) noexcept nogil:
+    cdef int64_t i = n[0]
+    cdef int64_t p
+    if i >= hk.shape[0]:
+        return  # full: the vertex keeps no entry (it stays)
+    n[0] += 1
+    while i > 0:
+        p = (i - 1) >> 1
+        if hk[p] <= k:
+            break
+        hk[i] = hk[p]
+        hv[i] = hv[p]
+        hs[i] = hs[p]
+        i = p
+    hk[i] = k
+    hv[i] = v
+    hs[i] = st
+
+
+cdef inline void _dh_pop(double[::1] hk, int64_t[::1] hv, int64_t[::1] hs,
+                         int64_t* n) noexcept nogil:
+    # Drop the top entry (read hk[0], hv[0], hs[0] before).
+    cdef int64_t m = n[0] - 1
+    cdef double k = hk[m]
+    cdef int64_t v = hv[m]
+    cdef int64_t st = hs[m]
+    cdef int64_t i = 0
+    cdef int64_t c
+    n[0] = m
+    while True:
+        c = 2 * i + 1
+        if c >= m:
+            break
+        if c + 1 < m and hk[c + 1] < hk[c]:
+            c += 1
+        if hk[c] >= k:
+            break
+        hk[i] = hk[c]
+        hv[i] = hv[c]
+        hs[i] = hs[c]
+        i = c
+    if m > 0:
+        hk[i] = k
+        hv[i] = v
+        hs[i] = st
+
+
+cdef (int64_t, int64_t) _decimate(TinState s, int64_t n_target, double[::1] hk,
+                                  int64_t[::1] hv, int64_t[::1] hs, int64_t[::1] stamp,
+                                  int64_t[::1] nb) noexcept nogil:
+    # Returns (vertices left, removal costs measured). Removed vertices are detached slots
+    # (v_edge < 0); the ids of the others do not change.
+    cdef int64_t hn = 0
+    cdef int64_t live = 0
+    cdef int64_t evals = 0
+    cdef int64_t v, u, st, m, i
+    cdef double cost
+    for v in range(s.nv):
+        stamp[v] = 0
+        if s.v_edge[v] < 0:
+            continue
+        live += 1
+        if s.vfix[v]:
+            continue
+        cost = _removal_cost(s, v)
+        evals += 1
+        if cost < INFINITY:
+            _dh_push(hk, hv, hs, &hn, cost, v, 0)
+    while live > n_target and hn > 0:
+        v = hv[0]
+        st = hs[0]
+        _dh_pop(hk, hv, hs, &hn)
+        if st != stamp[v] or s.v_edge[v] < 0:
+            continue
+        m = _neighbours(s, v, nb)
+        if _remove_geom(s, v) < 0:
+            continue
+        _flush(s)
+        live -= 1
+        for i in range(m):
+            u = nb[i]
+            if s.vfix[u] or s.v_edge[u] < 0:
+                continue
+            stamp[u] += 1
+            cost = _removal_cost(s, u)
+            evals += 1
+            if cost < INFINITY:
+                _dh_push(hk, hv, hs, &hn, cost, u, stamp[u])
+    return live, evals

@@ -71,6 +71,8 @@ from .search import LocalSearch
 
 #: Greedy insertions between two budget checks while seeding.
 SEED_CHUNK = 20_000
+#: The lone individual's seed: greedy insertion to this many times n, then decimation to n.
+DECIMATE = 2.0
 
 
 class Practical(LocalSearch):
@@ -94,10 +96,13 @@ class Practical(LocalSearch):
         Trial moves per kernel call (the granularity of budget checks).
     workers : int
         Threads for the iterated local search (:mod:`surfopt.optimize.ega.regions`).
+    decimate : float
+        The lone individual's seed inserts ``decimate`` times n points, then decimates to n
+        (<= 1: the plain greedy seed).
     """
 
     def __init__(self, problem, rng, budget, population=1, radius=1, crossover=True, block=2,
-                 chunk=20000, workers=1):  # fmt: skip
+                 chunk=20000, workers=1, decimate=DECIMATE):  # fmt: skip
         super().__init__(rng, budget, radius, chunk, workers)
         self.problem = problem
         self.population_size = population
@@ -106,6 +111,7 @@ class Practical(LocalSearch):
         self.history: list = []
         self.best_sse = np.inf
         self._seed_grace = False  # see seeds()
+        self.decimate = float(decimate)
 
     # ---------------------------------------------------------------- bookkeeping
     def _note(self, sse: float):
@@ -137,8 +143,58 @@ class Practical(LocalSearch):
                 break  # nothing left to insert
         return True
 
+    def _topped_up(self, g: Tin, first: str, frac: float) -> Individual:
+        """The points of an unfinished greedy run completed by :func:`top_up`."""
+        p = self.problem
+        W = p.shape[1]
+        v = g.vertices_rc()
+        flat, _ = top_up(p, v[:, 0] * W + v[:, 1], g.triangles())
+        pts = np.c_[flat // W, flat % W]
+        ind = Individual(self._tin(pts), f"greedy {first} {frac:g} (topped up)")
+        ind.greedy = (ind.tin.vertices_rc(), ind.tin.triangles(), ind.sse)
+        return ind
+
+    def _decimated_seed(self):
+        """Greedy ``sse`` insertion to ``decimate`` times n, then decimation back to n by
+        exact removal cost (:func:`surfopt.engine._tin.decimate`): removing the least
+        useful of many vertices places the n far better than inserting the n most useful
+        one by one. The greedy prefix of n points is kept as the guarantee's seed.
+
+        Returns the individual (the greedy prefix, or its points topped up, when the time
+        limit ends during the insertion), or None when there are too few valid points for
+        more than n."""
+        p = self.problem
+        m = min(int(round(self.decimate * p.n)), p.surface.n_valid)
+        if m <= p.n:
+            return None
+        g = Tin(p.surface, p.fixed, capacity=m, variant="sse")
+        if not self._greedy(g, p.n):
+            return self._topped_up(g, "sse", 1.0)
+        if g.n_vertices < p.n:
+            return None  # the plain seeding says why
+        greedy = (g.vertices_rc(), g.triangles(), g.sse())
+        if not self._greedy(g, m):
+            ind = Individual(self._tin(greedy[0]), "greedy sse 1")
+            ind.greedy = greedy
+            self.budget.spend(1)
+            return ind
+        tin = Tin(p.surface, g.vertices_rc(), variant="sse", fixed=p.fixed, canonical=True,
+                  error_heap=False, heaps=False)  # fmt: skip
+        pts, evaluations = _tin._tin.decimate(tin.state, p.n)
+        self.budget.spend(int(evaluations))
+        if len(pts) != p.n:
+            return None
+        ind = Individual(self._tin(pts), f"greedy sse 1 decimated from {m}")
+        if not ind.sse < greedy[2]:
+            ind = Individual(self._tin(greedy[0]), "greedy sse 1")
+        ind.greedy = greedy
+        self.budget.spend(1)
+        return ind
+
     def seeds(self) -> list[Individual]:
-        """Greedy runs: pure ``sse``, pure ``max_error``, then mixtures of the two."""
+        """Greedy runs: pure ``sse``, pure ``max_error``, then mixtures of the two; a lone
+        individual (``population=1``) is the decimated seed (:meth:`_decimated_seed`) when
+        ``decimate`` > 1 and the time allows."""
         p = self.problem
         mixes = [("sse", 1.0), ("max_error", 1.0), ("sse", 0.5), ("max_error", 0.5),
                  ("sse", 0.75), ("max_error", 0.25), ("sse", 0.25), ("max_error", 0.75)]  # fmt: skip
@@ -148,6 +204,10 @@ class Practical(LocalSearch):
         # greedy points instead ended at 48x greedy's SSE on Jacksboro (n = 1000), for the
         # 0.02 s greedy takes there.
         self._seed_grace = self.budget.left_seconds() == 0.0
+        if self.population_size == 1 and self.decimate > 1 and not self._seed_grace:
+            ind = self._decimated_seed()
+            if ind is not None:
+                return [ind]
         # One individual: the pure ``sse`` seed only; it had the lower SSE on all five
         # surfaces of bench_time_to_quality.py, and the second greedy run cost up to 5 % of
         # a 5-s budget (motorcycle: 0.24 s).
@@ -161,13 +221,7 @@ class Practical(LocalSearch):
             if not ok:
                 if out:  # the budget ended while seeding: keep the complete seeds
                     break
-                W = p.shape[1]
-                v = g.vertices_rc()
-                flat, _ = top_up(p, v[:, 0] * W + v[:, 1], g.triangles())
-                pts = np.c_[flat // W, flat % W]
-                ind = Individual(self._tin(pts), f"greedy {first} {frac:g} (topped up)")
-                ind.greedy = (ind.tin.vertices_rc(), ind.tin.triangles(), ind.sse)
-                return [ind]
+                return [self._topped_up(g, first, frac)]
             if g.n_vertices < p.n:
                 raise ParameterError(
                     f"n = {p.n} exceeds the {g.n_vertices} valid points the fixed points' hull covers"

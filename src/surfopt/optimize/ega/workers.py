@@ -40,7 +40,7 @@ import numpy as np
 from ...exceptions import ParameterError
 from ..budget import Stall, default_time_cap, final_reserve
 from ..problem import Problem, Result
-from .practical import Practical
+from .practical import DECIMATE, Practical
 
 #: Relative gain of the best SSE that counts as progress for the stall rule.
 STALL_RTOL = 1e-3
@@ -111,6 +111,7 @@ def solve(
     workers=None,
     exchange_kicks=True,
     ruin_kicks=True,
+    decimate=None,
 ):
     """The default ``ega`` (``preset="practical"``); see :mod:`surfopt.optimize.ega.practical`.
 
@@ -123,7 +124,9 @@ def solve(
     threads of the region-parallel iterated local search; ``exchange_kicks`` (True):
     the ILS also kicks by exchanges (:func:`surfopt.engine.ils_mixed`; False: local
     kicks only); ``ruin_kicks`` (True): a share of the ILS slices are ruin-and-recreate
-    kicks (:func:`surfopt.engine._tin.ils_ruin`; False: none).
+    kicks (:func:`surfopt.engine._tin.ils_ruin`; False: none); ``decimate``
+    (:data:`~surfopt.optimize.ega.practical.DECIMATE`): the lone individual's seed is greedy
+    insertion to that many times n decimated back to n (<= 1: plain greedy).
     """
     population = _whole("population", population, 1)
     radius = _whole("radius", radius, 1)
@@ -141,8 +144,10 @@ def solve(
     budget = termination.with_defaults(
         time_limit=search_limit, stall=Stall(stall_window * problem.n, stall_rtol)
     )
+    decimate = DECIMATE if decimate is None else float(decimate)
     opt = Practical(problem, rng, budget, population=population, radius=radius,
-                    crossover=bool(crossover), block=block, workers=workers)  # fmt: skip
+                    crossover=bool(crossover), block=block, workers=workers,
+                    decimate=decimate)  # fmt: skip
     if not exchange_kicks:
         opt.exchange_share, opt.adaptive = 0.0, False
     if not ruin_kicks:
