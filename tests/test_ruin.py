@@ -25,10 +25,11 @@ def paper_surface():
 
 
 def setup(seed, n=60):
-    """A canonical TIN of n vertices (hull corners, then random cells) as an Individual."""
+    """A canonical TIN of n vertices (hull corners, then random cells) and spare slots for
+    the extra points of rule 2, as an Individual."""
     s = paper_surface()
     rng = np.random.default_rng(seed)
-    tin = Tin(s, hull_points(s.valid), capacity=n, canonical=True)
+    tin = Tin(s, hull_points(s.valid), capacity=n + RUIN_MAX, canonical=True)
     while tin.n_vertices < n:
         r, c = rng.integers(0, 30, 2)
         if tin.vertex_at(r, c) < 0:
@@ -36,11 +37,11 @@ def setup(seed, n=60):
     return rng, Individual(tin, "test")
 
 
-def ruin(ind, seeds, sizes, slack=0.0, max_trials=1 << 40):
+def ruin(ind, seeds, sizes, slack=0.0, max_trials=1 << 40, rule=0):
     q, w = ind.queue, ind.ruin
     kstat = np.zeros(3)
     out = compiled.ils_ruin(
-        ind.tin.state, np.asarray(seeds, np.int64), np.asarray(sizes, np.int64), 0, DR, DC,
+        ind.tin.state, np.asarray(seeds, np.int64), np.asarray(sizes, np.int64), rule, DR, DC,
         1e-12, slack, max_trials, q.queue, q.inq, q.qh, q.nb, q.log, q.logn, w.rv, w.old, w.tl,
         w.mark, kstat,
     )  # fmt: skip
@@ -52,17 +53,18 @@ def tri_set(tin):
     return {frozenset(map(tuple, v[t])) for t in tin.triangles()}
 
 
-@pytest.mark.parametrize("seed", [0, 1, 2])
-def test_each_iteration_keeps_n_and_a_consistent_tin_and_undoes_exactly(seed):
+@pytest.mark.parametrize("seed,rule", [(0, 0), (1, 0), (0, 2), (1, 2), (2, 2)])
+def test_each_iteration_keeps_n_and_a_consistent_tin_and_undoes_exactly(seed, rule):
     rng, ind = setup(seed)
     tin = ind.tin
     kept = undone = 0
     for _ in range(25):
         before, tris, rc = tin.sse(), tri_set(tin), tin.vertices_rc().copy()
         k = int(rng.integers(1, 12))
-        (it, imp, tr, d), kstat = ruin(ind, rng.choice(ind.movable, 1), [k])
+        (it, imp, tr, d), kstat = ruin(ind, rng.choice(ind.movable, 1), [k], rule=rule)
         tin.check()
         assert it == 1 and tin.n_vertices == 60 and not ind.queue.inq.any()
+        assert (tin.state.v_edge[:60] >= 0).all()  # ids 0 .. n-1, none detached
         assert kstat[0] == 1 and kstat[1] == tr and tr >= 1
         ref = evaluate(tin.surface, tin.vertices_rc()).sse  # an independent evaluation
         assert tin.sse() == pytest.approx(ref, rel=1e-9)
@@ -78,7 +80,8 @@ def test_each_iteration_keeps_n_and_a_consistent_tin_and_undoes_exactly(seed):
     assert_regular(tin.vertices_rc(), tin.triangles())
 
 
-def test_many_iterations_never_worsen_and_leave_fixed_vertices_alone():
+@pytest.mark.parametrize("rule", [0, 2])
+def test_many_iterations_never_worsen_and_leave_fixed_vertices_alone(rule):
     rng, ind = setup(5, n=80)
     tin = ind.tin
     fixed = ind.movable[::3]
@@ -87,7 +90,9 @@ def test_many_iterations_never_worsen_and_leave_fixed_vertices_alone():
     ind = Individual(tin, "test")
     before = tin.sse()
     B = 300
-    (it, imp, tr, d), _ = ruin(ind, rng.choice(ind.movable, B), rng.integers(1, RUIN_MAX, B))
+    (it, imp, tr, d), _ = ruin(
+        ind, rng.choice(ind.movable, B), rng.integers(1, RUIN_MAX // 2, B), rule=rule
+    )
     tin.check()
     assert it == B and imp > 0 and tin.sse() < before
     assert (tin.vertices_rc()[fixed] == at).all()

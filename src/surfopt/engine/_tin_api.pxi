@@ -364,7 +364,9 @@ def ils_ruin(TinState s, const int64_t[::1] seeds, const int64_t[::1] sizes, int
 
     Iteration b removes the ``sizes[b]`` movable vertices nearest vertex ``seeds[b]`` in the
     edge graph, inserts them again one by one at the worst point of the largest-SSE (``rule``
-    0) or largest-error (1) triangle of the hole, repairs by queue relocation (offsets dr, dc;
+    0) or largest-error (1) triangle of the hole (rule 2: as 0, up to twice as many points,
+    in the state's spare vertex slots, then the cheapest removals among them removed until
+    the count is back), repairs by queue relocation (offsets dr, dc;
     ``queue, inq, qh, nb, log, logn`` as :func:`ils_mixed`), and keeps the result only if the
     total dropped by more than ``tol_rel`` of it, or rose by less than ``slack`` (an absolute
     SSE; 0: descent only), otherwise undoes it exactly.

@@ -104,13 +104,54 @@ cdef int64_t _rr_place(TinState s, int64_t t, int64_t v) noexcept nogil:
     return t1
 
 
+cdef int64_t _rr_thin(TinState s, int64_t[::1] ids, int64_t m, int64_t extra,
+                     int64_t nv0) noexcept nogil:
+    # Of the m region vertices ids[:m] (ids >= nv0 are extra slots), remove the one whose
+    # removal costs least, extra times; then give the survivors with ids >= nv0 the freed
+    # slots below nv0, so that the ids are 0 .. nv0-1 again. Returns the trials spent.
+    cdef int64_t trials = 0
+    cdef int64_t j, i, v, bj, nfree, u
+    cdef double cost, bc
+    for j in range(extra):
+        bj = -1
+        bc = INFINITY
+        for i in range(m):
+            trials += 1
+            cost = _removal_cost(s, ids[i])
+            if cost < bc:
+                bc = cost
+                bj = i
+        if bj < 0:
+            break
+        _remove_geom(s, ids[bj])
+        _flush(s)
+        v = ids[bj]  # the removed one goes after the survivors
+        ids[bj] = ids[m - 1]
+        ids[m - 1] = v
+        m -= 1
+    # ids[m:] are the removed slots; pair those below nv0 with survivors at or above it.
+    nfree = m
+    for i in range(m):
+        u = ids[i]
+        if u < nv0:
+            continue
+        while nfree < ids.shape[0] and ids[nfree] >= nv0:
+            nfree += 1
+        _relabel(s, u, ids[nfree])
+        ids[i] = ids[nfree]
+        nfree += 1
+    s.nv = nv0
+    return trials
+
+
 cdef (int64_t, int64_t) _ruin_recreate(TinState s, int64_t v0, int64_t k, int64_t rule,
                                        int64_t[::1] rv, int64_t[:, ::1] old, int64_t[::1] tl,
                                        uint8_t[::1] mark, int64_t[::1] nb) noexcept nogil:
     # Ruin the region of k vertices around v0 and recreate it (see the file's head). The ids
-    # and old cells go to rv / old (for the undo). Returns (vertices moved, start triangle for
-    # point location), or (0, -1) if nothing could be removed.
-    cdef int64_t took, i, v, t, got, tstart, tn, t1
+    # and old cells go to old (for the undo). Rule 2 inserts up to twice as many points (into
+    # spare slots past nv) and thins them back by removal cost. Returns (vertices moved,
+    # trials spent), or (0, 0) if nothing could be removed.
+    cdef int64_t took, i, v, t, got, tstart, tn, t1, extra, nv0, m, trials
     took = _rr_region(s, v0, k, tl, mark, nb)
     got = 0
     tstart = -1
@@ -127,23 +168,39 @@ cdef (int64_t, int64_t) _ruin_recreate(TinState s, int64_t v0, int64_t k, int64_
         tstart = t
         got += 1
     if got == 0:
-        return 0, -1
+        return 0, 0
+    nv0 = s.nv
+    extra = 0
+    if rule == 2:
+        extra = min(got, s.vr.shape[0] - nv0, rv.shape[0] - got)
     tn = 0
     _rr_note_pending(s, tl, &tn)
     _flush(s)
-    for i in range(got):
-        v = old[i, 0]
-        t = _rr_pick(s, tl, tn, rule)
+    m = 0
+    for i in range(got + extra):
+        v = old[i, 0] if i < got else nv0 + i - got
+        t = _rr_pick(s, tl, tn, 0 if rule == 2 else rule)
         if t < 0:
-            t = _rr_pick_all(s, rule)
+            t = _rr_pick_all(s, 0 if rule == 2 else rule)
         t1 = -1 if t < 0 else _rr_place(s, t, v)
-        if t1 < 0:  # no candidate anywhere (cannot happen below the valid points' count)
+        if t1 < 0:
+            if i >= got:
+                break  # no room for an extra point
+            # no candidate anywhere (cannot happen below the valid points' count)
             t1 = _locate(s, old[i, 1], old[i, 2], tstart)
             _insert_as(s, t1, old[i, 1], old[i, 2], v)
+        if i >= got:
+            s.vfix[v] = 0
+            s.nv = v + 1
+        rv[m] = v
+        m += 1
         tstart = t1
         _rr_note_pending(s, tl, &tn)
         _flush(s)
-    return got, tstart
+    trials = m
+    if m > got:
+        trials += _rr_thin(s, rv[:m], m, m - got, nv0)
+    return got, trials
 
 
 cdef void _rr_undo(TinState s, int64_t[:, ::1] old, int64_t got) noexcept nogil:
@@ -187,10 +244,10 @@ cdef (int64_t, int64_t, int64_t, double) _ils_ruin(
         e0 = s.total
         t_start = trials
         logn[0] = 0
-        got, _ = _ruin_recreate(s, v0, k, rule, rv, old, tl, mark, nb)
+        got, tr = _ruin_recreate(s, v0, k, rule, rv, old, tl, mark, nb)
         if got == 0:
             continue
-        trials += got
+        trials += tr
         for i in range(got):  # repair: the recreated vertices and their neighbours
             v0 = old[i, 0]
             _enqueue(queue, inq, qh, v0)

@@ -66,7 +66,7 @@ from ...exceptions import ParameterError
 from ..fill import top_up
 from ..oax import OAX
 from .crossover import cross
-from .individual import Individual
+from .individual import RUIN_MAX, Individual
 from .search import LocalSearch
 
 #: Greedy insertions between two budget checks while seeding.
@@ -122,9 +122,10 @@ class Practical(LocalSearch):
 
     def _tin(self, points) -> Tin:
         p = self.problem
+        # Spare vertex slots for the extra points of a ruin-and-recreate kick.
         return Tin(
-            p.surface, points, variant="sse", fixed=p.fixed, canonical=True, error_heap=False,
-            heaps=False,
+            p.surface, points, capacity=len(points) + RUIN_MAX, variant="sse", fixed=p.fixed,
+            canonical=True, error_heap=False, heaps=False,
         )  # fmt: skip
 
     # ---------------------------------------------------------------- seeds

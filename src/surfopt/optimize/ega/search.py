@@ -54,6 +54,7 @@ class LocalSearch:
         # slices (adapted like the exchange share), the largest region, the slack of the
         # acceptance (a fraction of the SSE) and the kicks a slice starts with.
         self.ruin_share, self.ruin_max, self.ruin_slack, self.ruin_batch = 0.25, 3, 3e-5, 32
+        self.ruin_rule = 2
         self.parallel_relocation = True
         # decayed [iterations, trials, gain] of local / exchange kicks / ruin-and-recreate
         self.kstat = np.zeros((3, 3))
@@ -203,7 +204,7 @@ class LocalSearch:
         q.inq[:] = 0
         q.qh[:] = 0
         return _tin._tin.ils_ruin(
-            ind.tin.state, seeds, sizes, 0, self.near[0], self.near[1], TOL_REL,
+            ind.tin.state, seeds, sizes, self.ruin_rule, self.near[0], self.near[1], TOL_REL,
             self.ruin_slack * ind.sse, limit, q.queue, q.inq, q.qh, q.nb, q.log, q.logn, w.rv,
             w.old, w.tl, w.mark, kstat,
         )  # fmt: skip
