@@ -141,3 +141,50 @@ def test_ruin_kicks_beat_the_plain_ils_at_equal_evaluations():
         on.append(surfopt.optimize(s, 160, **kw).sse)
         off.append(surfopt.optimize(s, 160, ruin_kicks=False, **kw).sse)
     assert np.median(on) < np.median(off)
+
+
+def naive_decimation(surface, points, n):
+    """Remove the vertex whose removal raises the SSE least (measured on a copy, by Eq. (1)
+    afresh), one at a time, until n are left."""
+    tin = Tin(surface, points, canonical=True)
+    while tin.n_vertices > n:
+        base = evaluate(surface, tin.vertices_rc()).sse
+        best, bv = np.inf, -1
+        for v in np.flatnonzero(~tin.is_fixed()):
+            c = tin.copy()
+            try:
+                c.remove(int(v))
+            except Exception:  # a strict hull corner
+                continue
+            cost = evaluate(surface, c.vertices_rc()).sse - base
+            if cost < best:
+                best, bv = cost, int(v)
+        tin.remove(bv)
+    return {tuple(p) for p in tin.vertices_rc().tolist()}
+
+
+def test_decimate_removes_the_cheapest_vertex_each_time_like_the_naive_loop():
+    rng = np.random.default_rng(11)
+    s = GridSurface.from_array(rng.normal(size=(14, 16)).cumsum(0).cumsum(1))
+    pts = hull_points(s.valid).tolist()
+    while len(pts) < 36:
+        p = [int(rng.integers(0, 14)), int(rng.integers(0, 16))]
+        if p not in pts:
+            pts.append(p)
+    tin = Tin(s, pts, canonical=True)
+    out, evaluations = compiled.decimate(tin.state, 20)
+    assert out.shape == (20, 2) and evaluations >= 36 - 4
+    got = {tuple(p) for p in out.tolist()}
+    assert {tuple(p) for p in hull_points(s.valid).tolist()} <= got
+    assert got == naive_decimation(s, pts, 20)
+
+
+def test_default_seed_is_the_decimated_one_and_beats_greedy():
+    s = paper_surface()
+    r = surfopt.optimize(s, 120, seed=0, max_evaluations=3000, workers=1)
+    plain = surfopt.optimize(s, 120, seed=0, max_evaluations=3000, workers=1, decimate=1)
+    assert "decimated" in r.info["origin"] and "decimated" not in plain.info["origin"]
+    # The guarantee's seed is the same greedy run (its first n points); the search from the
+    # decimated seed ends lower at the same evaluation budget.
+    assert r.info["greedy_sse"] == plain.info["greedy_sse"]
+    assert r.sse < plain.sse < plain.info["greedy_sse"]
