@@ -227,6 +227,9 @@ class RegionSearch:
             tr = sum(int(o[0]) for o in out)
             S._rate(tr, time.perf_counter() - t0)
             S.budget.spend(tr)
+            # The best worker's mesh is one the merge below can return: note it, so that the
+            # history shows the progress of a long first relocation.
+            S._note(min(w.tin.sse() for w, _ in jobs))
             trials += tr
             kept += sum(int(o[1]) for o in out)
         # Only the merged mesh has every stripe relocated (a worker's own copy has just one).
