@@ -228,7 +228,7 @@ class LocalSearch:
         it, imp, tr, _ = self._ruin_call(ind, seeds, sizes, left, kstat)
         self._rate(tr, time.perf_counter() - t0)
         ind.refresh()
-        if ind.sse > before:
+        if self.ruin_slack > 0 and ind.sse > before:
             ind.tin.copy_from(snap)
             ind.refresh()
         self._adapt(np.vstack([np.zeros((2, 3)), kstat]))
