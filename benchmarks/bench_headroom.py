@@ -3,9 +3,9 @@ several seeds, against CGAL Lindstrom-Turk's SSE and the default's 5-s result.
 
 Run (short, about a minute): ``.venv/bin/python benchmarks/bench_headroom.py``.
 
-The long study (about 12 minutes on two cores)::
+The long study (about 25 minutes on two cores)::
 
-    .venv/bin/python benchmarks/bench_headroom.py --seconds 5,20,60 --seeds 0,1,2
+    .venv/bin/python benchmarks/bench_headroom.py --seconds 60,180 --seeds 0,1,2
 
 For each surface (Jacksboro and moon at the n of ``bench_vs_cgal.py``) and each seed, one
 run of the default ``ega`` (grid vertices, grid heights, Delaunay, Eq. (1)) per time limit;
