@@ -19,7 +19,13 @@ incremental engine (:class:`surfopt.engine.Tin`) instead of from random starts:
    32 random vertices the one cheapest to remove jumps to the worst point of a triangle drawn
    by SSE); the queue relocation repairs the region, and the result is kept only if better,
    otherwise undone exactly. The share of exchange kicks adapts to the SSE each kind gained
-   per trial (:meth:`~surfopt.optimize.ega.search.LocalSearch._adapt`).
+   per trial (:meth:`~surfopt.optimize.ega.search.LocalSearch._adapt`). A share of the ILS
+   slices (adapted the same way, against the two kicks together) are *ruin-and-recreate*
+   kicks (:func:`surfopt.engine._tin.ils_ruin`): the 1-3 movable vertices nearest a random
+   one in the mesh are removed together and inserted again, one by one, at the worst point
+   of the largest-SSE triangle of the hole, then repaired by the same relocation; such a
+   kick is kept if the SSE rose by less than a slack (``ruin_slack`` of it), and a slice
+   that ends above its start is undone, so the individual never gets worse.
 3. **Crossover = OAX** (:mod:`surfopt.optimize.oax`) of the best individual with another:
    the parents are cut into segments with equal point counts, each OA experiment is built
    from parent 1's TIN by moving only the points of the segments it takes from parent 2
@@ -27,35 +33,12 @@ incremental engine (:class:`surfopt.engine.Tin`) instead of from random starts:
    children D1 and D2, which are mutated (local search) and compete with the parents for
    the two slots.
 
-What gives the best SSE in the time, measured with ``benchmarks/bench_quality.py`` (7
-surfaces, 10 s, shared 2-core machine at load 1.0-1.5; SSE / pydelatin's, median and worst):
-
-=================================================  ======  =====
-configuration                                      median  worst
-=================================================  ======  =====
-population 4, OAX, local search + kicks (no ILS)   0.408   0.433
-same with the relocation work queue                0.400   0.424
-population 2 + ILS (default until issue 12)        0.400   0.427
-population 1 + ILS                                 0.380   0.415
-=================================================  ======  =====
-
-With several individuals most of the budget goes into polishing the extra seeds, and OAX
-children of two polished parents rarely beat a longer iterated local search of the best one.
-
-Since issue 14's search work the ILS also kicks by **exchanges**, which move vertex density
-across the surface (local kicks only diffuse it), and the radius-2 relocation pass is off by
-default (``radius=1``). At a fixed 600,000 trial moves, one worker, two seeds (median):
-exchange kicks alone gave 0.90x the SSE of local kicks alone on Jacksboro, 0.77x on the
-motorcycle map, 0.96x on moon, 0.98x on fbm, but 1.06x on the paper's function (where local
-kicks still pay: hence the adaptive mix, 0.87-0.90x there); the larger-SSE of two drawn
-triangles as the target 0.96-0.99x a single draw; no radius-2 pass 0.93x on the motorcycle map
-(where it took 1.5 s), 0.99-1.01x elsewhere. Kick sizes (1-4 vertices, 2-3 cells) were level
-within 1 %.
-Since issue 12 the default is **population 1** (pure iterated local search, on every core:
-:mod:`~surfopt.optimize.ega.regions`): in the first seconds it is far ahead, e.g. on
-Jacksboro (n = 1386) 4.55e7 at 3 s against population 2's 4.75e7 (which reaches 4.53e7 only at
-20 s), measured with ``benchmarks/bench_time_to_quality.py`` on the loaded 2-core machine.
-``population=2`` (or more) gives the OAX generations of the EGA.
+The default is ``population=1``: one greedy seed, polished once, then iterated local search
+on every core (:mod:`~surfopt.optimize.ega.regions`); with several individuals most of the
+budget goes into polishing the extra seeds, and OAX children of two polished parents rarely
+beat a longer iterated local search of the best one. ``population=2`` (or more) gives the
+OAX generations of the EGA. What each choice measured is on the benchmarks page of the
+manual, with the commands that reproduce it.
 
 The run is anytime: it stops at the budget (:class:`~surfopt.optimize.budget.Termination`)
 and returns the best individual so far, never worse than the best greedy seed (the seeds are
@@ -83,11 +66,13 @@ from ...exceptions import ParameterError
 from ..fill import top_up
 from ..oax import OAX
 from .crossover import cross
-from .individual import Individual
+from .individual import RUIN_MAX, Individual
 from .search import LocalSearch
 
 #: Greedy insertions between two budget checks while seeding.
 SEED_CHUNK = 20_000
+#: The lone individual's seed: greedy insertion to this many times n, then decimation to n.
+DECIMATE = 2.0
 
 
 class Practical(LocalSearch):
@@ -111,10 +96,13 @@ class Practical(LocalSearch):
         Trial moves per kernel call (the granularity of budget checks).
     workers : int
         Threads for the iterated local search (:mod:`surfopt.optimize.ega.regions`).
+    decimate : float
+        The lone individual's seed inserts ``decimate`` times n points, then decimates to n
+        (<= 1: the plain greedy seed).
     """
 
     def __init__(self, problem, rng, budget, population=1, radius=1, crossover=True, block=2,
-                 chunk=20000, workers=1):  # fmt: skip
+                 chunk=20000, workers=1, decimate=DECIMATE):  # fmt: skip
         super().__init__(rng, budget, radius, chunk, workers)
         self.problem = problem
         self.population_size = population
@@ -123,6 +111,7 @@ class Practical(LocalSearch):
         self.history: list = []
         self.best_sse = np.inf
         self._seed_grace = False  # see seeds()
+        self.decimate = float(decimate)
 
     # ---------------------------------------------------------------- bookkeeping
     def _note(self, sse: float):
@@ -133,9 +122,10 @@ class Practical(LocalSearch):
 
     def _tin(self, points) -> Tin:
         p = self.problem
+        # Spare vertex slots for the extra points of a ruin-and-recreate kick.
         return Tin(
-            p.surface, points, variant="sse", fixed=p.fixed, canonical=True, error_heap=False,
-            heaps=False,
+            p.surface, points, capacity=len(points) + RUIN_MAX, variant="sse", fixed=p.fixed,
+            canonical=True, error_heap=False, heaps=False,
         )  # fmt: skip
 
     # ---------------------------------------------------------------- seeds
@@ -154,8 +144,58 @@ class Practical(LocalSearch):
                 break  # nothing left to insert
         return True
 
+    def _topped_up(self, g: Tin, first: str, frac: float) -> Individual:
+        """The points of an unfinished greedy run completed by :func:`top_up`."""
+        p = self.problem
+        W = p.shape[1]
+        v = g.vertices_rc()
+        flat, _ = top_up(p, v[:, 0] * W + v[:, 1], g.triangles())
+        pts = np.c_[flat // W, flat % W]
+        ind = Individual(self._tin(pts), f"greedy {first} {frac:g} (topped up)")
+        ind.greedy = (ind.tin.vertices_rc(), ind.tin.triangles(), ind.sse)
+        return ind
+
+    def _decimated_seed(self):
+        """Greedy ``sse`` insertion to ``decimate`` times n, then decimation back to n by
+        exact removal cost (:func:`surfopt.engine._tin.decimate`): removing the least
+        useful of many vertices places the n far better than inserting the n most useful
+        one by one. The greedy prefix of n points is kept as the guarantee's seed.
+
+        Returns the individual (the greedy prefix, or its points topped up, when the time
+        limit ends during the insertion), or None when there are too few valid points for
+        more than n."""
+        p = self.problem
+        m = min(int(round(self.decimate * p.n)), p.surface.n_valid)
+        if m <= p.n:
+            return None
+        g = Tin(p.surface, p.fixed, capacity=m, variant="sse")
+        if not self._greedy(g, p.n):
+            return self._topped_up(g, "sse", 1.0)
+        if g.n_vertices < p.n:
+            return None  # the plain seeding says why
+        greedy = (g.vertices_rc(), g.triangles(), g.sse())
+        if not self._greedy(g, m):
+            ind = Individual(self._tin(greedy[0]), "greedy sse 1")
+            ind.greedy = greedy
+            self.budget.spend(1)
+            return ind
+        tin = Tin(p.surface, g.vertices_rc(), variant="sse", fixed=p.fixed, canonical=True,
+                  error_heap=False, heaps=False)  # fmt: skip
+        pts, evaluations = _tin._tin.decimate(tin.state, p.n)
+        self.budget.spend(int(evaluations))
+        if len(pts) != p.n:
+            return None
+        ind = Individual(self._tin(pts), f"greedy sse 1 decimated from {m}")
+        if not ind.sse < greedy[2]:
+            ind = Individual(self._tin(greedy[0]), "greedy sse 1")
+        ind.greedy = greedy
+        self.budget.spend(1)
+        return ind
+
     def seeds(self) -> list[Individual]:
-        """Greedy runs: pure ``sse``, pure ``max_error``, then mixtures of the two."""
+        """Greedy runs: pure ``sse``, pure ``max_error``, then mixtures of the two; a lone
+        individual (``population=1``) is the decimated seed (:meth:`_decimated_seed`) when
+        ``decimate`` > 1 and the time allows."""
         p = self.problem
         mixes = [("sse", 1.0), ("max_error", 1.0), ("sse", 0.5), ("max_error", 0.5),
                  ("sse", 0.75), ("max_error", 0.25), ("sse", 0.25), ("max_error", 0.75)]  # fmt: skip
@@ -165,6 +205,10 @@ class Practical(LocalSearch):
         # greedy points instead ended at 48x greedy's SSE on Jacksboro (n = 1000), for the
         # 0.02 s greedy takes there.
         self._seed_grace = self.budget.left_seconds() == 0.0
+        if self.population_size == 1 and self.decimate > 1 and not self._seed_grace:
+            ind = self._decimated_seed()
+            if ind is not None:
+                return [ind]
         # One individual: the pure ``sse`` seed only; it had the lower SSE on all five
         # surfaces of bench_time_to_quality.py, and the second greedy run cost up to 5 % of
         # a 5-s budget (motorcycle: 0.24 s).
@@ -178,13 +222,7 @@ class Practical(LocalSearch):
             if not ok:
                 if out:  # the budget ended while seeding: keep the complete seeds
                     break
-                W = p.shape[1]
-                v = g.vertices_rc()
-                flat, _ = top_up(p, v[:, 0] * W + v[:, 1], g.triangles())
-                pts = np.c_[flat // W, flat % W]
-                ind = Individual(self._tin(pts), f"greedy {first} {frac:g} (topped up)")
-                ind.greedy = (ind.tin.vertices_rc(), ind.tin.triangles(), ind.sse)
-                return [ind]
+                return [self._topped_up(g, first, frac)]
             if g.n_vertices < p.n:
                 raise ParameterError(
                     f"n = {p.n} exceeds the {g.n_vertices} valid points the fixed points' hull covers"
