@@ -268,3 +268,22 @@ def test_a_conversions_time_limit_covers_its_reading_and_writing():
     assert keywords(method="greedy") == {}
     run = keywords(method="ega", time_limit=0.5)  # nothing left: the smallest positive limit
     assert run["time_limit"] == 1e-3
+
+
+def test_until_ends_the_clock_earlier_and_keeps_the_counts():
+    """A stage budget from :meth:`Termination.until`: its own (earlier) clock, the parent's
+    counts, stall rule and stop reason, and the parent's limit untouched."""
+    from surfopt.optimize.budget import Stall, Termination
+
+    parent = Termination(time_limit=100.0, max_evaluations=50, stall=Stall(10, 0.0))
+    stage = parent.until(1e-9)
+    assert parent.time_limit == 100.0 and stage.time_limit == 1e-9
+    assert stage.done() and stage.stopped_by == "time_limit" == parent.stopped_by
+    parent.stopped_by = None
+    stage.note(5.0)  # the stall window starts here, in the parent
+    stage.spend(7)
+    assert parent.evaluations == 7 == stage.evaluations
+    assert parent.left_evaluations() == 3  # the stall window (10) is the nearer bound
+    assert not parent.done()
+    stage.spend(43)
+    assert parent.done() and parent.stopped_by == "max_evaluations"

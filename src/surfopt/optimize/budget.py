@@ -281,6 +281,12 @@ class Termination:
         t.start = self.start
         return t
 
+    def until(self, time_limit: float) -> Termination:
+        """This budget with a clock that ends at ``time_limit`` seconds (from the same start),
+        for a stage that a later stage follows within the same limit: every count, the stall
+        rule and :attr:`stopped_by` stay this budget's own (:class:`_EarlierClock`)."""
+        return _EarlierClock(self, _positive("time_limit", time_limit))
+
     def with_defaults(self, *, time_limit=None, stall=None) -> Termination:
         """This budget, or, when it has none, one with these defaults (same clock)."""
         if self.bounded:
@@ -296,6 +302,27 @@ class Termination:
             if getattr(self, k) is not None
         ]
         return f"Termination({', '.join(parts)})"
+
+
+class _EarlierClock(Termination):
+    """A view of a :class:`Termination` whose time limit ends earlier (:meth:`Termination.until`).
+
+    Attribute reads and writes go to the parent, except ``time_limit``: evaluations spent and
+    the reason a stage stopped are the parent's, so the stage after it sees them.
+    """
+
+    def __init__(self, parent: Termination, time_limit: float):
+        object.__setattr__(self, "_parent", parent)
+        object.__setattr__(self, "time_limit", time_limit)
+
+    def __getattr__(self, name):  # only for names this view does not hold itself
+        return getattr(self._parent, name)
+
+    def __setattr__(self, name, value):
+        if name == "time_limit":
+            object.__setattr__(self, name, value)
+        else:
+            setattr(self._parent, name, value)
 
 
 @dataclass(frozen=True)

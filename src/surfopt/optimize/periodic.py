@@ -354,19 +354,16 @@ def solve_periodic(problem: Problem, method: str, solve, *, rng, termination, pr
             limit = options.get("default_time_limit") or default_search_limit(
                 problem.surface.z.size
             )
+        stage = termination
         if limit is not None:
             t_eval = _periodic_evaluation_seconds(problem)
             trials = max(len(_STEPS), SEAM_WORK // max(problem.n, 1))
             short = max(limit - min(t_eval * (trials + 1), SEAM_TIME_SHARE * limit), 1e-3)
             if termination.time_limit is not None:
-                termination.time_limit = short
+                stage = termination.until(short)
             else:
                 options = {**options, "default_time_limit": short}
-        try:
-            res = solve(flat, rng=rng, termination=termination, progress=progress, **options)
-        finally:
-            if termination.time_limit is not None:
-                termination.time_limit = limit
+        res = solve(flat, rng=rng, termination=stage, progress=progress, **options)
         v = np.asarray(res.vertices_rc, dtype=np.int64).reshape(-1, 2)
         info = dict(res.info)
         if len(v) < problem.n and not info.get("stopped_early"):
