@@ -9,7 +9,7 @@ import pytest
 from conftest import random_surface
 from naive import (
     assert_delaunay,
-    assert_regular,
+    assert_fits,
     hull_edges,
     naive_covered,
     naive_hilbert,
@@ -313,7 +313,7 @@ def test_random_inserts_removes_moves_keep_every_invariant(canonical, masked):
         if it % 15 == 0:
             check_invariants(tin, naive=it % 45 == 0)
             if canonical:
-                assert_regular(tin.vertices_rc(), tin.triangles())
+                assert_fits(tin.surface, tin.vertices_rc(), tin.triangles())
     check_invariants(tin)
     assert min(ops.values()) > 20
 
@@ -377,7 +377,7 @@ def test_canonical_mesh_depends_only_on_the_vertex_set():
     a = Tin(s, pts, canonical=True)
     b = Tin(s, pts[rng.permutation(len(pts))], canonical=True)
     assert tri_set(a) == tri_set(b)
-    assert_regular(a.vertices_rc(), a.triangles())
+    assert_fits(a.surface, a.vertices_rc(), a.triangles())
     # Removal gives the mesh of the remaining points built from scratch; so does a move.
     keep = [p for p in pts.tolist() if p != pts[30].tolist()]
     a.remove(a.vertex_at(*pts[30]))
@@ -470,7 +470,7 @@ def test_in_place_moves_give_the_mesh_of_removal_and_reinsertion():
         assert tri_set(a) == tri_set(b)
         if it % 50 == 0:
             check_invariants(a)
-            assert_regular(a.vertices_rc(), a.triangles())
+            assert_fits(a.surface, a.vertices_rc(), a.triangles())
     assert a.sse() == pytest.approx(b.sse(), rel=1e-9)
     ma, mb = _measurements(a), _measurements(b)
     assert ma.keys() == mb.keys()
@@ -733,7 +733,7 @@ def test_ils_batch_never_worsens_and_undoes_exactly():
     )  # fmt: skip
     assert tin.sse() <= before
     check_invariants(tin)
-    assert_regular(tin.vertices_rc(), tin.triangles())
+    assert_fits(tin.surface, tin.vertices_rc(), tin.triangles())
     assert improved_any or tin.sse() < before
 
 
@@ -758,6 +758,18 @@ def test_relocate_queue_converges_to_a_local_optimum_and_logs_its_moves():
     )
     assert qh[1] == 0 and acc == logn[0] > 0
     assert tin.sse() == pytest.approx(e0 + d, rel=1e-9) and tin.sse() < e0
+    # The "don't look" bits re-queue a moved vertex's neighbours, but a move can also change
+    # what a farther vertex would gain (a vertex near its target, a cocircular cell beside
+    # it): passes with every vertex queued until none keeps a move reach a true local optimum.
+    for _ in range(20):
+        queue[: len(ids)], inq[ids], qh[:] = ids, 1, (0, len(ids))
+        tr, more, dd = _tin.relocate_queue(
+            st, dr, dc, 1e-12, 1 << 40, queue, inq, qh, np.zeros(cap, np.int64), log, logn
+        )
+        d += dd
+        if more == 0:
+            break
+    assert more == 0 and tin.sse() == pytest.approx(e0 + d, rel=1e-9)
     pts = tin.vertices_rc().tolist()
     occupied = {tuple(p) for p in pts}
     for v in ids:
@@ -916,5 +928,5 @@ def test_ils_mixed_exchange_kicks_never_worsen_undo_exactly_and_count_per_kind()
             assert (tin.vertices_rc() == rc).all() and kstat[row, 2] == 0
     assert "exchange" in kinds
     check_invariants(tin)
-    assert_regular(tin.vertices_rc(), tin.triangles())
+    assert_fits(tin.surface, tin.vertices_rc(), tin.triangles())
     assert tin.sse() == pytest.approx(evaluate(tin.surface, tin.vertices_rc()).sse, rel=1e-9)

@@ -8,7 +8,7 @@ import pytest
 
 import surfopt
 from conftest import random_surface
-from naive import assert_delaunay, assert_regular
+from naive import assert_delaunay, assert_fits
 from surfopt import engine as _tin
 from surfopt.engine import Tin
 from surfopt.exceptions import ParameterError
@@ -141,7 +141,7 @@ def test_oax_children_are_the_paper_assembly_built_incrementally():
         pts = np.c_[np.flatnonzero(want) // W, np.flatnonzero(want) % W]
         ref = Tin(s, pts, canonical=True)
         assert child.sse == pytest.approx(ref.sse(), rel=1e-9)
-        assert_regular(child.tin.vertices_rc(), child.tin.triangles())
+        assert_fits(child.tin.surface, child.tin.vertices_rc(), child.tin.triangles())
     assert budget.evaluations == spent + len(L) - 1  # one evaluation per child built
     # The parents are untouched by building children from them.
     np.testing.assert_array_equal(a.mask(), m1)

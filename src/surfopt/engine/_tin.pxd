@@ -14,6 +14,14 @@ cdef enum:
     MODE_SSE = 1
     MODE_GEOM = 2
 
+# Cocircular ties (TinState.tie): kept as they come; a fixed per-cell perturbation (blind to the
+# heights); or each Delaunay cell triangulated to fit the surface (_tin_ties.pxi).
+cdef enum:
+    TIE_KEEP = 0
+    TIE_BLIND = 1
+    TIE_SSE = 2
+    TIE_MAX_ERROR = 3
+
 
 cdef class TinState:
     # The surface (shared, never written): heights (NaN where invalid) and the valid mask.
@@ -58,6 +66,14 @@ cdef class TinState:
     # the trial journal: sorted corners, npts, cand_r, cand_c | t_sse, t_err, t_key
     cdef int64_t[:, ::1] jint
     cdef double[:, ::1] jflt
+    # the tie pass: cell marks and the marked triangles; a cell's polygon and DP scratch
+    cdef uint8_t[::1] tmark
+    cdef int64_t[::1] tlist
+    cdef int64_t[::1] cell_i
+    cdef double[::1] cell_f
+    cdef int64_t tl_n
+    # triangles the last flush measured: pending[:last_n] (kept until the next operation)
+    cdef int64_t last_n
 
     # counters (the old cnt[...]) and flags, readable from Python; tie and in_place settable
     cdef readonly int64_t nv            # live vertices 0 .. nv-1
@@ -68,7 +84,7 @@ cdef class TinState:
     cdef readonly int64_t free_n
     cdef readonly int64_t mode          # MODE_MAX_ERROR, MODE_SSE or MODE_GEOM
     cdef readonly int64_t stack_n
-    cdef public int64_t tie           # canonical cocircular tie-break
+    cdef public int64_t tie           # cocircular ties: TIE_KEEP, TIE_BLIND, TIE_SSE, TIE_MAX_ERROR
     cdef public int64_t in_place      # moves inside the star are made in place
     cdef readonly int64_t heaped        # the heaps are kept
     cdef readonly int64_t journal_n     # entries of the trial journal

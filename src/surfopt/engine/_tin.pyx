@@ -36,10 +36,12 @@ DEBUG_CHECKS = bool(SURFOPT_DEBUG_CHECKS)
 JOURNAL_CAP = 64
 # The modes as Python ints, under the C enum's names (_tin.pxd).
 globals().update(MODE_MAX_ERROR=int(MODE_MAX_ERROR), MODE_SSE=int(MODE_SSE),
-                 MODE_GEOM=int(MODE_GEOM))
+                 MODE_GEOM=int(MODE_GEOM), TIE_KEEP=int(TIE_KEEP), TIE_BLIND=int(TIE_BLIND),
+                 TIE_SSE=int(TIE_SSE), TIE_MAX_ERROR=int(TIE_MAX_ERROR))
 
 include "_tin_heap.pxi"
 include "_tin_topology.pxi"
+include "_tin_ties.pxi"
 include "_tin_ops.pxi"
 include "_tin_search.pxi"
 include "_tin_hull.pxi"

@@ -95,13 +95,16 @@ def move_in_place(TinState s, int64_t v, int64_t r, int64_t c):
     cdef bint moved
     with nogil:
         moved = _move_in_place(s, v, r, c)
+        _tie_pass(s)
     return moved
 
 
 def legalize_all(TinState s):
-    """Flip every illegal edge (Lawson) with the state's tie rule, then re-rasterise."""
+    """Flip every illegal edge (Lawson) with the state's tie rule (data rules: every Delaunay
+    cell triangulated to fit the surface), then re-rasterise."""
     with nogil:
         _legalize_all(s)
+        _tie_all(s)
         _flush(s)
 
 

@@ -72,11 +72,16 @@ cdef void _mark_owned(TinState s, int64_t[:, ::1] counts) noexcept nogil:
 cdef void _flush(TinState s) noexcept nogil:
     # Re-rasterise every triangle the last operations changed.
     cdef int64_t i, t
+    if s.mode == MODE_GEOM:
+        _tie_all(s)  # an evaluation-only build queues nothing
+    else:
+        _tie_pass(s)
     for i in range(s.pend_n):
         t = s.pending[i]
-        s.dirty[t] = 0
-        if s.tv[3 * t] >= 0:
+        if s.tv[3 * t] >= 0 and s.dirty[t] == 1:
             _raster(s, t)
+        s.dirty[t] = 0
+    s.last_n = s.pend_n
     s.pend_n = 0
 
 
@@ -113,11 +118,12 @@ cdef void _flush_journal(TinState s) noexcept nogil:
     # noted (the mesh is the one from before the trial, a function of its vertices) gets the
     # noted measurements instead of a new rasterisation. Empties the journal.
     cdef int64_t i, t
+    _tie_pass(s)
     for i in range(s.pend_n):
         t = s.pending[i]
-        s.dirty[t] = 0
-        if s.tv[3 * t] >= 0 and not _restore(s, t):
+        if s.tv[3 * t] >= 0 and s.dirty[t] == 1 and not _restore(s, t):
             _raster(s, t)
+        s.dirty[t] = 0
     s.pend_n = 0
     s.journal_n = 0
 

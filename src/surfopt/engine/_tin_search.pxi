@@ -107,12 +107,21 @@ cdef inline void _kept(TinState s, int64_t v, int64_t r0, int64_t c0, int64_t m,
         log[logn[0], 1] = r0
         log[logn[0], 2] = c0
         logn[0] += 1
+    cdef int64_t t, k
     for i in range(m):
         _enqueue(queue, inq, qh, nb[i])
     m = _neighbours(s, v, nb)
     for i in range(m):
         _enqueue(queue, inq, qh, nb[i])
     _enqueue(queue, inq, qh, v)
+    # With data ties a move may also re-triangulate a cocircular cell next to its star: the
+    # corners of every triangle the move changed are queued too.
+    if s.tie >= TIE_SSE:
+        for i in range(s.last_n):
+            t = s.pending[i]
+            if s.tv[3 * t] >= 0:
+                for k in range(3):
+                    _enqueue(queue, inq, qh, s.tv[3 * t + k])
 
 
 @cython.cdivision(True)

@@ -3,7 +3,7 @@
 # The buffers of a state, in the order of _tin.pxd (z and valid apart: they are shared).
 _FIELDS = ("vr", "vc", "vz", "v_edge", "vfix", "tv", "he", "t_sse", "t_npts", "cand_r",
            "cand_c", "t_err", "t_key", "heap", "hpos", "eheap", "epos", "pending", "dirty",
-           "stack", "free", "vmap", "ring", "jint", "jflt")
+           "stack", "free", "vmap", "ring", "jint", "jflt", "tmark", "tlist", "cell_i", "cell_f")
 # Per-triangle fields that per_triangle() gives for the live triangles.
 _PER_TRIANGLE = ("t_sse", "t_npts", "cand_r", "cand_c", "t_err", "t_key", "hpos")
 
@@ -14,6 +14,20 @@ def _surface_views(z, valid):
     z = np.ascontiguousarray(z, dtype=np.float64)
     valid = np.ascontiguousarray(valid, dtype=np.bool_)
     return z, valid
+
+
+def _tie_code(canonical, has_data=True):
+    """TinState.tie for ``canonical``: False / True (TIE_KEEP / TIE_SSE), or a TIE_* code;
+    without a surface (``has_data`` False: a geometry-only state) data ties become TIE_BLIND."""
+    if canonical is None or isinstance(canonical, (bool, np.bool_)):
+        tie = TIE_SSE if canonical else TIE_KEEP
+    else:
+        tie = int(canonical)
+        if tie not in (TIE_KEEP, TIE_BLIND, TIE_SSE, TIE_MAX_ERROR):
+            raise ValueError(f"canonical: unknown tie rule {canonical!r}")
+    if tie >= TIE_SSE and not has_data:
+        tie = TIE_BLIND
+    return tie
 
 
 def _from_parts(z, valid, arrays, scalars):
@@ -39,9 +53,13 @@ cdef class TinState:
     mode : int
         ``MODE_MAX_ERROR`` or ``MODE_SSE`` (the heap priority), or ``MODE_GEOM`` (an
         evaluation-only build: geometry, no accounting, heap or queue arrays).
-    canonical : bool
-        Break cocircular ties by a fixed per-cell perturbation, so the triangulation depends
-        only on the vertex set.
+    canonical : bool or int
+        How cocircular ties are broken: False (TIE_KEEP) keeps them as they come; True
+        (TIE_SSE) triangulates each Delaunay cell of four or more cocircular vertices to the
+        least SSE over the grid points it covers, TIE_MAX_ERROR to the least max abs error
+        (then SSE), TIE_BLIND by a fixed per-cell perturbation; the mesh then depends only on
+        the vertex set (and the surface). A state whose ``valid`` is not of the grid's shape
+        (geometry only) gets TIE_BLIND for the data rules.
     error_heap : bool
         Keep MODE_SSE's second heap (by max error), which only a greedy run with a max-error
         stop reads: without it the optimizers' trial moves skip its upkeep (0.94x the time of
@@ -86,12 +104,14 @@ cdef class TinState:
             free=np.zeros(tcap, np.int64),
             vmap=np.full(0 if mode == MODE_GEOM else z.size, -1, np.int32),
             ring=np.zeros(4 * (vcap + 8), np.int64), jint=np.zeros((jcap, 6), np.int64),
-            jflt=np.zeros((jcap, 3), np.float64),
+            jflt=np.zeros((jcap, 3), np.float64), tmark=np.zeros(tcap, np.uint8),
+            tlist=np.zeros(tcap, np.int64), cell_i=np.zeros(CELL_INT, np.int64),
+            cell_f=np.zeros(CELL_FLT, np.float64),
         )  # fmt: skip
         self._set_surface(z, valid)
         self._bind(arrays)
         self.mode = mode
-        self.tie = int(bool(canonical))
+        self.tie = _tie_code(canonical, z.shape == valid.shape)
         self.in_place = 1
         self.heaped = int(bool(heaps))
 
@@ -130,6 +150,11 @@ cdef class TinState:
         self.ring = arrays["ring"]
         self.jint = arrays["jint"]
         self.jflt = arrays["jflt"]
+        self.tmark = arrays["tmark"]
+        self.tlist = arrays["tlist"]
+        self.cell_i = arrays["cell_i"]
+        self.cell_f = arrays["cell_f"]
+        self.tl_n = 0
 
     def _scalars(self):
         return (self.nv, self.nt, self.heap_n, self.eheap_n, self.pend_n, self.free_n,

@@ -22,7 +22,8 @@ cdef inline (int64_t, int64_t, int64_t) _sorted3(int64_t a, int64_t b, int64_t c
 
 cdef inline int64_t _incircle_v(TinState s, int64_t a, int64_t b, int64_t c,
                                 int64_t d) noexcept nogil:
-    return incircle_ids(s.vr, s.vc, s.tie, a, b, c, d)
+    # Only the blind rule flips an exact tie; data ties are left to the tie pass.
+    return incircle_ids(s.vr, s.vc, s.tie == TIE_BLIND, a, b, c, d)
 
 
 cdef void _journal(TinState s, int64_t t) noexcept nogil:
@@ -379,7 +380,7 @@ cdef int64_t _remove_geom(TinState s, int64_t v) noexcept nogil:
     while k > 3:
         # A non-Delaunay ear (the fallback) cannot happen in exact arithmetic; the flips
         # below would repair the choice.
-        j = pick_ear(s.vr, s.vc, s.tie, s.ring[P0:E0], k)
+        j = pick_ear(s.vr, s.vc, s.tie == TIE_BLIND, s.ring[P0:E0], k)
         j1 = (j + 1) % k
         j2 = (j + 2) % k
         t = s.ring[S0 + used]
