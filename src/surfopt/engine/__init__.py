@@ -127,7 +127,7 @@ from ._tin import (
     try_move,
 )
 from .hull import convex_hull, hull_points
-from .tin import Tin, build, build_into, check_points, state_hull, state_triangles
+from .tin import TIES, Tin, build, build_into, check_points, state_hull, state_triangles, tie_code
 
 #: The compiled extension modules (meson.build beside this file).
 MODULES = tuple(
@@ -151,11 +151,11 @@ def build_info() -> dict:
 
 
 __all__ = [
-    "MODE_GEOM", "MODE_MAX_ERROR", "MODE_SSE", "MODULES", "Tin", "TinState", "add_vertices",
+    "MODE_GEOM", "MODE_MAX_ERROR", "MODE_SSE", "MODULES", "TIES", "Tin", "TinState", "add_vertices",
     "apply_moves", "build", "build_info", "build_into", "check_points", "convex_hull", "exchange_pass",
     "greedy_run", "heaps_off", "heaps_on", "hilbert_keys", "hull_points", "ils_batch",
     "ils_mixed", "init_fan", "insert_at", "insert_points", "legalize_all", "mark_owned",
     "move_vertex", "relocate_pass", "relocate_queue", "removal_cost", "removal_costs",
     "remove_vertex", "resum", "set_mode", "sse_all", "state_hull", "state_triangles",
-    "try_move",
+    "tie_code", "try_move",
 ]  # fmt: skip

@@ -12,7 +12,33 @@ import numpy as np
 
 from ..exceptions import ParameterError
 from . import _tin as ops
-from ._tin import MODE_GEOM, MODE_MAX_ERROR, MODE_SSE, TinState
+from ._tin import (
+    MODE_GEOM,
+    MODE_MAX_ERROR,
+    MODE_SSE,
+    TIE_BLIND,
+    TIE_KEEP,
+    TIE_MAX_ERROR,
+    TIE_SSE,
+    TinState,
+)
+
+#: Names of the cocircular tie rules (``canonical=`` of :func:`build` and :class:`Tin`).
+TIES = {"keep": TIE_KEEP, "blind": TIE_BLIND, "sse": TIE_SSE, "max_error": TIE_MAX_ERROR}
+
+
+def tie_code(canonical) -> int:
+    """The engine's tie rule for ``canonical``: a bool (False: ties kept as they come; True:
+    "sse"), a name of :data:`TIES` or a ``TIE_*`` code."""
+    if isinstance(canonical, str):
+        if canonical not in TIES:
+            raise ParameterError(
+                f"ties: must be one of {', '.join(TIES)}, got {canonical!r}"
+            )
+        return TIES[canonical]
+    if isinstance(canonical, (bool, np.bool_)) or canonical is None:
+        return TIE_SSE if canonical else TIE_KEEP
+    return int(canonical)
 from .hull import convex_hull
 
 
@@ -80,8 +106,12 @@ def build(surface, points_rc, *, canonical=True, name="points_rc", checked=False
     points_rc : array_like of shape (n, 2), int
         Distinct (row, col) grid points, not all on one line (no-data cells allowed: only the
         geometry is built).
-    canonical : bool
-        Break cocircular ties canonically (the default; the triangulation of the vertex set).
+    canonical : bool or str
+        How cocircular ties are broken (:func:`tie_code`): True (the default, "sse") gives
+        each cell of cocircular vertices the triangulation of least SSE on ``surface``,
+        "max_error" the least max abs error (then SSE), "blind" a fixed perturbation; all
+        three make the mesh a function of the vertex set (and the surface). A stand-in surface
+        without a valid mask of the grid's shape gets "blind".
     checked : bool
         ``points_rc`` is already an (n, 2) int64 array that :func:`check_points` accepted.
 
@@ -92,7 +122,7 @@ def build(surface, points_rc, *, canonical=True, name="points_rc", checked=False
         State vertex i is input point ``order[i]``.
     """
     pts = points_rc if checked else check_points(surface.shape, points_rc, None, name)
-    s = TinState(surface.z, surface.valid, len(pts), MODE_GEOM, canonical)
+    s = TinState(surface.z, surface.valid, len(pts), MODE_GEOM, tie_code(canonical))
     order, _ = build_into(s, pts, name)
     return s, order
 
@@ -127,9 +157,11 @@ class Tin:
     fixed : array_like of shape (j, 2), int, optional
         Points among ``points_rc`` that :meth:`remove` and :meth:`move` must refuse (the strict
         corners of the hull are refused in any case).
-    canonical : bool
-        Break cocircular ties by a fixed perturbation, so the mesh depends only on the vertex
-        set (optimizers); the default keeps the current diagonal, as greedy insertion does.
+    canonical : bool or str
+        Break cocircular ties canonically (:func:`tie_code`; True: each Delaunay cell of four
+        or more cocircular vertices triangulated to the least SSE over its grid points), so
+        the mesh depends only on the vertex set and the surface (optimizers); the default
+        keeps the current diagonal, as greedy insertion does.
     error_heap : bool
         With ``variant="sse"``, keep the second heap (by max error) that :meth:`run`'s
         ``max_error`` stop needs; False (the optimizers' TINs) saves its upkeep on every move.
@@ -167,7 +199,7 @@ class Tin:
         self.variant = variant
         mode = MODE_SSE if variant == "sse" else MODE_MAX_ERROR
         self.state = s = TinState(
-            surface.z, surface.valid, capacity, mode, canonical, error_heap, heaps
+            surface.z, surface.valid, capacity, mode, tie_code(canonical), error_heap, heaps
         )
         _, h = build_into(s, pts)
         s.vfix[:h] = 1
@@ -179,11 +211,13 @@ class Tin:
                 raise ParameterError("fixed: points that are not among points_rc")
             self.fix(ids)
 
-    def canonicalize(self) -> None:
-        """Break every cocircular tie canonically from now on (flipping the ties kept so far),
-        so the mesh becomes the one :func:`delaunay` gives the vertex set."""
+    def canonicalize(self, ties="sse") -> None:
+        """Break every cocircular tie canonically from now on (re-triangulating the cells of
+        the ties kept so far), so the mesh becomes the one :func:`build` gives the vertex set
+        with the same ``ties`` ("sse": least SSE, the evaluator's; "max_error": least max
+        abs error, then SSE; see :func:`tie_code`)."""
         s = self.state
-        s.tie = True
+        s.tie = tie_code(ties)
         ops.legalize_all(s)
 
     def copy(self) -> Tin:

@@ -1,8 +1,10 @@
 """The approximation error of the paper, Eq. (1), and the figures derived from it.
 
 The mesh of a set of selected grid points is the 2-D Delaunay triangulation of those points in
-the (col, row) plane, with cocircular ties broken canonically (:func:`surfopt.engine.build`),
-so a vertex set has exactly one mesh and one SSE. Its error is the sum, over every valid grid
+the (col, row) plane. Grid points are often cocircular, so a point set has many; the one
+measured (:func:`surfopt.engine.build`) triangulates each cell of four or more cocircular
+vertices (the Delaunay subdivision is unique) to the least SSE over the grid points it covers,
+so a vertex set has exactly one mesh and one SSE, the least of all its Delaunay triangulations. Its error is the sum, over every valid grid
 point, of the squared difference between the grid height and the linear interpolation on the
 triangle that owns the point (the rasteriser's rule, ``surfopt/engine/_span.pxd``: each point counted once; a vertex
 owns its own point).
@@ -71,18 +73,22 @@ class Evaluation:
         )
 
 
-def delaunay(vertices_rc) -> np.ndarray:
+def delaunay(vertices_rc, surface=None, ties="sse") -> np.ndarray:
     """The Delaunay triangulation of grid points: the engine's, canonical tie-break.
 
-    Grid points are often cocircular, so a Delaunay triangulation is not unique; ties are
-    broken by a fixed per-cell perturbation (``surfopt/engine/_predicates.pxd``), so the same set
-    gets the same triangles whatever the points' order, and every method, the evaluator and
-    the optimizers agree on them.
+    Grid points are often cocircular, so a Delaunay triangulation is not unique. Given the
+    ``surface``, each cell of cocircular vertices is triangulated to fit it (``ties``: "sse",
+    least SSE, the triangulation :func:`evaluate` and :func:`sse` measure; "max_error", least
+    max abs error, then SSE); without one, ties are broken by a fixed per-cell perturbation
+    (``surfopt/engine/_predicates.pxd``). Either way the same set gets the same triangles
+    whatever the points' order.
 
     Parameters
     ----------
     vertices_rc : ndarray of shape (n, 2), int
         Distinct (row, col) grid points, not all on one line.
+    surface : GridSurface, optional
+    ties : {"sse", "max_error"}
 
     Returns
     -------
@@ -95,6 +101,10 @@ def delaunay(vertices_rc) -> np.ndarray:
     v = v.astype(np.int64)
     if v.min() < 0:
         raise ParameterError("vertices_rc: points outside the grid (negative coordinates)")
+    if surface is not None:
+        pts = check_points(surface.shape, v, None, "vertices_rc")
+        st, order = build(surface, pts, canonical=ties, name="vertices_rc", checked=True)
+        return order[state_triangles(st)]
     shape = (int(v[:, 0].max()) + 1, int(v[:, 1].max()) + 1)
     st, order = build(_Shape(shape), v, name="vertices_rc")
     return order[state_triangles(st)]

@@ -57,7 +57,12 @@ def _check_options(variant, max_error):
 
 
 def run_greedy(
-    problem: Problem, variant: str = "max_error", max_error=None, progress=None, termination=None
+    problem: Problem,
+    variant: str = "max_error",
+    max_error=None,
+    progress=None,
+    termination=None,
+    ties=None,
 ):
     """Greedy insertion on a :class:`Problem`, keeping the TIN.
 
@@ -72,6 +77,11 @@ def run_greedy(
     termination : Termination, optional
         Checked between chunks of insertions (each insertion spends one evaluation); the TIN
         may then hold fewer than ``n`` vertices.
+    ties : {"sse", "max_error"}, optional
+        Which Delaunay triangulation of the points inserted the TIN ends with (each cell of
+        cocircular vertices triangulated to the least SSE, or the least max abs error): by
+        default "max_error" with a ``max_error`` stop (so the bound met on the way holds on
+        the mesh reported), else "sse" (the evaluator's).
 
     Returns
     -------
@@ -116,9 +126,10 @@ def run_greedy(
         raise ParameterError(
             f"n = {problem.n} exceeds the {tin.n_vertices} valid points the fixed points' hull covers"
         )
-    # Insertion keeps cocircular ties as they come (pydelatin's picks); the mesh reported is
-    # the vertex set's one triangulation (surfopt.evaluation.eq1.delaunay).
-    tin.canonicalize()
+    # Insertion keeps cocircular ties as they come (pydelatin's picks); the mesh reported is the
+    # vertex set's Delaunay triangulation that fits best (each cocircular cell triangulated to
+    # the least SSE, or max error), so it is no worse than the ties greedy kept.
+    tin.canonicalize(ties or ("sse" if max_error is None else "max_error"))
     history[-1][2] = tin.sse()
     return tin, history
 

@@ -12,6 +12,13 @@ search on n:
    between the largest n known to fail (at first the fixed points minus one) and the smallest
    known to pass (greedy's n; raised by a quarter at a time should the method fail there).
 
+With a max-error bound the mesh measured and returned is, of the method's own mesh and the
+Delaunay triangulation of its points whose cocircular cells are triangulated to the least max
+error (:func:`surfopt.evaluation.eq1.delaunay` with ``ties="max_error"``), the one of lower max
+error: grid points are often cocircular, and a diagonal chosen blind to the heights across a
+terrace can double the error a bound sees. Greedy's bracket uses the same triangulation, which
+is never worse than the ties greedy kept (pydelatin's), so greedy's n is at most pydelatin's.
+
 Error against n is monotone only roughly (one more vertex can raise the error a little), so the
 answer is a *local* smallest n: the method meets the bound at n and, measured directly, not at
 n - 1. Every trial is recorded in ``info["target"]["trials"]``. The search costs about
@@ -20,9 +27,10 @@ n - 1. Every trial is recorded in ``info["target"]["trials"]``. The search costs
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
-from ..evaluation.eq1 import evaluate
+from ..evaluation.eq1 import delaunay, evaluate
 from ..exceptions import ParameterError
 from .problem import Problem, non_negative
 
@@ -103,14 +111,16 @@ def smallest_n(
         raise ParameterError(f"n: must be between {k_fixed} and {n_valid}, got {n_top}")
     trials: list = []
 
+    ties = "sse" if max_b is None else "max_error"
+
     def greedy_ok(n):
-        tin, _ = run_greedy(Problem(surface, n, base.fixed))
+        tin, _ = run_greedy(Problem(surface, n, base.fixed), ties=ties)
         ev = evaluate(surface, tin.vertices_rc(), tin.triangles())
         return meets(ev, rmse_b, max_b)
 
     # 1. Greedy's n: the bracket's upper end.
     if max_b is not None and rmse_b is None:
-        tin, _ = run_greedy(Problem(surface, n_top, base.fixed), max_error=max_b)
+        tin, _ = run_greedy(Problem(surface, n_top, base.fixed), max_error=max_b, ties=ties)
         g_hi = tin.n_vertices
         if not greedy_ok(g_hi):  # the threshold stop reached n_top without meeting it
             g_hi = None
@@ -134,7 +144,7 @@ def smallest_n(
 
     def trial(n):
         res = optimize(surface, n, method=method, fixed=base.fixed, **run_options)
-        ev = evaluate(surface, res.vertices_rc, res.triangles, vertices_z=res.vertices_z)
+        res, ev = _fitted(surface, res, max_b)
         ok = meets(ev, rmse_b, max_b)
         trials.append([int(n), float(ev.rmse), float(ev.max_error), bool(ok)])
         return res, ok
@@ -172,3 +182,17 @@ def smallest_n(
         },
     }
     return best
+
+
+def _fitted(surface, res, max_b):
+    """``(result, evaluation)``: the method's mesh, or with a max-error bound the Delaunay
+    triangulation of its points fitted to the least max error when that errs less."""
+    ev = evaluate(surface, res.vertices_rc, res.triangles, vertices_z=res.vertices_z)
+    if max_b is None or res.vertices_rc.dtype.kind == "f":  # free positions: their own mesh
+        return res, ev
+    tris = delaunay(res.vertices_rc, surface, ties="max_error")
+    alt = evaluate(surface, res.vertices_rc, tris, vertices_z=res.vertices_z)
+    if (alt.max_error, alt.sse) < (ev.max_error, ev.sse):
+        res = dataclasses.replace(res, triangles=tris, sse=alt.sse)
+        return res, alt
+    return res, ev
