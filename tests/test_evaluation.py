@@ -24,7 +24,7 @@ def test_matches_naive_and_scipy_on_random_meshes(seed):
     s = surfopt.GridSurface.from_array(z)
     v = random_selection(rng, s.valid, int(rng.integers(3, H * W // 4)))
     ev = evaluate(s, v)
-    want, want_max, uncovered = naive_sse(s.z, s.valid, v, delaunay(v))
+    want, want_max, uncovered = naive_sse(s.z, s.valid, v, delaunay(v, s))
     assert uncovered == 0 and ev.uncovered == 0
     assert rel(ev.sse, want) < 1e-9
     assert rel(ev.max_error, want_max) < 1e-9
@@ -58,7 +58,7 @@ def test_hand_example_tilted_diagonal():
     z = np.array([[0.0, 0.0, 0.0], [0.0, 1.0, 2.0]])
     s = surfopt.GridSurface.from_array(z)
     v = np.array([[0, 0], [0, 2], [1, 0], [1, 2]])
-    tris = delaunay(v)
+    tris = delaunay(v, s)
     ev = evaluate(s, v, tris)
     # Points (0,1) and (1,1) are the only non-vertices; each lies on a triangle edge along the
     # top or bottom row, where interpolation is linear along that row: 0 and 1 -> zero error.
@@ -98,10 +98,10 @@ def test_cocircular_lattice_points():
     rr, cc = np.mgrid[0:21:5, 0:21:5]
     v = np.c_[rr.ravel(), cc.ravel()]
     ev = evaluate(s, v)
-    want, _, unc = naive_sse(s.z, s.valid, v, delaunay(v))
+    want, _, unc = naive_sse(s.z, s.valid, v, delaunay(v, s))
     assert unc == 0 and ev.uncovered == 0
     assert rel(ev.sse, want) < 1e-9
-    assert len(delaunay(v)) == 2 * 4 * 4  # a full lattice: two triangles per cell
+    assert len(delaunay(v, s)) == 2 * 4 * 4  # a full lattice: two triangles per cell
 
 
 def test_collinear_rows():
@@ -111,7 +111,7 @@ def test_collinear_rows():
     s = surfopt.GridSurface.from_array(z)
     v = np.array([(r, c) for r in (0, 5, 11) for c in range(0, 40, 3)] + [(r, 38) for r in (0, 11)])
     ev = evaluate(s, v)
-    want, _, unc = naive_sse(s.z, s.valid, v, delaunay(v))
+    want, _, unc = naive_sse(s.z, s.valid, v, delaunay(v, s))
     assert unc == 0 and ev.uncovered == 0
     assert rel(ev.sse, want) < 1e-9
 
@@ -135,7 +135,7 @@ def test_masked_grid_hull_covers_every_valid_point():
     extra = random_selection(rng, free, 40, corners=False)
     v = np.concatenate([hull, extra])
     ev = evaluate(s, v, error_map=True)
-    want, want_max, unc = naive_sse(s.z, s.valid, v, delaunay(v))
+    want, want_max, unc = naive_sse(s.z, s.valid, v, delaunay(v, s))
     assert ev.uncovered == 0 and unc == 0
     assert rel(ev.sse, want) < 1e-9 and rel(ev.max_error, want_max) < 1e-9
     assert np.isnan(ev.error_map[~s.valid]).all()
@@ -147,7 +147,7 @@ def test_given_vertex_heights():
     s = surfopt.GridSurface.from_array(random_surface(rng, 15, 15))
     v = random_selection(rng, s.valid, 20)
     vz = rng.normal(size=len(v))
-    tris = delaunay(v)
+    tris = delaunay(v, s)
     ev = evaluate(s, v, tris, vertices_z=vz)
     want, _, _ = naive_sse(s.z, s.valid, v, tris, vertices_z=vz)
     assert rel(ev.sse, want) < 1e-9
@@ -203,7 +203,7 @@ def test_a_vertex_set_has_one_sse_whatever_the_method(method, options):
     res = optimize(s, 60, method=method, seed=1, **options)
     assert surfopt.sse(s, res.vertices_rc) == res.sse
     assert tri_set(res.vertices_rc, res.triangles) == tri_set(
-        res.vertices_rc, delaunay(res.vertices_rc)
+        res.vertices_rc, delaunay(res.vertices_rc, s)
     )
     # ... and whatever the points' order.
     perm = np.random.default_rng(0).permutation(len(res.vertices_rc))
@@ -218,7 +218,7 @@ def test_refine_with_lsq_heights_keeps_the_one_triangulation():
     res = optimize(s, 60, method="uniform", heights="lsq")
     assert res.vertices_z is not None
     assert tri_set(res.vertices_rc, res.triangles) == tri_set(
-        res.vertices_rc, delaunay(res.vertices_rc)
+        res.vertices_rc, delaunay(res.vertices_rc, s)
     )
     ev = evaluate(s, res.vertices_rc, vertices_z=res.vertices_z)
     assert ev.sse == pytest.approx(res.sse, rel=1e-9)

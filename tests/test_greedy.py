@@ -10,9 +10,9 @@ from scipy.spatial import Delaunay
 
 import surfopt
 from conftest import random_surface
-from naive import assert_delaunay, naive_owned, naive_residual
+from naive import assert_delaunay, assert_fits, naive_owned, naive_residual, naive_sse
 from surfopt.engine import Tin
-from surfopt.evaluation.eq1 import same_triangles
+from surfopt.evaluation.eq1 import delaunay, same_triangles
 from surfopt.exceptions import ParameterError
 from surfopt.grid import GridSurface
 from surfopt.optimize import registry
@@ -220,12 +220,15 @@ def test_max_error_threshold_stops_at_the_first_mesh_below_it():
         thr = 0.5 * (errs[k0] + min(errs[j] for j in ks if j < k0))
         v, tris, _ = greedy_insert(s, 400, variant, max_error=thr)
         # Insertion stops at the first of its meshes below the threshold (pydelatin's rule);
-        # the mesh reported is the vertex set's canonical triangulation, whose cocircular
-        # ties may differ from the insertion mesh's (and so its max error, slightly).
+        # the mesh reported is the vertex set's Delaunay triangulation fitted to the least
+        # max error (ties="max_error"), which the insertion mesh's own ties bound: the
+        # threshold still holds on it, checked point by point.
         assert len(v) == k0
         np.testing.assert_array_equal(v, tin.vertices_rc()[:k0])
         assert errs[k0] <= thr
-        assert same_triangles(tris, surfopt.evaluate(s, v).triangles)
+        assert same_triangles(tris, delaunay(v, s, ties="max_error"))
+        assert_fits(s, v, tris, "max_error")
+        assert naive_sse(s.z, s.valid, v, tris)[1] <= thr * (1 + 1e-12)
     solve = registry.get("greedy")
     r = solve(Problem(s, 400), rng=None, termination=Termination(), max_error=1e9)
     assert len(r.vertices_rc) == 4 and r.info["stopped_early"]

@@ -157,7 +157,7 @@ def fit_model(
         SSE after each stage, and the flips and rounds spent.
     """
     v = np.asarray(vertices_rc, dtype=np.int64).reshape(-1, 2)
-    mesh, flips = delaunay, Ddt
+    mesh, flips = (lambda p: delaunay(p, surface)), Ddt  # the evaluator's ties (fitted)
     if surface.periodic:  # a full-turn cylinder: the mesh, its flips and heights wrap round
         from .periodic import periodic_model
 
