@@ -72,6 +72,12 @@ cdef class TinState:
     cdef int64_t[::1] cell_i
     cdef double[::1] cell_f
     cdef int64_t tl_n
+    # the 4-gon memo (not copied or pickled: a pure cache of the cell decisions, a function of
+    # the surface and the cell): keys (sorted grid indices, tie rule), figures, choice
+    cdef int64_t[:, ::1] memo_k
+    cdef double[:, ::1] memo_f
+    cdef int64_t[:, ::1] memo_i
+    cdef readonly object memo_arrays
     # triangles the last flush measured: pending[:last_n] (kept until the next operation)
     cdef int64_t last_n
 

@@ -11,7 +11,7 @@ predicates are ``_predicates.pxd``, the rasteriser's primitives ``_span.pxd``. S
 
 cimport cython
 from libc.math cimport INFINITY, fabs
-from libc.stdint cimport int32_t, int64_t, uint8_t
+from libc.stdint cimport int32_t, int64_t, uint8_t, uint64_t
 
 import numpy as np
 

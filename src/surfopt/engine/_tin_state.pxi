@@ -36,6 +36,7 @@ def _from_parts(z, valid, arrays, scalars):
     s._set_surface(z, valid)
     s._bind(arrays)
     s._set_scalars(scalars)
+    s._new_memo(s.mode != MODE_GEOM)
     return s
 
 
@@ -110,10 +111,19 @@ cdef class TinState:
         )  # fmt: skip
         self._set_surface(z, valid)
         self._bind(arrays)
+        self._new_memo(mode != MODE_GEOM)
         self.mode = mode
         self.tie = _tie_code(canonical, z.shape == valid.shape)
         self.in_place = 1
         self.heaped = int(bool(heaps))
+
+    def _new_memo(self, on=True):
+        """An empty 4-gon memo (MEMO_SLOTS entries; none for an evaluation-only build, whose
+        heights an evaluation may change)."""
+        m = MEMO_SLOTS if on else 0
+        self.memo_arrays = (np.full((m, 5), -1, np.int64), np.zeros((m, 4)),
+                            np.zeros((m, 7), np.int64))
+        self.memo_k, self.memo_f, self.memo_i = self.memo_arrays
 
     def _set_surface(self, z, valid):
         self.z_array = z

@@ -27,6 +27,7 @@ cdef enum:
     CELL_T = 560          # C(CELL_K, 3): candidate triangles of the largest cell
     # cell_i: polygon | outer half-edges | slots | splits (K*K) | triple offsets (K*K)
     #         | half-edge table (K*K) | chosen triangles (3K) | npts, wr, wc (3 CELL_T)
+    #         | interior-edge flags of the cell's triangles (3K)
     CI_POLY = 0
     CI_OUT = CELL_K
     CI_SLOT = 2 * CELL_K
@@ -35,7 +36,8 @@ cdef enum:
     CI_HID = 3 * CELL_K + 2 * CELL_K * CELL_K
     CI_TRI = 3 * CELL_K + 3 * CELL_K * CELL_K
     CI_M = 6 * CELL_K + 3 * CELL_K * CELL_K
-    CI_N = 6 * CELL_K + 3 * CELL_K * CELL_K + 3 * CELL_T
+    CI_FLG = 6 * CELL_K + 3 * CELL_K * CELL_K + 3 * CELL_T
+    CI_N = 9 * CELL_K + 3 * CELL_K * CELL_K + 3 * CELL_T
     # cell_f: cost (K*K) | bottleneck (K*K) | sse, worst (2 CELL_T)
     CF_COST = 0
     CF_BOT = CELL_K * CELL_K
@@ -43,6 +45,8 @@ cdef enum:
     CF_WORST = 2 * CELL_K * CELL_K + CELL_T
     CF_N = 2 * CELL_K * CELL_K + 2 * CELL_T
 
+#: Entries of the 4-gon memo (direct-mapped by a hash of the cell's grid points).
+MEMO_SLOTS = 2048
 CELL_INT = CI_N
 CELL_FLT = CF_N
 CELL_MAX = CELL_K
@@ -215,6 +219,79 @@ cdef inline int64_t _poly_index(TinState s, int64_t k, int64_t v) noexcept nogil
     return -1
 
 
+cdef inline int64_t _memo_slot(TinState s, int64_t k0, int64_t k1, int64_t k2,
+                               int64_t k3) noexcept nogil:
+    cdef uint64_t h = (<uint64_t>k0) * <uint64_t>0x9E3779B97F4A7C15ULL
+    h ^= (<uint64_t>k1) * <uint64_t>0xC2B2AE3D27D4EB4FULL
+    h ^= (<uint64_t>k2) * <uint64_t>0x165667B19E3779F9ULL
+    h ^= (<uint64_t>k3) * <uint64_t>0x27D4EB2F165667C5ULL
+    h ^= (<uint64_t>s.tie) << 7
+    h ^= h >> 31
+    return <int64_t>(h % <uint64_t>s.memo_k.shape[0])
+
+
+cdef bint _memo_4gon(TinState s, bint store) noexcept nogil:
+    # The memo of the 4-gon in cell_i[CI_POLY:]: with store, note the DP's decision and the
+    # chosen triangles' figures; otherwise fill CI_TRI and their figures from the memo and
+    # return whether it held them. Candidates of a 4-gon: 0 (0,1,2), 1 (1,2,3), 2 (0,1,3),
+    # 3 (0,2,3); diagonal 0-2 is triangles 3 and 0, diagonal 1-3 triangles 2 and 1.
+    cdef int64_t W = s.W
+    cdef int64_t a[4]
+    cdef int64_t i, j, x, slot, d, q0, q1
+    if s.memo_k.shape[0] == 0:
+        return False
+    for i in range(4):
+        x = s.cell_i[CI_POLY + i]
+        a[i] = s.vr[x] * W + s.vc[x]
+    for i in range(1, 4):  # insertion sort
+        x = a[i]
+        j = i - 1
+        while j >= 0 and a[j] > x:
+            a[j + 1] = a[j]
+            j -= 1
+        a[j + 1] = x
+    slot = _memo_slot(s, a[0], a[1], a[2], a[3])
+    if store:
+        d = 0 if s.cell_i[CI_SPLIT + 3] == 2 else 1  # apex of chord (0, 3): 2 is diagonal 0-2
+        q0 = 3 if d == 0 else 2
+        q1 = 0 if d == 0 else 1
+        for i in range(4):
+            s.memo_k[slot, i] = a[i]
+        s.memo_k[slot, 4] = s.tie
+        s.memo_i[slot, 0] = d
+        s.memo_f[slot, 0] = s.cell_f[CF_SSE + q0]
+        s.memo_f[slot, 1] = s.cell_f[CF_WORST + q0]
+        s.memo_f[slot, 2] = s.cell_f[CF_SSE + q1]
+        s.memo_f[slot, 3] = s.cell_f[CF_WORST + q1]
+        for i in range(3):
+            s.memo_i[slot, 1 + i] = s.cell_i[CI_M + 3 * q0 + i]
+            s.memo_i[slot, 4 + i] = s.cell_i[CI_M + 3 * q1 + i]
+        return True
+    for i in range(4):
+        if s.memo_k[slot, i] != a[i]:
+            return False
+    if s.memo_k[slot, 4] != s.tie:
+        return False
+    d = s.memo_i[slot, 0]
+    q0 = 3 if d == 0 else 2
+    q1 = 0 if d == 0 else 1
+    s.cell_f[CF_SSE + q0] = s.memo_f[slot, 0]
+    s.cell_f[CF_WORST + q0] = s.memo_f[slot, 1]
+    s.cell_f[CF_SSE + q1] = s.memo_f[slot, 2]
+    s.cell_f[CF_WORST + q1] = s.memo_f[slot, 3]
+    for i in range(3):
+        s.cell_i[CI_M + 3 * q0 + i] = s.memo_i[slot, 1 + i]
+        s.cell_i[CI_M + 3 * q1 + i] = s.memo_i[slot, 4 + i]
+    # the offsets of the 4-gon's chords, as _cell_dp sets them
+    s.cell_i[CI_OFF + 0 * CELL_K + 2] = 0
+    s.cell_i[CI_OFF + 1 * CELL_K + 3] = 1
+    s.cell_i[CI_OFF + 0 * CELL_K + 3] = 2
+    s.cell_i[CI_SPLIT + 3] = 2 if d == 0 else 1
+    s.cell_i[CI_SPLIT + 0 * CELL_K + 2] = 1
+    s.cell_i[CI_SPLIT + 1 * CELL_K + 3] = 2
+    return True
+
+
 cdef void _tie_cell(TinState s, int64_t t0) noexcept nogil:
     # Gather the Delaunay cell of triangle t0 (marking its triangles) and give it its best
     # triangulation.
@@ -223,21 +300,39 @@ cdef void _tie_cell(TinState s, int64_t t0) noexcept nogil:
     cdef int64_t i, kk, e, o, u, t, m, k, nb, p, first, cur, n, q, a, b, c, x, y, z_, slot
     cdef int64_t ia, ib, ic
     cdef bint same, found, geom
+    cdef int64_t ti, ui
     s.tmark[t0] = 1
     s.tlist[s.tl_n] = t0
     s.tl_n += 1
+    for kk in range(3):
+        s.cell_i[CI_FLG + kk] = 0
+    # Breadth-first across exactly cocircular edges; an edge found interior is flagged on both
+    # sides (cell triangles beyond the first CELL_K go unflagged: such a cell is blind).
     i = start
     while i < s.tl_n:
         t = s.tlist[i]
+        ti = i - start
         i += 1
         for kk in range(3):
+            if ti < K and s.cell_i[CI_FLG + 3 * ti + kk]:
+                continue
             e = 3 * t + kk
-            if _cocircular_edge(s, e):
-                u = s.he[e] // 3
-                if not s.tmark[u]:
-                    s.tmark[u] = 1
-                    s.tlist[s.tl_n] = u
-                    s.tl_n += 1
+            if not _cocircular_edge(s, e):
+                continue
+            o = s.he[e]
+            u = o // 3
+            if ti < K:
+                s.cell_i[CI_FLG + 3 * ti + kk] = 1
+            if not s.tmark[u]:
+                ui = s.tl_n - start
+                s.tmark[u] = 1
+                s.tlist[s.tl_n] = u
+                s.tl_n += 1
+                if ui < K:
+                    s.cell_i[CI_FLG + 3 * ui] = 0
+                    s.cell_i[CI_FLG + 3 * ui + 1] = 0
+                    s.cell_i[CI_FLG + 3 * ui + 2] = 0
+                    s.cell_i[CI_FLG + 3 * ui + o % 3] = 1
     m = s.tl_n - start
     if m < 2:
         return
@@ -245,16 +340,15 @@ cdef void _tie_cell(TinState s, int64_t t0) noexcept nogil:
     if k > K:
         _tie_cell_blind(s, start, m)
         return
-    # The polygon: boundary half-edges (twin outside the cell), chained counter-clockwise
+    # The polygon: boundary half-edges (not flagged interior), chained counter-clockwise
     # from the (row, col)-smallest vertex. cell_i[CI_HID:] holds them meanwhile.
     nb = 0
     for i in range(m):
         t = s.tlist[start + i]
         for kk in range(3):
-            e = 3 * t + kk
-            o = s.he[e]
-            if o >= 0 and s.tmark[o // 3] and _cocircular_edge(s, e):
+            if s.cell_i[CI_FLG + 3 * i + kk]:
                 continue
+            e = 3 * t + kk
             if nb >= k:
                 return  # not a convex cell (cannot happen on a Delaunay mesh)
             s.cell_i[CI_HID + nb] = e
@@ -282,11 +376,28 @@ cdef void _tie_cell(TinState s, int64_t t0) noexcept nogil:
             return
     for i in range(m):
         s.cell_i[CI_SLOT + i] = s.tlist[start + i]
-    _cell_dp(s, k)
+    if k != 4 or not _memo_4gon(s, False):
+        _cell_dp(s, k)
+        if k == 4:
+            _memo_4gon(s, True)
     n = _cell_triangles(s, k)
-    # Same as the mesh has? Each chosen triangle must be one of the cell's.
+    # Same as the mesh has? Each chosen triangle must be one of the cell's (a 4-gon: the
+    # same diagonal).
     same = True
-    for q in range(n):
+    if k == 4:
+        t = s.tlist[start]
+        for kk in range(3):
+            if s.cell_i[CI_FLG + kk]:
+                x = s.tv[3 * t + kk]
+                y = s.tv[3 * t + (kk + 1) % 3]
+        if s.cell_i[CI_SPLIT + 3] == 2:
+            a = s.cell_i[CI_POLY]
+            b = s.cell_i[CI_POLY + 2]
+        else:
+            a = s.cell_i[CI_POLY + 1]
+            b = s.cell_i[CI_POLY + 3]
+        same = (x == a and y == b) or (x == b and y == a)
+    for q in range(n if k > 4 else 0):
         a = s.cell_i[CI_POLY + s.cell_i[CI_TRI + 3 * q]]
         b = s.cell_i[CI_POLY + s.cell_i[CI_TRI + 3 * q + 1]]
         c = s.cell_i[CI_POLY + s.cell_i[CI_TRI + 3 * q + 2]]
@@ -364,11 +475,20 @@ cdef void _tie_clear(TinState s) noexcept nogil:
     s.tl_n = 0
 
 
-cdef inline void _tie_seed(TinState s, int64_t t) noexcept nogil:
+cdef inline bint _seed_edge(TinState s, int64_t e, bint pending) noexcept nogil:
+    # Whether edge e of a seed triangle is cocircular; an edge between two pending triangles is
+    # tested from its lower half-edge only (the other seed sees the same quad).
+    cdef int64_t o = s.he[e]
+    if o < 0 or (pending and o < e and s.dirty[o // 3] != 0):
+        return False
+    return _cocircular_edge(s, e)
+
+
+cdef inline void _tie_seed(TinState s, int64_t t, bint pending) noexcept nogil:
     if s.tv[3 * t] < 0 or s.tmark[t]:
         return
-    if _cocircular_edge(s, 3 * t) or _cocircular_edge(s, 3 * t + 1) or \
-            _cocircular_edge(s, 3 * t + 2):
+    if _seed_edge(s, 3 * t, pending) or _seed_edge(s, 3 * t + 1, pending) or \
+            _seed_edge(s, 3 * t + 2, pending):
         _tie_cell(s, t)
 
 
@@ -379,7 +499,7 @@ cdef void _tie_pass(TinState s) noexcept nogil:
     if s.tie < TIE_SSE:
         return
     while i < s.pend_n:
-        _tie_seed(s, s.pending[i])
+        _tie_seed(s, s.pending[i], True)
         i += 1
     _tie_clear(s)
 
@@ -390,5 +510,5 @@ cdef void _tie_all(TinState s) noexcept nogil:
     if s.tie < TIE_SSE:
         return
     for t in range(s.nt):
-        _tie_seed(s, t)
+        _tie_seed(s, t, False)
     _tie_clear(s)
