@@ -15,6 +15,7 @@ import pytest
 import surfopt
 from naive import (
     _better,
+    assert_delaunay,
     assert_fits,
     naive_all_delaunay,
     naive_criterion,
@@ -65,16 +66,18 @@ def test_naive_cells_of_a_lattice_are_its_squares():
     assert len(cells) == 4 and all(len(c) == 4 for c in cells)
 
 
-@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("seed", range(10))
 def test_the_mesh_attains_the_least_error_of_all_delaunay_triangulations(seed):
     """Against brute force: every Delaunay triangulation of the points (each cell triangulated
     every way), measured point by point. SSE ties: the least SSE of all; max-error ties: the
     least max error of all, and each cell at its least (max, SSE)."""
     rng = np.random.default_rng(seed)
     s = rough_surface(rng, 13, 13)
-    v = lattice_points(rng, 13, 13, 3, int(rng.integers(6, 14)), extra=int(rng.integers(0, 3)))
-    all_tris = naive_all_delaunay(v)
-    assert all_tris is not None and len(all_tris) > 1  # there are ties to break
+    while True:  # a point set with ties to break, and few enough triangulations to list
+        v = lattice_points(rng, 13, 13, 3, int(rng.integers(8, 16)), extra=int(rng.integers(0, 3)))
+        all_tris = naive_all_delaunay(v, limit=3000)
+        if all_tris is not None and len(all_tris) > 1:
+            break
     sse = [naive_criterion(s, v, t, "sse")[0] for t in all_tris]
     mx = [naive_criterion(s, v, t, "max_error")[0] for t in all_tris]
     for criterion in CRITERIA:
@@ -177,24 +180,31 @@ def test_random_operations_and_undo_equal_a_fresh_build(criterion):
         assert tin.max_error() == pytest.approx(ev.max_error, rel=1e-12)
 
 
-def test_a_large_cell_falls_back_to_the_fixed_rule():
-    """Lattice points on one circle with none inside: 12 points at squared radius 25 (the
-    DP takes cells up to 16) and 20 at squared radius 65 (blind); both are Delaunay and a
-    function of the vertex set."""
-    for r2 in (25, 65):
+def test_large_cells_the_dp_and_the_fallback():
+    """Lattice points on one circle with none inside: 8 points at squared radius 5 (the DP,
+    checked against all 132 triangulations of the 8-gon), 16 at 65 (the DP's largest) and 24
+    at 325 (more than the DP takes: the fixed perturbation). All are Delaunay and a function
+    of the vertex set, the incremental TIN agrees."""
+    for r2 in (5, 65, 325):
         c0 = 20
-        ring = [(c0 + a, c0 + b) for a in range(-9, 10) for b in range(-9, 10) if a * a + b * b == r2]
-        corners = [(0, 0), (0, 40), (40, 0), (40, 40)]
-        v = np.array(corners + ring)
+        ring = [(c0 + a, c0 + b) for a in range(-19, 20) for b in range(-19, 20) if a * a + b * b == r2]
+        v = np.array([(0, 0), (0, 40), (40, 0), (40, 40)] + ring)
         rng = np.random.default_rng(r2)
         s = rough_surface(rng, 41, 41)
-        cells = naive_delaunay_cells(v)
-        assert max(len(c) for c in cells) == len(ring)
+        assert max(len(c) for c in naive_delaunay_cells(v)) == len(ring)
         a = delaunay(v, s)
+        assert_delaunay(v, a)
         perm = rng.permutation(len(v))
         assert tri_set(v[perm], delaunay(v[perm], s)) == tri_set(v, a)
-        if len(ring) <= compiled.CELL_MAX:
+        if len(ring) <= 8:
             assert_fits(s, v, a)
+        elif len(ring) <= compiled.CELL_MAX:  # the DP's cell SSE is at most the blind one's
+            assert evaluate(s, v, a).sse <= evaluate(s, v, delaunay(v)).sse * (1 + 1e-12)
+        else:  # the fallback: the ring's cell as the fixed perturbation cuts it
+            on = set(ring)
+            def inner(tris):
+                return {t for t in tri_set(v, tris) if set(t) <= on}
+            assert len(inner(a)) == len(ring) - 2 and inner(a) == inner(delaunay(v))
         tin = Tin(s, v, variant="sse", canonical=True)
         assert tri_set(tin.vertices_rc(), tin.triangles()) == tri_set(v, a)
 
