@@ -56,7 +56,7 @@ def test_surface_fitness_is_eq1(holes):
         v = np.c_[idx // s.shape[1], idx % s.shape[1]]
         y = fit.evaluate(m.reshape(s.shape))
         assert y == pytest.approx(surfopt.sse(s, v), rel=1e-12, abs=1e-15)
-        ref, _, _ = naive_sse(s.z, s.valid, v, surfopt.evaluation.eq1.delaunay(v))
+        ref, _, _ = naive_sse(s.z, s.valid, v, surfopt.evaluation.eq1.delaunay(v, s))
         assert y == pytest.approx(ref, rel=1e-9, abs=1e-12)
 
 

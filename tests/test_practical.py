@@ -278,9 +278,10 @@ def test_parallel_relocation_is_deterministic_and_a_local_optimum(
         assert ind.sse == pytest.approx(surfopt.sse(s, ind.tin.vertices_rc()), rel=1e-9)
         # The serial border pass ends the phase near a local optimum of the 8-neighbour moves
         # (the queue re-tries only a moved vertex's neighbours, so serial relocation too
-        # leaves one or two; without the border pass 60 of the 300 vertices could still move).
+        # leaves a few; a move may also re-triangulate a cocircular cell beside its star;
+        # without the border pass 60 of the 300 vertices could still move).
         tr, acc, _ = _tin.relocate_pass(
             ind.tin.state, ind.movable, opt.near[0], opt.near[1], 1e-12, 1, 1 << 40
         )
-        assert tr > 0 and acc <= len(ind.movable) // 50
+        assert tr > 0 and acc <= len(ind.movable) // 40
     assert runs[0] == runs[1]

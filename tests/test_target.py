@@ -40,10 +40,13 @@ def test_rmse_target_smallest_n(surface, model):
 def test_max_error_target_matches_greedy_threshold(surface):
     bound = 0.6 * float(np.abs(surface.z - surface.z.mean()).max())
     r = smallest_n(surface, target_max_error=bound, method="greedy")
-    # (greedy's own threshold stop judges its insertion mesh, whose cocircular ties differ
-    # from the canonical mesh the target is measured on, so the counts need not agree)
-    assert _measure(surface, r.n_vertices, method="greedy").max_error <= bound
-    assert _measure(surface, r.n_vertices - 1, method="greedy").max_error > bound
+    # The search runs greedy with max-error ties (while inserting, and on the mesh reported):
+    # its own threshold stop is the bracket, and n - 1 measured directly fails.
+    assert r.info["ties"] == "max_error" and r.n_vertices <= r.info["target"]["greedy_n"]
+    assert _measure(surface, r.n_vertices, method="greedy", ties="max_error").max_error <= bound
+    assert _measure(surface, r.n_vertices - 1, method="greedy", ties="max_error").max_error > bound
+    g = optimize(surface, surface.n_valid, method="greedy", max_error=bound, ties="max_error")
+    assert r.info["target"]["greedy_n"] == len(g.vertices_rc)
 
 
 def test_both_bounds_and_errors(surface):

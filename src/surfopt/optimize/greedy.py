@@ -78,10 +78,13 @@ def run_greedy(
         Checked between chunks of insertions (each insertion spends one evaluation); the TIN
         may then hold fewer than ``n`` vertices.
     ties : {"sse", "max_error"}, optional
-        Which Delaunay triangulation of the points inserted the TIN ends with (each cell of
-        cocircular vertices triangulated to the least SSE, or the least max abs error): by
-        default "max_error" with a ``max_error`` stop (so the bound met on the way holds on
-        the mesh reported), else "sse" (the evaluator's).
+        Break cocircular ties by the data *during* insertion too (each Delaunay cell of
+        cocircular vertices triangulated to the least SSE, or the least max abs error, after
+        every insertion), and end with that triangulation. By default insertion keeps ties
+        as they come (pydelatin's picks) and the TIN ends with the "max_error" triangulation
+        with a ``max_error`` stop (so the bound met on the way holds on the mesh reported),
+        else the "sse" one (the evaluator's). With "max_error" a threshold stop needs 3-5 %
+        fewer points than pydelatin on Jacksboro and moon (benchmarks/bench_error_bound.py).
 
     Returns
     -------
@@ -92,7 +95,9 @@ def run_greedy(
     """
     max_error = _check_options(variant, max_error)
     t0 = time.perf_counter()
-    tin = Tin(problem.surface, problem.fixed, capacity=problem.n, variant=variant)
+    tin = Tin(
+        problem.surface, problem.fixed, capacity=problem.n, variant=variant, canonical=ties or False
+    )
     k0 = tin.n_vertices
     history = [[0, time.perf_counter() - t0, tin.sse()]]
     todo = problem.n - k0
@@ -182,14 +187,26 @@ def greedy_insert(surface_or_problem, n=None, variant="max_error", *, max_error=
 
 @register("greedy", "greedy insertion of the worst point (Garland-Heckbert; variant=max_error|sse)")
 def greedy(
-    problem: Problem, *, rng, termination, progress=None, variant="max_error", max_error=None
+    problem: Problem,
+    *,
+    rng,
+    termination,
+    progress=None,
+    variant="max_error",
+    max_error=None,
+    ties=None,
 ):
     """Registered method ``greedy``; deterministic, so ``rng`` is unused. One insertion is one
     evaluation; a budget that ends first is completed to ``n`` points by
-    :func:`surfopt.optimize.fill.top_up` (see the module docstring)."""
-    tin, history = run_greedy(problem, variant, max_error, progress, termination)
+    :func:`surfopt.optimize.fill.top_up` (see the module docstring). ``ties``: as
+    :func:`run_greedy`."""
+    if ties is not None and ties not in ("sse", "max_error"):
+        raise ParameterError(f"ties: must be 'sse' or 'max_error', got {ties!r}")
+    tin, history = run_greedy(problem, variant, max_error, progress, termination, ties)
     inserted = tin.n_vertices - len(problem.fixed)
     info = {"variant": variant}
+    if ties is not None:
+        info["ties"] = ties
     if max_error is not None:
         info["max_error"] = float(max_error)
         info["stopped_early"] = tin.n_vertices < problem.n

@@ -190,6 +190,7 @@ class Practical(LocalSearch):
                     f"n = {p.n} exceeds the {g.n_vertices} valid points the fixed points' hull covers"
                 )
             ind = Individual(self._tin(g.vertices_rc()), f"greedy {first} {frac:g}")
+            g.canonicalize()  # greedy's reported mesh: the fitted ties, as method greedy's
             ind.greedy = (g.vertices_rc(), g.triangles(), g.sse())
             out.append(ind)
             self._seed_grace = False
