@@ -833,7 +833,9 @@ def assert_fits(surface, verts, tris, criterion="sse", rel=1e-9):
         ours = naive_cell_criterion(surface, verts, tris, cell, criterion)
         for alt in naive_polygon_triangulations(cell):
             theirs = naive_cell_criterion(surface, verts, keep + alt, cell, criterion)
-            assert not _better(theirs, ours, rel), f"cell {cell}: {alt} fits better, {theirs} < {ours}"
+            assert not _better(theirs, ours, rel), (
+                f"cell {cell}: {alt} fits better, {theirs} < {ours}"
+            )
 
 
 def _better(a, b, rel):

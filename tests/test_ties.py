@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from surfopt.engine._tin import TIE_MAX_ERROR
 
 import surfopt
 from naive import (
@@ -25,9 +26,8 @@ from naive import (
 )
 from surfopt.engine import Tin
 from surfopt.engine import _tin as compiled
-from surfopt.engine._tin import TIE_MAX_ERROR
 from surfopt.engine.hull import hull_points
-from surfopt.evaluation.eq1 import delaunay, evaluate, same_triangles
+from surfopt.evaluation.eq1 import delaunay, evaluate
 from surfopt.grid import GridSurface
 
 CRITERIA = ("sse", "max_error")
@@ -100,7 +100,10 @@ def test_a_tie_is_decided_by_the_heights():
     triangles of one diagonal gets that diagonal (SSE 0), whichever it is."""
     v = np.array([[0, 0], [0, 4], [4, 0], [4, 4]])
     r, c = np.mgrid[0:5, 0:5]
-    for z, ends in ((1 - abs(r - c) / 4, {(0, 0), (4, 4)}), (1 - abs(r + c - 4) / 4, {(0, 4), (4, 0)})):
+    for z, ends in (
+        (1 - abs(r - c) / 4, {(0, 0), (4, 4)}),
+        (1 - abs(r + c - 4) / 4, {(0, 4), (4, 0)}),
+    ):
         s = GridSurface.from_array(z)
         for criterion in CRITERIA:
             tris = delaunay(v, s, ties=criterion)
@@ -187,7 +190,9 @@ def test_large_cells_the_dp_and_the_fallback():
     of the vertex set, the incremental TIN agrees."""
     for r2 in (5, 65, 325):
         c0 = 20
-        ring = [(c0 + a, c0 + b) for a in range(-19, 20) for b in range(-19, 20) if a * a + b * b == r2]
+        ring = [
+            (c0 + a, c0 + b) for a in range(-19, 20) for b in range(-19, 20) if a * a + b * b == r2
+        ]
         v = np.array([(0, 0), (0, 40), (40, 0), (40, 40)] + ring)
         rng = np.random.default_rng(r2)
         s = rough_surface(rng, 41, 41)
@@ -201,10 +206,9 @@ def test_large_cells_the_dp_and_the_fallback():
         elif len(ring) <= compiled.CELL_MAX:  # the DP's cell SSE is at most the blind one's
             assert evaluate(s, v, a).sse <= evaluate(s, v, delaunay(v)).sse * (1 + 1e-12)
         else:  # the fallback: the ring's cell as the fixed perturbation cuts it
-            on = set(ring)
-            def inner(tris):
-                return {t for t in tri_set(v, tris) if set(t) <= on}
-            assert len(inner(a)) == len(ring) - 2 and inner(a) == inner(delaunay(v))
+            ours = {t for t in tri_set(v, a) if set(t) <= set(ring)}
+            blind = {t for t in tri_set(v, delaunay(v)) if set(t) <= set(ring)}
+            assert len(ours) == len(ring) - 2 and ours == blind
         tin = Tin(s, v, variant="sse", canonical=True)
         assert tri_set(tin.vertices_rc(), tin.triangles()) == tri_set(v, a)
 

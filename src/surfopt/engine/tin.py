@@ -22,6 +22,7 @@ from ._tin import (
     TIE_SSE,
     TinState,
 )
+from .hull import convex_hull
 
 #: Names of the cocircular tie rules (``canonical=`` of :func:`build` and :class:`Tin`).
 TIES = {"keep": TIE_KEEP, "blind": TIE_BLIND, "sse": TIE_SSE, "max_error": TIE_MAX_ERROR}
@@ -32,14 +33,11 @@ def tie_code(canonical) -> int:
     "sse"), a name of :data:`TIES` or a ``TIE_*`` code."""
     if isinstance(canonical, str):
         if canonical not in TIES:
-            raise ParameterError(
-                f"ties: must be one of {', '.join(TIES)}, got {canonical!r}"
-            )
+            raise ParameterError(f"ties: must be one of {', '.join(TIES)}, got {canonical!r}")
         return TIES[canonical]
     if isinstance(canonical, (bool, np.bool_)) or canonical is None:
         return TIE_SSE if canonical else TIE_KEEP
     return int(canonical)
-from .hull import convex_hull
 
 
 def check_points(shape, points_rc, valid=None, name="points_rc") -> np.ndarray:
