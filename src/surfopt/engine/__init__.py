@@ -58,10 +58,15 @@ Ownership of grid points (each valid point counted exactly once) is the one rule
 the rasteriser (``_span.pxd``). Insertion keeps the triangulation
 Delaunay with exact integer in-circle tests (grid coordinates, so no round-off), flipping
 only strictly illegal edges; cocircular ties keep the current diagonal (what greedy, hmm and
-delatin do), or, in a *canonical* TIN, are broken by a fixed pseudo-random perturbation of each
-grid cell's lifting (a regular triangulation with infinitesimal weights), so the mesh is a
-function of the vertex set alone and a rejected move undone by moving back restores exactly
-the triangles, and the SSE, from before.
+delatin do), or, in a *canonical* TIN, are broken by the data (``tie`` TIE_SSE or
+TIE_MAX_ERROR, ``_tin_ties.pxi``): after every operation each Delaunay cell of four or more
+cocircular vertices that holds a changed triangle is re-cut to the triangulation of least SSE
+(or least max error, then SSE) over its grid points, found by a dynamic programme over the
+cell's polygon and reached by rewriting the cell's slots (journaled); 4-gon decisions are
+memoised. TIE_BLIND (geometry only, no surface) uses a fixed pseudo-random perturbation of
+each grid cell's lifting instead. Either way the mesh is a function of the vertex set (and the
+surface) alone, and a rejected move undone by moving back restores exactly the triangles, and
+the SSE, from before.
 
 Removal (:func:`remove_vertex`) detaches a vertex and fills the hole of its star by ear
 clipping with the Delaunay criterion (an ear is cut only if no other hole vertex lies strictly
@@ -83,7 +88,8 @@ look" bits, and an undo log), :func:`removal_cost` / :func:`removal_costs`, :fun
 :func:`apply_moves`, :func:`ils_batch` (kick, repair, keep or undo) and :func:`set_mode`.
 
 Files by job: ``_tin`` (the compiled state and kernels; its sources ``_tin_heap``,
-``_tin_topology`` (insert, flip, locate, remove, move), ``_tin_ops`` (rasterising, build,
+``_tin_topology`` (insert, flip, locate, remove, move), ``_tin_ties`` (cocircular cells
+fitted to the data), ``_tin_ops`` (rasterising, build,
 greedy, remove, move), ``_tin_search`` (local-search kernels), ``_tin_hull``, ``_tin_state``,
 ``_tin_api``), ``_predicates.pxd`` (exact orientation / in-circle, the canonical tie-break),
 ``_span.pxd`` (the rasteriser's primitives), ``hull``, ``tin`` (:func:`build`, the one

@@ -1,9 +1,10 @@
 # Header-only exact geometric predicates on grid points (int64 arithmetic, no round-off),
 # shared by the TIN engine (surfopt.engine._tin) and the kernels on fixed triangulations.
 #
-# Cocircular ties are broken, in a *canonical* triangulation (tie != 0), by a fixed
-# pseudo-random perturbation of each grid cell's lifting (a regular triangulation with
-# infinitesimal weights), so the triangulation is a function of the vertex set alone.
+# Cocircular ties are broken, when tie != 0, by a fixed pseudo-random perturbation of each grid
+# cell's lifting (a regular triangulation with infinitesimal weights), so the triangulation is a
+# function of the vertex set alone. The TIN engine passes tie != 0 only for its blind rule
+# (TIE_BLIND); its data rules leave exact ties to the tie pass (_tin_ties.pxi).
 #
 #   _orient(ax, ay, bx, by, cx, cy) -> int64      twice the signed area (> 0: ccw in (x, y))
 #   _incircle(ax, ay, bx, by, cx, cy, dx, dy)     > 0: d strictly inside circle(a, b, c)

@@ -2,7 +2,8 @@
 
 One compilation unit, so the topology, rasterising and search kernels inline into each other;
 the source is split by job into included files: ``_tin_heap.pxi`` (max-heaps),
-``_tin_topology.pxi`` (insert, flip, locate, remove, move), ``_tin_ops.pxi`` (rasterising,
+``_tin_topology.pxi`` (insert, flip, locate, remove, move), ``_tin_ties.pxi`` (cocircular
+cells triangulated to fit the surface), ``_tin_ops.pxi`` (rasterising,
 the journal, build, greedy, totals), ``_tin_search.pxi`` (local-search kernels),
 ``_tin_hull.pxi`` (convex hull) and ``_tin_api.pxi`` (the Python entry points). The exact
 predicates are ``_predicates.pxd``, the rasteriser's primitives ``_span.pxd``. See
