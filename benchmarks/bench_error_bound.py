@@ -15,8 +15,11 @@ For each surface and bound E, in one process:
   convert --method greedy --target-max-error E`` runs): its n and the exported mesh's max
   error and RMSE, and its wall time.
 
-Targets: our n <= pydelatin's n and our max error <= E. The machine may be shared: the load
-average is printed.
+Targets: our n <= pydelatin's n and our max error <= E (to 1e-12 relative: an error of exactly
+E on integer heights may be computed an ulp above). pydelatin's max error is measured on the
+valid points (the motorcycle map's no-data cells are filled for it, and its triangles over
+filled holes err more on the valid points around them; its points are then evaluated on the
+evaluator's triangulation). The machine may be shared: the load average is printed.
 """
 
 from __future__ import annotations
@@ -87,7 +90,7 @@ def main():
                 f"{name:>10} {bound:>6g} | {len(v):>11} {theirs.max_error:>8.3f} "
                 f"{theirs.rmse:>8.3f} {pd_sec:>6.2f} | {on_pts.max_error:>15.3f} | {n:>9} "
                 f"{ev.max_error:>8.3f} {ev.rmse:>8.3f} {sec:>6.1f} | {n / len(v):.3f}"
-                + ("" if ev.max_error <= bound and n <= len(v) else "  MISSED"),
+                + ("" if ev.max_error <= bound * (1 + 1e-12) and n <= len(v) else "  MISSED"),
                 flush=True,
             )
     print(f"load average (1 min) {os.getloadavg()[0]:.1f}")

@@ -44,13 +44,19 @@ def check_targets(target_rmse=None, target_max_error=None):
     return r, m
 
 
+#: Relative slack of a bound: the rounding of interpolated heights (an error that is exactly E
+#: on integer heights, say, may be computed as E plus an ulp).
+ROUNDING = 1e-12
+
+
 def meets(ev, target_rmse=None, target_max_error=None) -> bool:
-    """Whether an :class:`~surfopt.evaluation.eq1.Evaluation` meets the bounds (uncovered points fail)."""
+    """Whether an :class:`~surfopt.evaluation.eq1.Evaluation` meets the bounds, to the
+    rounding of floating point (:data:`ROUNDING`; uncovered points fail)."""
     if ev.uncovered:
         return False
-    if target_rmse is not None and ev.rmse > target_rmse:
+    if target_rmse is not None and ev.rmse > target_rmse * (1 + ROUNDING):
         return False
-    if target_max_error is not None and ev.max_error > target_max_error:
+    if target_max_error is not None and ev.max_error > target_max_error * (1 + ROUNDING):
         return False
     return True
 
@@ -124,7 +130,7 @@ def smallest_n(
 
     # 1. Greedy's n: the bracket's upper end.
     if max_b is not None and rmse_b is None:
-        for stop in (max_b, max_b * (1 - 1e-9)):  # the evaluator may round a hair above
+        for stop in (max_b, max_b * (1 - 1e-9)):  # should the evaluator round further above
             tin, _ = run_greedy(Problem(surface, n_top, base.fixed), max_error=stop, ties=ties)
             g_hi = tin.n_vertices
             if greedy_ok(g_hi):
