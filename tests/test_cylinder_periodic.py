@@ -330,8 +330,7 @@ def test_closed_head_is_watertight_with_the_scans_volume(head, tmp_path):
     ang = min_angles(p, tris)
     seam = seam_mask(v, tris, 96)
     assert seam.sum() >= 20
-    # (0.88 with greedy's fitted cocircular ties, whose point set differs: 0.85 leaves room)
-    assert np.median(ang[seam]) >= 0.85 * np.median(ang)
+    assert np.median(ang[seam]) >= 0.9 * np.median(ang)
     assert np.percentile(ang[seam], 10) >= 0.8 * np.percentile(ang, 10)
     strip = min_angles(p, zip_seam(v, 96))
     assert np.median(strip) < 0.6 * np.median(ang)

@@ -259,7 +259,7 @@ def test_pydelatins_points_on_our_triangulation_meet_its_bound():
         assert ours.max_error <= theirs.max_error * (1 + 1e-12)
         res = smallest_n(sub, target_max_error=bound, method="greedy")
         got = evaluate(sub, res.vertices_rc, res.triangles)
-        assert got.max_error <= bound and got.uncovered == 0
+        assert got.max_error <= bound * (1 + 1e-12) and got.uncovered == 0  # to rounding
         assert len(res.vertices_rc) <= len(v)
 
 

@@ -117,7 +117,9 @@ def periodic_greedy(
     W, g = ext.W, ext.g
     seeds = ext.seeds(problem.fixed)
     cap = len(seeds) + 3 * problem.n
-    tin = Tin(ext.surface, seeds, capacity=cap, variant=variant, canonical=canonical)
+    # The cylinder's mesh breaks cocircular ties blind (periodic_delaunay has no surface): so
+    # does the canonical run here, to work on the mesh that is reported.
+    tin = Tin(ext.surface, seeds, capacity=cap, variant=variant, canonical=canonical and "blind")
     st = tin.state
     chosen = [tuple(p) for p in problem.fixed.tolist()]
     stopped_early = False
