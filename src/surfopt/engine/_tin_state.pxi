@@ -3,7 +3,7 @@
 # The buffers of a state, in the order of _tin.pxd (z and valid apart: they are shared).
 _FIELDS = ("vr", "vc", "vz", "v_edge", "vfix", "tv", "he", "t_sse", "t_npts", "cand_r",
            "cand_c", "t_err", "t_key", "heap", "hpos", "eheap", "epos", "pending", "dirty",
-           "stack", "free", "vmap", "ring", "jint", "jflt")
+           "stack", "free", "vmap", "ring", "jint", "jflt", "tmark", "tlist", "cell_i", "cell_f")
 # Per-triangle fields that per_triangle() gives for the live triangles.
 _PER_TRIANGLE = ("t_sse", "t_npts", "cand_r", "cand_c", "t_err", "t_key", "hpos")
 
@@ -16,12 +16,27 @@ def _surface_views(z, valid):
     return z, valid
 
 
+def _tie_code(canonical, has_data=True):
+    """TinState.tie for ``canonical``: False / True (TIE_KEEP / TIE_SSE), or a TIE_* code;
+    without a surface (``has_data`` False: a geometry-only state) data ties become TIE_BLIND."""
+    if canonical is None or isinstance(canonical, (bool, np.bool_)):
+        tie = TIE_SSE if canonical else TIE_KEEP
+    else:
+        tie = int(canonical)
+        if tie not in (TIE_KEEP, TIE_BLIND, TIE_SSE, TIE_MAX_ERROR):
+            raise ValueError(f"canonical: unknown tie rule {canonical!r}")
+    if tie >= TIE_SSE and not has_data:
+        tie = TIE_BLIND
+    return tie
+
+
 def _from_parts(z, valid, arrays, scalars):
     """Unpickle a TinState (see :meth:`TinState.__reduce__`)."""
     cdef TinState s = TinState.__new__(TinState)
     s._set_surface(z, valid)
     s._bind(arrays)
     s._set_scalars(scalars)
+    s._new_memo(s.mode != MODE_GEOM)
     return s
 
 
@@ -39,9 +54,13 @@ cdef class TinState:
     mode : int
         ``MODE_MAX_ERROR`` or ``MODE_SSE`` (the heap priority), or ``MODE_GEOM`` (an
         evaluation-only build: geometry, no accounting, heap or queue arrays).
-    canonical : bool
-        Break cocircular ties by a fixed per-cell perturbation, so the triangulation depends
-        only on the vertex set.
+    canonical : bool or int
+        How cocircular ties are broken: False (TIE_KEEP) keeps them as they come; True
+        (TIE_SSE) triangulates each Delaunay cell of four or more cocircular vertices to the
+        least SSE over the grid points it covers, TIE_MAX_ERROR to the least max abs error
+        (then SSE), TIE_BLIND by a fixed per-cell perturbation; the mesh then depends only on
+        the vertex set (and the surface). A state whose ``valid`` is not of the grid's shape
+        (geometry only) gets TIE_BLIND for the data rules.
     error_heap : bool
         Keep MODE_SSE's second heap (by max error), which only a greedy run with a max-error
         stop reads: without it the optimizers' trial moves skip its upkeep (0.94x the time of
@@ -86,14 +105,25 @@ cdef class TinState:
             free=np.zeros(tcap, np.int64),
             vmap=np.full(0 if mode == MODE_GEOM else z.size, -1, np.int32),
             ring=np.zeros(4 * (vcap + 8), np.int64), jint=np.zeros((jcap, 6), np.int64),
-            jflt=np.zeros((jcap, 3), np.float64),
+            jflt=np.zeros((jcap, 3), np.float64), tmark=np.zeros(tcap, np.uint8),
+            tlist=np.zeros(tcap, np.int64), cell_i=np.zeros(CELL_INT, np.int64),
+            cell_f=np.zeros(CELL_FLT, np.float64),
         )  # fmt: skip
         self._set_surface(z, valid)
         self._bind(arrays)
+        self._new_memo(mode != MODE_GEOM)
         self.mode = mode
-        self.tie = int(bool(canonical))
+        self.tie = _tie_code(canonical, z.shape == valid.shape)
         self.in_place = 1
         self.heaped = int(bool(heaps))
+
+    def _new_memo(self, on=True):
+        """An empty 4-gon memo (MEMO_SLOTS entries; none for an evaluation-only build, whose
+        heights an evaluation may change)."""
+        m = MEMO_SLOTS if on else 0
+        self.memo_arrays = (np.full((m, 5), -1, np.int64), np.zeros((m, 4)),
+                            np.zeros((m, 7), np.int64))
+        self.memo_k, self.memo_f, self.memo_i = self.memo_arrays
 
     def _set_surface(self, z, valid):
         self.z_array = z
@@ -130,6 +160,11 @@ cdef class TinState:
         self.ring = arrays["ring"]
         self.jint = arrays["jint"]
         self.jflt = arrays["jflt"]
+        self.tmark = arrays["tmark"]
+        self.tlist = arrays["tlist"]
+        self.cell_i = arrays["cell_i"]
+        self.cell_f = arrays["cell_f"]
+        self.tl_n = 0
 
     def _scalars(self):
         return (self.nv, self.nt, self.heap_n, self.eheap_n, self.pend_n, self.free_n,

@@ -12,6 +12,13 @@ search on n:
    between the largest n known to fail (at first the fixed points minus one) and the smallest
    known to pass (greedy's n; raised by a quarter at a time should the method fail there).
 
+With a max-error bound the mesh measured and returned is, of the method's own mesh and the
+Delaunay triangulation of its points whose cocircular cells are triangulated to the least max
+error (:func:`surfopt.evaluation.eq1.delaunay` with ``ties="max_error"``), the one of lower max
+error: grid points are often cocircular, and a diagonal chosen blind to the heights across a
+terrace can double the error a bound sees. Greedy's bracket breaks its ties the same way while it inserts (``ties="max_error"``), which
+meets the bound with 3-5 % fewer points than pydelatin on Jacksboro and moon.
+
 Error against n is monotone only roughly (one more vertex can raise the error a little), so the
 answer is a *local* smallest n: the method meets the bound at n and, measured directly, not at
 n - 1. Every trial is recorded in ``info["target"]["trials"]``. The search costs about
@@ -20,9 +27,10 @@ n - 1. Every trial is recorded in ``info["target"]["trials"]``. The search costs
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
-from ..evaluation.eq1 import evaluate
+from ..evaluation.eq1 import delaunay, evaluate
 from ..exceptions import ParameterError
 from .problem import Problem, non_negative
 
@@ -36,13 +44,19 @@ def check_targets(target_rmse=None, target_max_error=None):
     return r, m
 
 
+#: Relative slack of a bound: the rounding of interpolated heights (an error that is exactly E
+#: on integer heights, say, may be computed as E plus an ulp).
+ROUNDING = 1e-12
+
+
 def meets(ev, target_rmse=None, target_max_error=None) -> bool:
-    """Whether an :class:`~surfopt.evaluation.eq1.Evaluation` meets the bounds (uncovered points fail)."""
+    """Whether an :class:`~surfopt.evaluation.eq1.Evaluation` meets the bounds, to the
+    rounding of floating point (:data:`ROUNDING`; uncovered points fail)."""
     if ev.uncovered:
         return False
-    if target_rmse is not None and ev.rmse > target_rmse:
+    if target_rmse is not None and ev.rmse > target_rmse * (1 + ROUNDING):
         return False
-    if target_max_error is not None and ev.max_error > target_max_error:
+    if target_max_error is not None and ev.max_error > target_max_error * (1 + ROUNDING):
         return False
     return True
 
@@ -103,17 +117,25 @@ def smallest_n(
         raise ParameterError(f"n: must be between {k_fixed} and {n_valid}, got {n_top}")
     trials: list = []
 
+    # With a max-error bound greedy breaks cocircular ties by the max error as it inserts (the
+    # threshold is then met with fewer points than pydelatin's).
+    ties = None if max_b is None else "max_error"
+    if ties is not None and method == "greedy":
+        run_options.setdefault("ties", ties)
+
     def greedy_ok(n):
-        tin, _ = run_greedy(Problem(surface, n, base.fixed))
+        tin, _ = run_greedy(Problem(surface, n, base.fixed), ties=ties)
         ev = evaluate(surface, tin.vertices_rc(), tin.triangles())
         return meets(ev, rmse_b, max_b)
 
     # 1. Greedy's n: the bracket's upper end.
     if max_b is not None and rmse_b is None:
-        tin, _ = run_greedy(Problem(surface, n_top, base.fixed), max_error=max_b)
-        g_hi = tin.n_vertices
-        if not greedy_ok(g_hi):  # the threshold stop reached n_top without meeting it
-            g_hi = None
+        for stop in (max_b, max_b * (1 - 1e-9)):  # should the evaluator round further above
+            tin, _ = run_greedy(Problem(surface, n_top, base.fixed), max_error=stop, ties=ties)
+            g_hi = tin.n_vertices
+            if greedy_ok(g_hi):
+                break
+            g_hi = None  # the threshold stop reached n_top without meeting it
     else:
         g_lo, g_hi, n = k_fixed - 1, None, max(k_fixed, 16)
         while g_hi is None:
@@ -134,7 +156,7 @@ def smallest_n(
 
     def trial(n):
         res = optimize(surface, n, method=method, fixed=base.fixed, **run_options)
-        ev = evaluate(surface, res.vertices_rc, res.triangles, vertices_z=res.vertices_z)
+        res, ev = _fitted(surface, res, max_b)
         ok = meets(ev, rmse_b, max_b)
         trials.append([int(n), float(ev.rmse), float(ev.max_error), bool(ok)])
         return res, ok
@@ -172,3 +194,17 @@ def smallest_n(
         },
     }
     return best
+
+
+def _fitted(surface, res, max_b):
+    """``(result, evaluation)``: the method's mesh, or with a max-error bound the Delaunay
+    triangulation of its points fitted to the least max error when that errs less."""
+    ev = evaluate(surface, res.vertices_rc, res.triangles, vertices_z=res.vertices_z)
+    if max_b is None or res.vertices_rc.dtype.kind == "f":  # free positions: their own mesh
+        return res, ev
+    tris = delaunay(res.vertices_rc, surface, ties="max_error")
+    alt = evaluate(surface, res.vertices_rc, tris, vertices_z=res.vertices_z)
+    if (alt.max_error, alt.sse) < (ev.max_error, ev.sse):
+        res = dataclasses.replace(res, triangles=tris, sse=alt.sse)
+        return res, alt
+    return res, ev
