@@ -53,7 +53,7 @@ def test_contract_exact_n_fixed_kept_better_than_greedy_and_measured_right(maske
     assert_delaunay(v, r.triangles)
     g = greedy_best(s, n)
     assert r.sse < g  # strictly better than both greedy variants
-    # Population 1 (the default) seeds from greedy "sse" alone (issue 12: the other seed never
+    # Population 1 (the default) seeds from greedy "sse" alone (the other seed never
     # won on the benchmark surfaces and cost time); its SSE is that seed's.
     g_sse = surfopt.optimize(s, n, method="greedy", variant="sse").sse
     assert r.info["greedy_sse"] == pytest.approx(g_sse, rel=1e-9)
@@ -266,8 +266,10 @@ def test_parallel_relocation_is_deterministic_and_a_local_optimum(
     runs = []
     for _ in range(2):
         p = Problem(s, 300)
+        # the plain greedy seed (not the decimated one), whose unpolished mesh is what the
+        # relocation phase is for
         opt = Practical(p, np.random.default_rng(seed), Termination(max_evaluations=10**8),
-                        workers=2)  # fmt: skip
+                        workers=2, decimate=1)  # fmt: skip
         ind = opt.seeds()[0]
         greedy = ind.sse
         opt._relocate(ind, opt.near)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import surfopt
-from naive import assert_regular
+from naive import assert_fits
 from surfopt import evaluate
 from surfopt.engine import Tin
 from surfopt.engine import _tin as compiled
@@ -77,7 +77,7 @@ def test_each_iteration_keeps_n_and_a_consistent_tin_and_undoes_exactly(seed, ru
             assert (tin.vertices_rc() == rc).all() and tri_set(tin) == tris
             assert tin.sse() == pytest.approx(before, rel=1e-12) and kstat[2] == 0
     assert kept > 0 and undone > 0
-    assert_regular(tin.vertices_rc(), tin.triangles())
+    assert_fits(tin.surface, tin.vertices_rc(), tin.triangles())  # Delaunay, cells cut to least SSE
 
 
 @pytest.mark.parametrize("rule", [0, 2])
@@ -186,5 +186,5 @@ def test_default_seed_is_the_decimated_one_and_beats_greedy():
     assert "decimated" in r.info["origin"] and "decimated" not in plain.info["origin"]
     # The guarantee's seed is the same greedy run (its first n points); the search from the
     # decimated seed ends lower at the same evaluation budget.
-    assert r.info["greedy_sse"] == plain.info["greedy_sse"]
+    assert r.info["greedy_sse"] == pytest.approx(plain.info["greedy_sse"], rel=1e-12)
     assert r.sse < plain.sse < plain.info["greedy_sse"]

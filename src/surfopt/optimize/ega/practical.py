@@ -173,7 +173,10 @@ class Practical(LocalSearch):
             return self._topped_up(g, "sse", 1.0)
         if g.n_vertices < p.n:
             return None  # the plain seeding says why
-        greedy = (g.vertices_rc(), g.triangles(), g.sse())
+        # greedy's reported mesh of its first n points: the fitted ties, as method greedy's
+        # (g itself goes on inserting with its own ties)
+        prefix = self._tin(g.vertices_rc())
+        greedy = (prefix.vertices_rc(), prefix.triangles(), prefix.sse())
         if not self._greedy(g, m):
             ind = Individual(self._tin(greedy[0]), "greedy sse 1")
             ind.greedy = greedy
