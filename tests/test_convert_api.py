@@ -58,13 +58,13 @@ def test_shorthands_mean_the_same_from_the_command_and_from_python(dem, tmp_path
     seen = []
     monkeypatch.setattr(wc, "convert", lambda *a, **k: seen.append((a[2], k["tiles"])) or {})
     monkeypatch.setattr("surfopt.cli.convert.summary_line", lambda report: "")
-    flags = ["--quality", "best", "--preset", "paper", "--workers", 3, "-n", 50]
+    flags = ["--quality", "best", "--preset", "practical", "--workers", 3, "-n", 50]
     assert run("convert", dem, "-o", tmp_path / "o.ply", *flags).exit_code == 0
-    surfopt.convert(dem, tmp_path / "o.ply", quality="best", preset="paper", workers=3, n=50)
+    surfopt.convert(dem, tmp_path / "o.ply", quality="best", preset="practical", workers=3, n=50)
     (cli_opts, cli_tiles), (py_opts, py_tiles) = seen
     assert cli_opts == py_opts and cli_tiles == py_tiles
     assert py_opts.positions == "free" and py_opts.time_limit == 10.0
-    assert py_opts.method_options == {"preset": "paper", "workers": 3}
+    assert py_opts.method_options == {"preset": "practical", "workers": 3}
     assert py_tiles.workers == 3
 
 
@@ -75,5 +75,7 @@ def test_the_library_refuses_a_preset_for_another_method():
     with pytest.raises(ParameterError, match="--preset applies to --method ega only"):
         ConvertOptions(n=10, method="greedy", preset="paper")
     assert ConvertOptions(n=10, method="greedy", workers=2).method_options == {}
+    with pytest.raises(ParameterError, match="--preset paper runs the paper's EGA in one thread"):
+        ConvertOptions(n=10, preset="paper", workers=2)
     best = ConvertOptions(n=10, quality="best", max_evaluations=5)
     assert best.positions == "free" and best.time_limit is None

@@ -63,7 +63,7 @@ def test_peak_memory_grows_with_the_tile_not_the_raster(tmp_path):
     np.save(tmp_path / "big.npy", np.tile(z, (2, 2)))  # 1200 x 1200, 11.5 MB on disk
     np.save(tmp_path / "small.npy", z)
     tile, n = 100, 800
-    # imports and numba's cache load allocate once, before anything is measured
+    # imports allocate once, before anything is measured
     mesh_tiled(open_source(tmp_path / "small.npy"), 100, tile_size=300, method="greedy")
     peaks = {}
     for name in ("small", "big"):

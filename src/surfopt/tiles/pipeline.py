@@ -1,13 +1,13 @@
 """Tiled meshing of one raster: survey the tiles, choose the shared borders, allocate n by
 error, mesh every tile with its borders fixed, stitch.
 
-Memory: a worker holds one tile window and its TIN, about ``TILE_BYTES_PER_POINT * (t + 1)**2``
-bytes for tile size ``t``; the parent holds the shared border lines (``2 H W / t`` points, a few
-MB even at 16384²), a small record per tile and the results (O(n)). :func:`heap_bound` is that
-sum for a serial run; with ``w`` workers the peak RSS is about ``P0 * (w + 1) + w *
-TILE_BYTES_PER_POINT * (t + 1)**2 + N_BYTES_PER_VERTEX * n``, ``P0`` being one Python process
-with numpy and the compiled engine loaded (~0.15-0.25 GB). Nothing in it grows with ``H W`` except the border
-lines, which shrink as the tiles grow.
+Memory: a worker holds one tile window and its TIN, about ``TILE_BYTES_PER_POINT * (t + 1)**2
++ TIN_FIXED_BYTES`` bytes for tile size ``t``; the parent holds the shared border lines
+(``2 H W / t`` points, a few MB even at 16384²), a small record per tile and the results
+(O(n)). :func:`heap_bound` is that sum for a serial run; with ``w`` workers the peak RSS is
+about ``P0 * (w + 1) + w * TILE_BYTES_PER_POINT * (t + 1)**2 + N_BYTES_PER_VERTEX * n``, ``P0``
+being one Python process with numpy and the compiled engine loaded (~0.15-0.25 GB). Nothing in
+it grows with ``H W`` except the border lines, which shrink as the tiles grow.
 """
 
 from __future__ import annotations
@@ -34,6 +34,9 @@ LINE_DENSITY = 1.0
 #: Bytes a worker needs per tile grid point (window, masks, the TIN's vertex map, evaluation
 #: with its error map, whose |error| sample the report's percentiles come from).
 TILE_BYTES_PER_POINT = 64
+#: Bytes of a worker's TIN that do not grow with the tile: the engine's memo of cocircular
+#: cell decisions (2048 entries of 128 B) and its cell scratch.
+TIN_FIXED_BYTES = 300_000
 #: Bytes the parent needs per output vertex (vertices, ~2 triangles each, keys, the mesh file).
 N_BYTES_PER_VERTEX = 400
 #: Bytes the parent needs per grid point of the shared border lines (heights, masks, scratch).
@@ -104,7 +107,7 @@ def heap_bound(shape, tile_size: int, n: int) -> int:
     Examples
     --------
     >>> heap_bound((16384, 16384), 2048, 134218) / 1e6  # MB
-    328.152032
+    328.452032
     """
     plan = TilePlan(tuple(shape), int(tile_size))
     H, W = plan.shape
@@ -113,6 +116,7 @@ def heap_bound(shape, tile_size: int, n: int) -> int:
     t1 = min(int(tile_size), max(H, W)) + 1
     return int(
         TILE_BYTES_PER_POINT * t1 * t1
+        + TIN_FIXED_BYTES
         + N_BYTES_PER_VERTEX * int(n)
         + LINE_BYTES_PER_POINT * line_points
         + TILE_RECORD_BYTES * plan.n_tiles
