@@ -10,8 +10,12 @@ DEBUG_TESTS ?= tests/test_engine.py tests/test_greedy.py tests/test_ddt.py tests
 JS       := tests/js
 JS_STAMP := $(JS)/node_modules/.installed
 
-.PHONY: demo test test-debug lint format bench clean sysdeps jsdeps cesiumdeps chromium \
+.PHONY: install demo test test-debug lint format bench clean sysdeps jsdeps cesiumdeps chromium \
   terrain-picture docs pictures
+
+# A bare `make` sets up the venv (the first rule below would otherwise be sysdeps alone).
+.DEFAULT_GOAL := install
+install: $(STAMP)
 
 # open3d needs libusb-1.0 at import time; fresh Debian machines lack it (we run as root there).
 sysdeps:
