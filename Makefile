@@ -5,7 +5,8 @@ PY      := $(VENV)/bin/python
 STAMP   := $(VENV)/.installed
 DEBUG   := .debug-build
 # The engine's tests, run once more against the kernels compiled with bounds checks.
-DEBUG_TESTS ?= tests/test_engine.py tests/test_greedy.py tests/test_ddt.py tests/test_evaluation.py
+DEBUG_TESTS ?= tests/test_engine.py tests/test_greedy.py tests/test_ddt.py tests/test_evaluation.py \
+  tests/test_ties.py tests/test_ruin.py
 
 JS       := tests/js
 JS_STAMP := $(JS)/node_modules/.installed

@@ -9,7 +9,6 @@ import pytest
 from conftest import random_surface
 from naive import (
     assert_delaunay,
-    assert_fits,
     hull_edges,
     naive_covered,
     naive_hilbert,
@@ -17,6 +16,7 @@ from naive import (
     naive_residual,
     naive_weight,
 )
+from naive_ties import assert_fits
 from surfopt import engine as _tin
 from surfopt import evaluate
 from surfopt.engine import Tin

@@ -10,7 +10,8 @@ from scipy.spatial import Delaunay
 
 import surfopt
 from conftest import random_surface
-from naive import assert_delaunay, assert_fits, naive_owned, naive_residual, naive_sse
+from naive import assert_delaunay, naive_owned, naive_residual, naive_sse
+from naive_ties import assert_fits
 from surfopt.engine import Tin
 from surfopt.evaluation.eq1 import delaunay, same_triangles
 from surfopt.exceptions import ParameterError

@@ -8,7 +8,8 @@ import pytest
 
 import surfopt
 from conftest import random_surface
-from naive import assert_delaunay, assert_fits
+from naive import assert_delaunay
+from naive_ties import assert_fits
 from surfopt import engine as _tin
 from surfopt.engine import Tin
 from surfopt.exceptions import ParameterError

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import surfopt
-from naive import assert_fits
+from naive_ties import assert_fits
 from surfopt import evaluate
 from surfopt.engine import Tin
 from surfopt.engine import _tin as compiled

@@ -14,15 +14,14 @@ import pytest
 from surfopt.engine._tin import TIE_MAX_ERROR
 
 import surfopt
-from naive import (
+from naive import assert_delaunay, naive_sse
+from naive_ties import (
     _better,
-    assert_delaunay,
     assert_fits,
     naive_all_delaunay,
     naive_criterion,
     naive_delaunay_cells,
     naive_polygon_triangulations,
-    naive_sse,
 )
 from surfopt.engine import Tin
 from surfopt.engine import _tin as compiled
