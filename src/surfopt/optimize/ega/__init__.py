@@ -37,8 +37,9 @@ def _known_options(options: dict) -> list[str]:
 
 @register(
     "ega",
-    "greedy seeds, then iterated local search in 2 threads (--workers), anytime; no OAX "
-    "generation unless population >= 2 (then the EGA's OAX recombines the population); "
+    "a greedy seed (greedy to 2n, decimated to n), then iterated local search with "
+    "ruin-and-recreate kicks in 2 threads (--workers), anytime; no OAX generation unless "
+    "population >= 2 (then greedy seeds, and the EGA's OAX recombines the population); "
     "preset=paper: the paper's GA, OAX every generation from random starts",
     options=_known_options,
 )
