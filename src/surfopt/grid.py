@@ -412,13 +412,13 @@ class GridSurface:
 
     @property
     def periodic(self) -> bool:
-        """True when the columns wrap around (a full-turn cylindrical scan)."""
-        return self.cylinder is not None and self.cylinder.full_turn
+        """True when the columns wrap around (:attr:`SurfaceFrame.periodic`)."""
+        return self.frame.periodic
 
     @property
     def georeferenced(self) -> bool:
         """True when an affine transform places the grid in a world frame."""
-        return self.transform is not None
+        return self.frame.georeferenced
 
     @property
     def frame(self) -> SurfaceFrame:
