@@ -106,29 +106,30 @@ def test_convert_does_not_import_the_comparison_app():
     assert cross_app_imports() == []
 
 
-def test_the_checker_sees_an_import_from_the_package_root(tmp_path, monkeypatch):
-    fake = tmp_path / "surfopt" / "export"
+def upward_imports_of_a_fake(tmp_path, monkeypatch, layer, source):
+    """:func:`upward_imports` of a fake package whose only module is ``layer/bad.py``."""
+    fake = tmp_path / "surfopt" / layer
     fake.mkdir(parents=True)
     (tmp_path / "surfopt" / "__init__.py").write_text("")
     (fake / "__init__.py").write_text("")
-    (fake / "bad.py").write_text("from .. import __version__\n")
+    (fake / "bad.py").write_text(source)
     monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path / "surfopt")
-    assert [(str(f), m) for f, _, _, m in upward_imports()] == [
-        ("export/bad.py", "surfopt.__version__")
-    ]
+    return [(str(f), m) for f, _, _, m in upward_imports()]
+
+
+def test_the_checker_sees_an_import_from_the_package_root(tmp_path, monkeypatch):
+    found = upward_imports_of_a_fake(
+        tmp_path, monkeypatch, "export", "from .. import __version__\n"
+    )
+    assert found == [("export/bad.py", "surfopt.__version__")]
 
 
 def test_the_checker_sees_an_upward_import(tmp_path, monkeypatch):
     # the rule can fail: a fake engine module importing a workflow is reported
-    fake = tmp_path / "surfopt" / "engine"
-    fake.mkdir(parents=True)
-    (tmp_path / "surfopt" / "__init__.py").write_text("")
-    (fake / "__init__.py").write_text("")
-    (fake / "bad.py").write_text("from ..workflows import convert\n")
-    monkeypatch.setattr(__import__(__name__), "ROOT", tmp_path / "surfopt")
-    assert [(str(f), m) for f, _, _, m in upward_imports()] == [
-        ("engine/bad.py", "surfopt.workflows")
-    ]
+    found = upward_imports_of_a_fake(
+        tmp_path, monkeypatch, "engine", "from ..workflows import convert\n"
+    )
+    assert found == [("engine/bad.py", "surfopt.workflows")]
 
 
 #: Strings that decide how long a method runs: only the workflows (which make the conversion's
